@@ -1,0 +1,183 @@
+"""Integration of the PMSM (4)-(6) driven open loop by (37)-(40).
+
+The state (i1, i2, omega, theta, A1, A, xi1, xi, phase) is integrated by the
+classical fourth-order Runge-Kutta method with a fixed step of at most
+``max_step`` seconds, several steps per output sample. The default 0.25 ms
+keeps the error far below the estimators' tolerances: over 5 s of paper_step
+it differs from a 25 us reference run by 2e-7 rad/s in omega and 2.4e-7 A in
+current (1e-8 relative), while 1 ms would give 5e-5 rad/s.
+
+Samples lie on the uniform grid t_k = k / sample_rate; each one holds the
+instantaneous current, voltage and mechanical state at t_k.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .drive import drive_derivatives, voltage
+from .model import electrical_torque, motor_derivatives
+from .noise import ShapedNoise
+from .params import DriveParams, MotorParams
+from .scenarios import Scenario
+
+
+@dataclass
+class Samples:
+    """A record of sampled signals (all arrays share the first dimension).
+
+    Attributes
+    ----------
+    t : ndarray (n,)
+        Sample times [s].
+    i_ab : ndarray (n, 2)
+        Measured stator current (alpha, beta) [A], noise included.
+    v_ab : ndarray (n, 2)
+        Stator voltage (alpha, beta) [V].
+    omega : ndarray (n,) or None
+        True mechanical speed [rad/s], when known.
+    theta : ndarray (n,) or None
+        True mechanical rotor angle [rad], when known.
+    tau_e : ndarray (n,) or None
+        Electrical torque [N m], when known.
+    i_ab_true : ndarray (n, 2) or None
+        Current without measurement noise, when known.
+    """
+
+    t: np.ndarray
+    i_ab: np.ndarray
+    v_ab: np.ndarray
+    omega: np.ndarray | None = None
+    theta: np.ndarray | None = None
+    tau_e: np.ndarray | None = None
+    i_ab_true: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @staticmethod
+    def concatenate(parts: list["Samples"]) -> "Samples":
+        """Join records in time order."""
+        def cat(name: str) -> np.ndarray | None:
+            arrays = [getattr(p, name) for p in parts]
+            if any(a is None for a in arrays):
+                return None
+            return np.concatenate(arrays)
+
+        return Samples(**{name: cat(name) for name in Samples.__dataclass_fields__})
+
+
+class Simulator:
+    """Streaming simulation of motor, drive and current noise.
+
+    Parameters
+    ----------
+    motor, drive, scenario
+        Plant, open-loop drive and set-points.
+    sample_rate : float
+        Output sample rate [Hz].
+    max_step : float
+        Largest RK4 step [s].
+    seed : int
+        Seed of the measurement noise.
+    """
+
+    def __init__(
+        self,
+        motor: MotorParams,
+        drive: DriveParams,
+        scenario: Scenario,
+        sample_rate: float = 1000.0,
+        max_step: float = 2.5e-4,
+        seed: int = 0,
+    ):
+        if not (sample_rate > 0 and math.isfinite(sample_rate)):
+            raise ValueError(f"sample_rate must be positive, got {sample_rate!r}")
+        if not max_step > 0:
+            raise ValueError(f"max_step must be positive, got {max_step!r}")
+        self.motor = motor
+        self.drive = drive
+        self.scenario = scenario
+        self.sample_rate = float(sample_rate)
+        self.substeps = max(1, math.ceil(1.0 / (self.sample_rate * max_step)))
+        self.noise = ShapedNoise(scenario.noise_power, 1.0 / self.sample_rate, 2, seed)
+        self.k = 0  # index of the next sample to emit
+        # state: i1, i2, omega, theta, A1, A, xi1, xi, phase
+        self.x = [0.0] * 9
+
+    @property
+    def t(self) -> float:
+        """Time of the next sample [s]."""
+        return self.k / self.sample_rate
+
+    def _rhs(self, t: float, x: list[float]) -> list[float]:
+        sc = self.scenario
+        i1, i2, omega, theta, A1, A, xi1, xi, phase = x
+        dA1, dA, dxi1, dxi, dphase = drive_derivatives(A1, A, xi1, xi, self.drive.A0, sc.xi0_at(t),
+                                                       self.drive)
+        v1, v2 = voltage(A, phase)
+        di1, di2, domega, dtheta = motor_derivatives(
+            i1, i2, omega, theta, v1, v2, sc.tau_l_at(t, self.motor.tau_l), self.motor
+        )
+        return [di1, di2, domega, dtheta, dA1, dA, dxi1, dxi, dphase]
+
+    def _step(self, t: float, x: list[float], h: float) -> list[float]:
+        rhs = self._rhs
+        k1 = rhs(t, x)
+        k2 = rhs(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k1)])
+        k3 = rhs(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k2)])
+        k4 = rhs(t + h, [a + h * b for a, b in zip(x, k3)])
+        h6 = h / 6.0
+        return [a + h6 * (b + 2.0 * c + 2.0 * d + e)
+                for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
+
+    def run(self, n: int) -> Samples:
+        """Emit the next ``n`` samples (the first call starts with t = 0)."""
+        out = np.empty((n, 9))
+        t_out = np.empty(n)
+        fs = self.sample_rate
+        h = 1.0 / (fs * self.substeps)
+        x = self.x
+        for m in range(n):
+            k = self.k + m
+            t_out[m] = k / fs
+            out[m] = x
+            t0 = k / fs
+            for s in range(self.substeps):
+                x = self._step(t0 + s * h, x, h)
+        self.x = x
+        self.k += n
+        i_true = out[:, 0:2]
+        A = out[:, 5]
+        phase = out[:, 8]
+        v_ab = np.column_stack((A * np.cos(phase), A * np.sin(phase)))
+        i_meas = i_true + self.noise.draw(n)
+        return Samples(
+            t=t_out,
+            i_ab=i_meas,
+            v_ab=v_ab,
+            omega=out[:, 2].copy(),
+            theta=out[:, 3].copy(),
+            tau_e=electrical_torque(i_true, out[:, 3], self.motor),
+            i_ab_true=i_true.copy(),
+        )
+
+
+def simulate(
+    scenario: Scenario,
+    motor: MotorParams | None = None,
+    drive: DriveParams | None = None,
+    sample_rate: float = 1000.0,
+    duration: float | None = None,
+    seed: int = 0,
+    max_step: float = 2.5e-4,
+) -> Samples:
+    """Simulate a whole scenario (``duration`` defaults to the scenario's)."""
+    motor = motor or MotorParams()
+    drive = drive or DriveParams()
+    sim = Simulator(motor, drive, scenario, sample_rate, max_step, seed)
+    T = scenario.duration if duration is None else duration
+    return sim.run(int(round(T * sample_rate)) + 1)

@@ -1,0 +1,29 @@
+from setuptools import find_packages, setup
+
+package_name = "sensorless_speed_ros"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="sensorless_speed maintainers",
+    maintainer_email="maintainers@sensorless-speed.invalid",
+    description="ROS 2 nodes and tools of the sensorless PMSM speed estimation suite",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "motor_sim = sensorless_speed_ros.nodes.motor_sim:main",
+            "speed_estimator = sensorless_speed_ros.nodes.speed_estimator:main",
+            "bag_recorder = sensorless_speed_ros.nodes.bag_recorder:main",
+            "bag_player = sensorless_speed_ros.nodes.bag_player:main",
+            "speed_validate = sensorless_speed_ros.cli.speed_validate:main",
+            "sensorless_demo = sensorless_speed_ros.cli.sensorless_demo:main",
+        ],
+    },
+)
