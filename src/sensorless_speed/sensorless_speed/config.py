@@ -44,9 +44,7 @@ def load_params_file(path: str | Path, node: str | None = None) -> dict[str, Any
     names.sort(key=lambda k: k != "/**")
     for name in names:
         section = data[name]
-        if not isinstance(section, dict) or not isinstance(
-            section.get("ros__parameters"), dict
-        ):
+        if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
             raise ParameterError(
                 f"params file {path}: {name} must hold a 'ros__parameters' mapping"
             )

@@ -9,7 +9,7 @@ Conventions (used by the demo, speed_validate and the README tables):
   the change until omega_hat stays inside +-2 % of its own final value in that
   segment (so a biased estimate can settle; its bias is the final error).
   The run's settling time is the longest over the segments; None when the
-  estimate is still outside the band at the end of a segment;
+  estimate leaves the band within the last window of a segment;
 - excitation: mean of phi^2 over the record (the integral condition (36)
   divided by t), and over the final window.
 """
@@ -73,11 +73,12 @@ def settling_times(
         outside = np.abs(xs - final) > band * abs(final)
         if not outside.any():
             out.append(0.0)
-        elif outside[-1]:
-            out.append(None)
         else:
             last = np.flatnonzero(outside)[-1]
-            out.append(float(ts[last + 1] - c0))
+            if last == ts.shape[0] - 1 or ts[last + 1] > ts[-1] - window:
+                out.append(None)  # not shown to stay in the band for a window
+            else:
+                out.append(float(ts[last + 1] - c0))
     return out
 
 
@@ -130,8 +131,15 @@ def format_table(rows: list[dict], first: str = "method") -> str:
     ``first`` names the leading column(s) already in each row (comma-separated).
     """
     lead = first.split(",")
-    head = [*lead, "samples", "omega final", "omega_hat final", "final error", "RMS error",
-            "settling [s]"]
+    head = [
+        *lead,
+        "samples",
+        "omega final",
+        "omega_hat final",
+        "final error",
+        "RMS error",
+        "settling [s]",
+    ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [str(r[k]) for k in lead] + [

@@ -9,8 +9,9 @@ clear message instead of a traceback.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
-from typing import Any, Mapping
+from typing import Any
 
 
 class ParameterError(ValueError):
@@ -97,14 +98,16 @@ class MotorParams:
         _positive("motor.lambda_m", self.lambda_m)
         _non_negative("motor.f", self.f)
         _finite("motor.tau_l", self.tau_l)
-        if isinstance(self.n_p, bool) or not isinstance(self.n_p, (int, float)) or (
-            not float(self.n_p).is_integer() or self.n_p < 1
+        if (
+            isinstance(self.n_p, bool)
+            or not isinstance(self.n_p, (int, float))
+            or (not float(self.n_p).is_integer() or self.n_p < 1)
         ):
             raise ParameterError(f"motor.n_p must be a positive integer, got {self.n_p!r}")
         object.__setattr__(self, "n_p", int(self.n_p))
 
     @classmethod
-    def from_mapping(cls, data: Mapping[str, Any] | None, prefix: str = "motor") -> "MotorParams":
+    def from_mapping(cls, data: Mapping[str, Any] | None, prefix: str = "motor") -> MotorParams:
         """Build from a (possibly partial) mapping such as a YAML section."""
         return cls(**_coerce(cls, prefix, data))
 
@@ -133,7 +136,7 @@ class DriveParams:
         _positive("drive.lambda2", self.lambda2)
 
     @classmethod
-    def from_mapping(cls, data: Mapping[str, Any] | None, prefix: str = "drive") -> "DriveParams":
+    def from_mapping(cls, data: Mapping[str, Any] | None, prefix: str = "drive") -> DriveParams:
         """Build from a (possibly partial) mapping such as a YAML section."""
         return cls(**_coerce(cls, prefix, data))
 
@@ -185,10 +188,10 @@ class EstimatorParams:
     @classmethod
     def from_mapping(
         cls, data: Mapping[str, Any] | None, prefix: str = "estimator"
-    ) -> "EstimatorParams":
+    ) -> EstimatorParams:
         """Build from a (possibly partial) mapping such as a YAML section."""
         return cls(**_coerce(cls, prefix, data))
 
-    def with_method(self, method: str) -> "EstimatorParams":
+    def with_method(self, method: str) -> EstimatorParams:
         """The same settings with another method."""
         return replace(self, method=method)

@@ -74,9 +74,7 @@ def paper_steady_state_estimate(
     return X / (motor.n_p * (motor.lambda_m * X / a_v + motor.L * a_i2))
 
 
-def lowpass(
-    t_step: np.ndarray, x: np.ndarray, T: float, x0: complex | float
-) -> np.ndarray:
+def lowpass(t_step: np.ndarray, x: np.ndarray, T: float, x0: complex | float) -> np.ndarray:
     """Filter (11), 1/(T p + 1), over samples with steps dt (irregular allowed).
 
     Exact for an input held between samples: x_f[k] = a x_f[k-1] + (1 - a) x[k]

@@ -34,8 +34,11 @@ def run(
         sc = make_scenario(name)
         t0 = time.perf_counter()
         s = simulate(sc, motor, DriveParams(), sample_rate=sample_rate, seed=seed)
-        print(f"[{name}] simulated {sc.duration:g} s at {sample_rate:g} Hz "
-              f"in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+        print(
+            f"[{name}] simulated {sc.duration:g} s at {sample_rate:g} Hz "
+            f"in {time.perf_counter() - t0:.1f} s",
+            file=sys.stderr,
+        )
         estimates = {}
         for method in methods:
             params = EstimatorParams(method=method, gain=sc.gain)
@@ -44,8 +47,9 @@ def run(
             m = summarize(s.t, r.omega_hat, s.omega, r.phi, sc.change_times())
             rows.append({"scenario": name, "method": method, "gain": sc.gain, **m.as_dict()})
         if out is not None:
-            plot_estimates(out / f"{name}.png", s.t, estimates, s.omega,
-                           title=f"{name} (k = {sc.gain:g})")
+            plot_estimates(
+                out / f"{name}.png", s.t, estimates, s.omega, title=f"{name} (k = {sc.gain:g})"
+            )
     return rows
 
 
@@ -53,13 +57,25 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="sensorless_reproduce", description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, default=None, help="folder for PNG figures and JSON")
     ap.add_argument("--sample-rate", type=float, default=1000.0, help="sample rate [Hz]")
-    ap.add_argument("--scenario", action="append", choices=PAPER_SCENARIOS + ("constant",),
-                    help="scenario to run (repeatable; default the paper's three)")
-    ap.add_argument("--method", action="append", choices=list(ESTIMATORS),
-                    help="method to run (repeatable; default all)")
+    ap.add_argument(
+        "--scenario",
+        action="append",
+        choices=PAPER_SCENARIOS + ("constant",),
+        help="scenario to run (repeatable; default the paper's three)",
+    )
+    ap.add_argument(
+        "--method",
+        action="append",
+        choices=list(ESTIMATORS),
+        help="method to run (repeatable; default all)",
+    )
     args = ap.parse_args(argv)
-    rows = run(list(args.scenario or PAPER_SCENARIOS), list(args.method or ESTIMATORS),
-               args.sample_rate, args.out)
+    rows = run(
+        list(args.scenario or PAPER_SCENARIOS),
+        list(args.method or ESTIMATORS),
+        args.sample_rate,
+        args.out,
+    )
     print(format_table(rows, first="scenario,method"))
     if args.out is not None:
         (args.out / "results.json").write_text(json.dumps(rows, indent=2) + "\n")

@@ -18,8 +18,9 @@ constant        xi0 given (A0 from the drive)                          20
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Any, Mapping
+from typing import Any
 
 from .params import ParameterError, _coerce
 
@@ -107,8 +108,9 @@ class Scenario:
 def paper_step(**overrides: Any) -> Scenario:
     """Scenario 1 of the paper: frequency step 60 -> 66 rad/s at 200 s, k = 20 (41)."""
     return replace(
-        Scenario(name="paper_step", duration=260.0, xi0=60.0, step_time=200.0,
-                 step_xi0=66.0, gain=20.0),
+        Scenario(
+            name="paper_step", duration=260.0, xi0=60.0, step_time=200.0, step_xi0=66.0, gain=20.0
+        ),
         **overrides,
     )
 
@@ -116,8 +118,15 @@ def paper_step(**overrides: Any) -> Scenario:
 def paper_sine(**overrides: Any) -> Scenario:
     """Scenario 2: xi0 = 60 + 0.06 sin(0.2 t) from 50 s on, k = 50 (42)-(43)."""
     return replace(
-        Scenario(name="paper_sine", duration=150.0, xi0=60.0, sine_start=50.0,
-                 sine_amplitude=0.06, sine_omega=0.2, gain=50.0),
+        Scenario(
+            name="paper_sine",
+            duration=150.0,
+            xi0=60.0,
+            sine_start=50.0,
+            sine_amplitude=0.06,
+            sine_omega=0.2,
+            gain=50.0,
+        ),
         **overrides,
     )
 
@@ -125,8 +134,7 @@ def paper_sine(**overrides: Any) -> Scenario:
 def paper_noise(**overrides: Any) -> Scenario:
     """Scenario 3: xi0 = 20 rad/s, current noise of power N = 0.1 through W(s), k = 5 (44)."""
     return replace(
-        Scenario(name="paper_noise", duration=100.0, xi0=20.0, noise_power=0.1,
-                 gain=5.0),
+        Scenario(name="paper_noise", duration=100.0, xi0=20.0, noise_power=0.1, gain=5.0),
         **overrides,
     )
 
@@ -149,9 +157,7 @@ PAPER_SCENARIOS = ("paper_step", "paper_sine", "paper_noise")
 def make_scenario(name: str, **overrides: Any) -> Scenario:
     """Scenario by name with field overrides; unknown names raise ParameterError."""
     if name not in SCENARIOS:
-        raise ParameterError(
-            f"scenario.name must be one of {', '.join(SCENARIOS)}, got {name!r}"
-        )
+        raise ParameterError(f"scenario.name must be one of {', '.join(SCENARIOS)}, got {name!r}")
     return SCENARIOS[name](**overrides)
 
 

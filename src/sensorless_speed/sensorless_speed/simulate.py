@@ -59,8 +59,9 @@ class Samples:
         return len(self.t)
 
     @staticmethod
-    def concatenate(parts: list["Samples"]) -> "Samples":
+    def concatenate(parts: list[Samples]) -> Samples:
         """Join records in time order."""
+
         def cat(name: str) -> np.ndarray | None:
             arrays = [getattr(p, name) for p in parts]
             if any(a is None for a in arrays):
@@ -116,8 +117,9 @@ class Simulator:
     def _rhs(self, t: float, x: list[float]) -> list[float]:
         sc = self.scenario
         i1, i2, omega, theta, A1, A, xi1, xi, phase = x
-        dA1, dA, dxi1, dxi, dphase = drive_derivatives(A1, A, xi1, xi, self.drive.A0, sc.xi0_at(t),
-                                                       self.drive)
+        dA1, dA, dxi1, dxi, dphase = drive_derivatives(
+            A1, A, xi1, xi, self.drive.A0, sc.xi0_at(t), self.drive
+        )
         v1, v2 = voltage(A, phase)
         di1, di2, domega, dtheta = motor_derivatives(
             i1, i2, omega, theta, v1, v2, sc.tau_l_at(t, self.motor.tau_l), self.motor
@@ -131,8 +133,7 @@ class Simulator:
         k3 = rhs(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k2)])
         k4 = rhs(t + h, [a + h * b for a, b in zip(x, k3)])
         h6 = h / 6.0
-        return [a + h6 * (b + 2.0 * c + 2.0 * d + e)
-                for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
+        return [a + h6 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
 
     def run(self, n: int) -> Samples:
         """Emit the next ``n`` samples (the first call starts with t = 0)."""

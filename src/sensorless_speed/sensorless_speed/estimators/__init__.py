@@ -43,8 +43,8 @@ def estimate(
 
 
 __all__ = [
-    "Counters",
     "ESTIMATORS",
+    "Counters",
     "EstimateBatch",
     "FrequencyEstimator",
     "PaperEstimator",

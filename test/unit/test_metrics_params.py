@@ -1,0 +1,118 @@
+"""Metrics against closed forms; parameter and params-file validation."""
+
+import numpy as np
+import pytest
+from sensorless_speed.config import flatten, load_params_file, unflatten
+from sensorless_speed.metrics import final_mean, settling_times, summarize
+from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams, ParameterError
+from sensorless_speed.scenarios import make_scenario, paper_sine, paper_step, scenario_from_mapping
+
+
+def test_settling_time_of_first_order_response():
+    # x = 10 (1 - exp(-t / tau)) enters the 2 % band for good at tau ln 50.
+    tau = 0.7
+    t = np.arange(0, 20, 1e-4)
+    x = 10 * (1 - np.exp(-t / tau))
+    (ts,) = settling_times(t, x, [0.0])
+    assert ts == pytest.approx(tau * np.log(50), abs=2e-4)
+
+
+def test_settling_after_each_change_and_never():
+    t = np.arange(0, 10, 1e-3)
+    x = np.where(t < 5, 1 - np.exp(-t / 0.1), 2 - np.exp(-(t - 5) / 0.2))
+    st = settling_times(t, x, [0.0, 5.0])
+    assert st[0] == pytest.approx(0.1 * np.log(1 / 0.02), abs=2e-3)
+    assert st[1] == pytest.approx(0.2 * np.log(1 / 0.04), abs=2e-3)  # 2 % of 2 from a unit step
+    wobble = 1 + 0.5 * np.sin(2 * np.pi * t)
+    assert settling_times(t, wobble)[0] is None
+
+
+def test_summarize_final_rms_and_truth_optional():
+    t = np.arange(0, 5, 1e-3)
+    omega = np.full_like(t, 20.0)
+    w_hat = np.full_like(t, 23.0)
+    m = summarize(t, w_hat, omega, phi=np.full_like(t, 2.0))
+    assert m.final_error == pytest.approx(-3.0) and m.rms_error == pytest.approx(3.0)
+    assert m.excitation == pytest.approx(4.0) and m.samples == len(t)
+    n = summarize(t, w_hat)
+    assert n.final_error is None and n.rms_error is None and n.omega_true_final is None
+    assert final_mean(t, t, 1.0) == pytest.approx(4.499, abs=1e-9)  # 3.999 .. 4.999
+
+
+@pytest.mark.parametrize(
+    ("build", "name"),
+    [
+        (lambda: MotorParams(L=0.0), "motor.L"),
+        (lambda: MotorParams(L=-1e-3), "motor.L"),
+        (lambda: MotorParams(R=float("nan")), "motor.R"),
+        (lambda: MotorParams(n_p=2.5), "motor.n_p"),
+        (lambda: MotorParams(n_p=0), "motor.n_p"),
+        (lambda: MotorParams(lambda_m=0), "motor.lambda_m"),
+        (lambda: MotorParams(j=0), "motor.j"),
+        (lambda: MotorParams(f=-1), "motor.f"),
+        (lambda: DriveParams(lambda1=0), "drive.lambda1"),
+        (lambda: DriveParams(A0=-1), "drive.A0"),
+        (lambda: EstimatorParams(method="kalman"), "estimator.method"),
+        (lambda: EstimatorParams(gain=0), "estimator.gain"),
+        (lambda: EstimatorParams(filter_T=-1), "estimator.filter_T"),
+        (lambda: EstimatorParams(omega0=float("inf")), "estimator.omega0"),
+        (lambda: MotorParams.from_mapping({"Lq": 1}), "motor.Lq"),
+        (lambda: MotorParams.from_mapping({"L": "big"}), "motor.L"),
+        (lambda: MotorParams.from_mapping([1, 2]), "motor"),
+        (lambda: make_scenario("paper_nope"), "scenario.name"),
+        (lambda: scenario_from_mapping({"duration": -1}), "scenario.duration"),
+    ],
+)
+def test_invalid_parameters_name_themselves(build, name):
+    with pytest.raises(ParameterError) as exc:
+        build()
+    msg = str(exc.value)
+    assert msg.startswith(name) and "\n" not in msg
+
+
+def test_n_p_given_as_float_integer_is_accepted():
+    assert MotorParams(n_p=3.0).n_p == 3 and isinstance(MotorParams(n_p=3.0).n_p, int)
+
+
+def test_scenarios_match_the_paper():
+    s = paper_step()
+    assert (s.xi0_at(199.9), s.xi0_at(200.0), s.gain) == (60.0, 66.0, 20.0)
+    s = paper_sine()
+    assert s.xi0_at(49.9) == 60.0
+    assert s.xi0_at(60.0) == pytest.approx(60 + 0.06 * np.sin(12.0))
+    assert s.gain == 50.0 and s.change_times() == [0.0, 50.0]
+    s = make_scenario("paper_noise")
+    assert (s.xi0, s.gain, s.noise_power) == (20.0, 5.0, 0.1)
+
+
+def test_params_file_round_trip(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text(
+        "/**:\n  ros__parameters:\n    motor: {L: 0.004}\n"
+        "speed_estimator:\n  ros__parameters:\n    motor: {n_p: 4}\n"
+        "    estimator: {method: frequency, gain: 5.0}\n"
+    )
+    p = load_params_file(f, "speed_estimator")
+    assert p == {"motor": {"L": 0.004, "n_p": 4}, "estimator": {"method": "frequency", "gain": 5.0}}
+    assert unflatten(flatten(p)) == p and flatten(p)["motor.L"] == 0.004
+    assert MotorParams.from_mapping(p["motor"]).L == 0.004
+
+
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        ("- a\n- b\n", "must be a mapping"),
+        ("speed_estimator: [1]\n", "ros__parameters"),
+        ("a: {b: [}\n", "not valid YAML"),
+        ("other_node:\n  ros__parameters: {}\n", "no section for node"),
+        ("!!python/object:os.system {}\n", "not valid YAML"),
+    ],
+)
+def test_bad_params_files_give_one_line(tmp_path, text, fragment):
+    f = tmp_path / "bad.yaml"
+    f.write_text(text)
+    with pytest.raises(ParameterError) as exc:
+        load_params_file(f, "speed_estimator")
+    assert fragment in str(exc.value) and "\n" not in str(exc.value)
+    with pytest.raises(ParameterError, match="cannot read"):
+        load_params_file(tmp_path / "missing.yaml", "speed_estimator")
