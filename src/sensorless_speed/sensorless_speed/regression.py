@@ -32,30 +32,31 @@ from .recurrence import linear_recurrence
 
 
 def paper_regression(
-    i_ab: np.ndarray, v_ab: np.ndarray, motor: MotorParams
+    i1: np.ndarray, i2: np.ndarray, v1: np.ndarray, v2: np.ndarray, motor: MotorParams
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Regressand psi [V] and regressor phi [Wb] of (33), shape (n,) each.
+    """Regressand psi [V] and regressor phi [Wb] of (33) from current and voltage components.
 
     Samples with a_i = 0 or a_v = 0 carry no information; they get
     psi = phi = 0 (never NaN), which the gradient laws treat as no excitation.
     """
-    i1, i2 = i_ab[:, 0], i_ab[:, 1]
-    v1, v2 = v_ab[:, 0], v_ab[:, 1]
-    a_i = np.hypot(i1, i2)
-    a_v = np.hypot(v1, v2)
-    S = i2 * v1 - i1 * v2
-    ok = (a_i > 0) & (a_v > 0)
-    if ok.all():
-        psi = S / a_i
-        phi = psi / a_v
-    else:
-        inv_ai = np.divide(1.0, a_i, out=np.zeros_like(a_i), where=ok)
-        psi = S * inv_ai
-        phi = np.divide(psi, a_v, out=np.zeros_like(a_v), where=ok)
-    # phi = n_p (lambda_m S / (a_i a_v) - a_i L), zero where a_i = 0
-    phi *= motor.lambda_m
-    phi -= motor.L * a_i
-    phi *= motor.n_p
+    with np.errstate(all="ignore"):
+        a_i = np.sqrt(i1 * i1 + i2 * i2)
+        a_v = np.sqrt(v1 * v1 + v2 * v2)
+        S = i2 * v1
+        S -= i1 * v2
+        ok = a_i > 0
+        ok &= a_v > 0
+        if ok.all():
+            psi = S / a_i
+            phi = psi / a_v
+        else:
+            psi = np.divide(S, a_i, out=np.zeros_like(a_i), where=ok)
+            phi = np.divide(psi, a_v, out=np.zeros_like(a_v), where=ok)
+        # phi = n_p (lambda_m S / (a_i a_v) - a_i L), zero where a_i = 0
+        phi *= motor.lambda_m
+        a_i *= motor.L
+        phi -= a_i
+        phi *= motor.n_p
     return psi, phi
 
 

@@ -40,6 +40,9 @@ import numpy as np
 from ..params import EstimatorParams, MotorParams
 from ..recurrence import linear_recurrence
 
+#: Samples per internal chunk of :meth:`SpeedEstimator.update` (fits in L2 cache).
+CHUNK = 65536
+
 
 @dataclass
 class EstimateBatch:
@@ -55,15 +58,18 @@ class EstimateBatch:
         Regressand and regressor of the method (0 where rejected).
     residual : ndarray (n,)
         psi - omega_hat phi, the equation error after the update.
-    variance : ndarray (n,)
+    variance : float
         Running variance of the instantaneous solution psi/phi around
-        omega_hat [(rad/s)^2], exponentially weighted with ``variance_tau``.
+        omega_hat [(rad/s)^2], exponentially weighted over excited samples
+        with time constant ``variance_tau``, after the batch.
     accepted : ndarray (n,) of bool
         Sample passed the input checks.
     excited : ndarray (n,) of bool
         Sample accepted and |phi| > min_excitation.
     n_nonfinite, n_bad_stamp : int
         Rejections by cause.
+    n_excited : int
+        Accepted samples with |phi| > min_excitation.
     """
 
     t: np.ndarray
@@ -71,11 +77,12 @@ class EstimateBatch:
     psi: np.ndarray
     phi: np.ndarray
     residual: np.ndarray
-    variance: np.ndarray
+    variance: float
     accepted: np.ndarray
     excited: np.ndarray
     n_nonfinite: int
     n_bad_stamp: int
+    n_excited: int
 
     @property
     def n_in(self) -> int:
@@ -83,7 +90,7 @@ class EstimateBatch:
 
     @property
     def n_accepted(self) -> int:
-        return int(np.count_nonzero(self.accepted))
+        return self.n_in - self.n_rejected
 
     @property
     def n_rejected(self) -> int:
@@ -91,7 +98,7 @@ class EstimateBatch:
 
     @property
     def n_unexcited(self) -> int:
-        return self.n_accepted - int(np.count_nonzero(self.excited))
+        return self.n_accepted - self.n_excited
 
 
 @dataclass
@@ -146,7 +153,13 @@ class SpeedEstimator(ABC):
 
     @abstractmethod
     def _regress(
-        self, t: np.ndarray, dt: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray
+        self,
+        t: np.ndarray,
+        dt: np.ndarray,
+        i1: np.ndarray,
+        i2: np.ndarray,
+        v1: np.ndarray,
+        v2: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """psi, phi for accepted samples; dt[0] = 0 when there was no earlier sample."""
 
@@ -174,50 +187,76 @@ class SpeedEstimator(ABC):
                 f"t, i_ab and v_ab must have the same length, got {n}, "
                 f"{i_ab.shape[0]}, {v_ab.shape[0]}"
             )
-        finite = np.isfinite(t) & np.isfinite(i_ab).all(axis=1) & np.isfinite(v_ab).all(axis=1)
-        # A stamp must exceed every earlier finite stamp (equal, by induction,
-        # to the latest accepted one); see the module docstring.
-        t_fin = np.where(finite, t, -np.inf)
-        prev_max = np.empty(n)
-        if n:
-            prev_max[0] = -np.inf if self.last_t is None else self.last_t
-            np.maximum.accumulate(np.maximum(t_fin[:-1], prev_max[0]), out=prev_max[1:])
-        accepted = finite & (t > prev_max)
-        n_nonfinite = int(n - np.count_nonzero(finite))
-        n_bad_stamp = int(np.count_nonzero(finite) - np.count_nonzero(accepted))
+        if n <= CHUNK:
+            return self._update_chunk(t, i_ab, v_ab)
+        # Long records go through in cache-sized chunks (about twice as fast
+        # as whole-array passes through main memory); same code, same result.
+        parts = [
+            self._update_chunk(t[a : a + CHUNK], i_ab[a : a + CHUNK], v_ab[a : a + CHUNK])
+            for a in range(0, n, CHUNK)
+        ]
+        return EstimateBatch(
+            t=t,
+            omega_hat=np.concatenate([p.omega_hat for p in parts]),
+            psi=np.concatenate([p.psi for p in parts]),
+            phi=np.concatenate([p.phi for p in parts]),
+            residual=np.concatenate([p.residual for p in parts]),
+            variance=self.variance,
+            accepted=np.concatenate([p.accepted for p in parts]),
+            excited=np.concatenate([p.excited for p in parts]),
+            n_nonfinite=sum(p.n_nonfinite for p in parts),
+            n_bad_stamp=sum(p.n_bad_stamp for p in parts),
+            n_excited=sum(p.n_excited for p in parts),
+        )
 
-        idx = np.flatnonzero(accepted)
-        if idx.shape[0] == n:
-            ta, ia, va = t, i_ab, v_ab
+    def _update_chunk(self, t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray) -> EstimateBatch:
+        n = t.shape[0]
+        # Contiguous columns: every operation below streams through memory.
+        cols = [np.ascontiguousarray(x) for x in (i_ab[:, 0], i_ab[:, 1], v_ab[:, 0], v_ab[:, 1])]
+        # Any NaN or inf makes the sum non-finite; only then look sample by sample.
+        with np.errstate(all="ignore"):
+            all_finite = bool(np.isfinite(t.sum() + i_ab.sum() + v_ab.sum()))
+        if all_finite:
+            finite = np.ones(n, dtype=bool)
+            n_finite = n
         else:
-            ta, ia, va = t[idx], i_ab[idx], v_ab[idx]
-        dt = np.empty(idx.shape[0])
-        if idx.shape[0]:
+            finite = np.isfinite(t)
+            for x in cols:
+                finite &= np.isfinite(x)
+            n_finite = int(np.count_nonzero(finite))
+        last_t = -np.inf if self.last_t is None else self.last_t
+        if n_finite == n and (n == 0 or t[0] > last_t) and bool(np.all(t[1:] > t[:-1])):
+            accepted = finite  # the common case: every sample in order
+            n_acc = n
+        else:
+            # A stamp must exceed every earlier finite stamp (equal, by
+            # induction, to the latest accepted one); see the module docstring.
+            prev_max = np.empty(n)
+            prev_max[0] = last_t
+            np.maximum.accumulate(np.maximum(np.where(finite, t, -np.inf)[:-1], last_t),
+                                  out=prev_max[1:])
+            accepted = finite & (t > prev_max)
+            n_acc = int(np.count_nonzero(accepted))
+            t = t.copy()
+            t_acc = t[accepted]
+            cols = [x[accepted] for x in cols]
+        ta = t if n_acc == n else t_acc
+        dt = np.empty(n_acc)
+        if n_acc:
             dt[0] = 0.0 if self.last_t is None else ta[0] - self.last_t
             np.subtract(ta[1:], ta[:-1], out=dt[1:])
-        psi_a, phi_a = self._regress(ta, dt, ia, va)
-        excited_a = np.abs(phi_a) > self.params.min_excitation
-        # Gradient law, exact per step (module docstring).
-        safe_phi = np.where(excited_a, phi_a, 1.0)
-        target = np.where(excited_a, psi_a / safe_phi, 0.0)
-        g = np.where(excited_a, self.params.gain * self._normalisation(phi_a) * phi_a**2, 0.0)
-        decay = np.exp(-g * dt)
-        omega_a = linear_recurrence(decay, (1.0 - decay) * target, self.omega_hat)
-        # Running variance of target around the estimate (excited samples only).
-        c = np.where(excited_a, np.exp(-dt / self.params.variance_tau), 1.0)
-        e2 = np.where(excited_a, (target - omega_a) ** 2, 0.0)
-        var_a = linear_recurrence(c, (1.0 - c) * e2, self.variance)
+        psi_a, phi_a = self._regress(ta, dt, *cols)
+        omega_a, excited_a = self._gradient_law(dt, psi_a, phi_a)
 
-        if idx.shape[0] == n:  # the common case: every sample accepted
-            omega_hat, variance, psi, phi, excited = omega_a, var_a, psi_a, phi_a, excited_a
+        if n_acc == n:
+            omega_hat, psi, phi, excited = omega_a, psi_a, phi_a, excited_a
         else:  # back to the input's length, holding the estimate over rejections
+            idx = np.flatnonzero(accepted)
             held = np.maximum.accumulate(np.where(accepted, np.arange(n), -1))
             pos = np.cumsum(accepted) - 1  # position in the accepted arrays
             omega_hat = np.full(n, self.omega_hat)
-            variance = np.full(n, self.variance)
             has = held >= 0
             omega_hat[has] = omega_a[pos[held[has]]]
-            variance[has] = var_a[pos[held[has]]]
             psi = np.zeros(n)
             phi = np.zeros(n)
             psi[idx] = psi_a
@@ -225,26 +264,58 @@ class SpeedEstimator(ABC):
             excited = np.zeros(n, dtype=bool)
             excited[idx] = excited_a
 
-        if idx.shape[0]:
+        if n_acc:
             self.omega_hat = float(omega_a[-1])
-            self.variance = float(var_a[-1])
             self.last_t = float(ta[-1])
+        n_exc = int(np.count_nonzero(excited_a))
         out = EstimateBatch(
             t=t,
             omega_hat=omega_hat,
             psi=psi,
             phi=phi,
             residual=psi - omega_hat * phi,
-            variance=variance,
+            variance=self.variance,
             accepted=accepted,
             excited=excited,
-            n_nonfinite=n_nonfinite,
-            n_bad_stamp=n_bad_stamp,
+            n_nonfinite=n - n_finite,
+            n_bad_stamp=n_finite - n_acc,
+            n_excited=n_exc,
         )
         cnt = self.counters
         cnt.samples_in += n
-        cnt.accepted += out.n_accepted
-        cnt.nonfinite += n_nonfinite
-        cnt.bad_stamp += n_bad_stamp
-        cnt.unexcited += out.n_unexcited
+        cnt.accepted += n_acc
+        cnt.nonfinite += n - n_finite
+        cnt.bad_stamp += n_finite - n_acc
+        cnt.unexcited += n_acc - n_exc
         return out
+
+    def _gradient_law(
+        self, dt: np.ndarray, psi: np.ndarray, phi: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Exact-step solution of (34) (module docstring); updates the variance state."""
+        p = self.params
+        with np.errstate(all="ignore"):
+            target = psi / phi
+            g = p.gain * self._normalisation(phi) * (phi * phi)
+            excited = np.abs(phi) > p.min_excitation
+            excited &= np.isfinite(target)
+            excited &= np.isfinite(g)
+        if not excited.all():
+            target = np.where(excited, target, 0.0)
+            g = np.where(excited, g, 0.0)
+        g *= dt
+        one_minus_decay = -np.expm1(-g)
+        omega = linear_recurrence(1.0 - one_minus_decay, one_minus_decay * target, self.omega_hat)
+        # Running variance of target around omega_hat, exponentially weighted
+        # over excited samples with time constant variance_tau; only its final
+        # value is kept (the weights exp(-time after sample j) never overflow).
+        if excited.any():
+            age = np.where(excited, dt, 0.0) / p.variance_tau
+            np.cumsum(age[::-1], out=age[::-1])  # time after sample j, j included
+            w_new = -np.expm1(-np.where(excited, dt, 0.0) / p.variance_tau)
+            after = age - np.where(excited, dt, 0.0) / p.variance_tau
+            e2 = np.where(excited, (target - omega) ** 2, 0.0)
+            self.variance = float(
+                self.variance * np.exp(-age[0]) + np.sum(w_new * np.exp(-after) * e2)
+            )
+        return omega, excited

@@ -27,13 +27,11 @@ class FrequencyEstimator(SpeedEstimator):
     def _reset_regression(self) -> None:
         self._z_f: complex | None = None  # filtered current, latest sample
 
-    def _regress(
-        self, t: np.ndarray, dt: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray]:
         n = t.shape[0]
         if n == 0:
             return np.zeros(0), np.zeros(0)
-        z = i_ab[:, 0] + 1j * i_ab[:, 1]
+        z = i1 + 1j * i2
         fresh = self._z_f is None
         # A fresh filter starts at the first sample rather than at zero.
         z0 = z[0] if fresh else self._z_f

@@ -20,7 +20,5 @@ class PaperEstimator(SpeedEstimator):
     def _reset_regression(self) -> None:
         pass
 
-    def _regress(
-        self, t: np.ndarray, dt: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        return paper_regression(i_ab, v_ab, self.motor)
+    def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray]:
+        return paper_regression(i1, i2, v1, v2, self.motor)

@@ -1,0 +1,30 @@
+"""Run every benchmark under test/bench and print their Markdown reports.
+
+    make bench          (writes test/bench/results.md too)
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+MODULES = ["bench_core"]
+
+
+def main() -> int:
+    out = []
+    for name in MODULES:
+        print(f"== {name}", file=sys.stderr, flush=True)
+        out += importlib.import_module(name).main() + [""]
+    text = "\n".join(out)
+    print(text)
+    (HERE / "results.md").write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
