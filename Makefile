@@ -26,7 +26,7 @@ $(STAMP_VENV): requirements.txt
 	$(VENV)/bin/pip install --quiet -r requirements.txt
 	touch $@
 
-$(STAMP_BUILD): $(STAMP_VENV) $(SOURCES) colcon.meta
+$(STAMP_BUILD): $(STAMP_VENV) $(SOURCES) $(wildcard config/*.yaml) colcon.meta
 	source $(VENV)/bin/activate && colcon --log-base log build --metas colcon.meta \
 		--event-handlers console_cohesion- summary+
 	touch $@

@@ -1,6 +1,13 @@
+import glob
+import os
+
 from setuptools import find_packages, setup
 
 package_name = "sensorless_speed_ros"
+# The workspace's params files (config/ at the repository root) are installed
+# into share/, so that `ros2 run` finds them in any workspace layout.
+_here = os.path.dirname(os.path.abspath(__file__))
+_config = sorted(glob.glob(os.path.join(_here, "..", "..", "config", "*.yaml")))
 
 setup(
     name=package_name,
@@ -9,6 +16,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", [os.path.relpath(c, _here) for c in _config]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

@@ -44,8 +44,10 @@ def compiled_loops():
     if cc is None:
         return None
     lib = Path(tempfile.mkdtemp()) / "ref_loops.so"
-    subprocess.run([cc, "-O2", "-shared", "-fPIC", "-o", str(lib), str(HERE / "ref_loops.c"),
-                    "-lm"], check=True)
+    subprocess.run(
+        [cc, "-O2", "-shared", "-fPIC", "-o", str(lib), str(HERE / "ref_loops.c"), "-lm"],
+        check=True,
+    )
     so = ctypes.CDLL(str(lib))
     dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
     so.paper_loop.argtypes = [ctypes.c_long, dp, dp, dp] + [ctypes.c_double] * 6 + [dp]
@@ -61,8 +63,11 @@ def bench_estimators(n_samples: int = 2_000_000, n_loop: int = 200_000) -> list[
     t = np.arange(reps * len(s.t)) * dt
     i_ab = np.tile(s.i_ab, (reps, 1))
     v_ab = np.tile(s.v_ab, (reps, 1))
-    t, i_ab, v_ab = t[:n_samples], np.ascontiguousarray(i_ab[:n_samples]), \
-        np.ascontiguousarray(v_ab[:n_samples])
+    t, i_ab, v_ab = (
+        t[:n_samples],
+        np.ascontiguousarray(i_ab[:n_samples]),
+        np.ascontiguousarray(v_ab[:n_samples]),
+    )
     so = compiled_loops()
     rows = []
     for method in ("paper", "frequency"):
@@ -70,31 +75,53 @@ def bench_estimators(n_samples: int = 2_000_000, n_loop: int = 200_000) -> list[
         t_arr = best(lambda p=p: estimate(t, i_ab, v_ab, motor, p))
         ts, il, vl = t[:n_loop].tolist(), i_ab[:n_loop].tolist(), v_ab[:n_loop].tolist()
         if method == "paper":
-            loop = lambda: paper_loop(ts, il, vl, motor.L, motor.lambda_m, motor.n_p, p.gain)  # noqa: E731
+            loop = lambda: paper_loop(ts, il, vl, motor.L, motor.lambda_m, motor.n_p, p.gain)
         else:
-            loop = lambda: frequency_loop(ts, il, motor.n_p, p.gain, p.filter_T)  # noqa: E731
+            loop = lambda: frequency_loop(ts, il, motor.n_p, p.gain, p.filter_T)
         t_loop = best(loop, 2) * n_samples / n_loop
         t_c = None
         if so is not None:
             out = np.empty(n_samples)
             if method == "paper":
-                c = lambda: so.paper_loop(n_samples, t, i_ab, v_ab, motor.L, motor.lambda_m,  # noqa: E731
-                                          float(motor.n_p), p.gain, 0.0, 1e-9, out)
+                c = lambda: so.paper_loop(
+                    n_samples,
+                    t,
+                    i_ab,
+                    v_ab,
+                    motor.L,
+                    motor.lambda_m,
+                    float(motor.n_p),
+                    p.gain,
+                    0.0,
+                    1e-9,
+                    out,
+                )
             else:
-                c = lambda: so.frequency_loop(n_samples, t, i_ab, float(motor.n_p), p.gain,  # noqa: E731
-                                              p.filter_T, 0.0, 1e-9, out)
+                c = lambda: so.frequency_loop(
+                    n_samples,
+                    t,
+                    i_ab,
+                    float(motor.n_p),
+                    p.gain,
+                    p.filter_T,
+                    0.0,
+                    1e-9,
+                    out,
+                )
             t_c = best(c)
             ref = estimate(t, i_ab, v_ab, motor, p).omega_hat
             assert np.allclose(out, ref, rtol=1e-9, atol=1e-9), "C loop disagrees"
-        rows.append({
-            "method": method,
-            "samples": n_samples,
-            "array_Msps": n_samples / t_arr / 1e6,
-            "python_loop_Msps": n_samples / t_loop / 1e6,
-            "compiled_loop_Msps": None if t_c is None else n_samples / t_c / 1e6,
-            "array_over_python_loop": t_loop / t_arr,
-            "array_over_compiled": None if t_c is None else t_c / t_arr,
-        })
+        rows.append(
+            {
+                "method": method,
+                "samples": n_samples,
+                "array_Msps": n_samples / t_arr / 1e6,
+                "python_loop_Msps": n_samples / t_loop / 1e6,
+                "compiled_loop_Msps": None if t_c is None else n_samples / t_c / 1e6,
+                "array_over_python_loop": t_loop / t_arr,
+                "array_over_compiled": None if t_c is None else t_c / t_arr,
+            }
+        )
     return rows
 
 
@@ -103,23 +130,38 @@ def bench_simulator() -> dict:
     t0 = time.perf_counter()
     s = simulate(sc, MotorParams(), DriveParams(), sample_rate=1000.0)
     wall = time.perf_counter() - t0
-    return {"scenario": "paper_step", "duration_s": sc.duration, "sample_rate_hz": 1000.0,
-            "samples": len(s.t), "wall_s": wall, "sim_over_wall": sc.duration / wall}
+    return {
+        "scenario": "paper_step",
+        "duration_s": sc.duration,
+        "sample_rate_hz": 1000.0,
+        "samples": len(s.t),
+        "wall_s": wall,
+        "sim_over_wall": sc.duration / wall,
+    }
 
 
 def main() -> list[str]:
-    lines = ["### Core: estimator array path (best of 5, same data, one run)", "",
-             "| method | array [Msamples/s] | Python loop [Msamples/s] | compiled C loop "
-             "[Msamples/s] | array / Python loop | array / C loop |", "|---|---|---|---|---|---|"]
+    lines = [
+        "### Core: estimator array path (best of 5, same data, one run)",
+        "",
+        "| method | array [Msamples/s] | Python loop [Msamples/s] | compiled C loop "
+        "[Msamples/s] | array / Python loop | array / C loop |",
+        "|---|---|---|---|---|---|",
+    ]
     for r in bench_estimators():
         c = "n/a" if r["compiled_loop_Msps"] is None else f"{r['compiled_loop_Msps']:.1f}"
         rc = "n/a" if r["array_over_compiled"] is None else f"{r['array_over_compiled']:.2f}"
-        lines.append(f"| {r['method']} | {r['array_Msps']:.1f} | {r['python_loop_Msps']:.2f} | "
-                     f"{c} | {r['array_over_python_loop']:.0f}x | {rc} |")
+        lines.append(
+            f"| {r['method']} | {r['array_Msps']:.1f} | {r['python_loop_Msps']:.2f} | "
+            f"{c} | {r['array_over_python_loop']:.0f}x | {rc} |"
+        )
     sim = bench_simulator()
-    lines += ["", f"Simulator: paper_step, {sim['duration_s']:g} s at 1 kHz "
-              f"({sim['samples']} samples) in {sim['wall_s']:.1f} s wall "
-              f"({sim['sim_over_wall']:.0f}x real time)."]
+    lines += [
+        "",
+        f"Simulator: paper_step, {sim['duration_s']:g} s at 1 kHz "
+        f"({sim['samples']} samples) in {sim['wall_s']:.1f} s wall "
+        f"({sim['sim_over_wall']:.0f}x real time).",
+    ]
     return lines
 
 

@@ -1,6 +1,6 @@
 """Run every benchmark under test/bench and print their Markdown reports.
 
-    make bench          (writes test/bench/results.md too)
+make bench          (writes test/bench/results.md too)
 """
 
 from __future__ import annotations

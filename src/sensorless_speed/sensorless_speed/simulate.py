@@ -7,8 +7,9 @@ keeps the error far below the estimators' tolerances: over 5 s of paper_step
 it differs from a 25 us reference run by 2e-7 rad/s in omega and 2.4e-7 A in
 current (1e-8 relative), while 1 ms would give 5e-5 rad/s.
 
-Samples lie on the uniform grid t_k = k / sample_rate; each one holds the
-instantaneous current, voltage and mechanical state at t_k.
+Samples lie on the uniform grid t_k = k / sample_rate (rounded to whole
+nanoseconds, as ROS stamps carry them); each one holds the instantaneous
+current, voltage and mechanical state at t_k.
 """
 
 from __future__ import annotations
@@ -69,6 +70,14 @@ class Samples:
             return np.concatenate(arrays)
 
         return Samples(**{name: cat(name) for name in Samples.__dataclass_fields__})
+
+
+def sample_time(k: int, sample_rate: float) -> float:
+    """Time of sample k [s], rounded to whole nanoseconds as a ROS stamp holds it.
+
+    Live, recorded and offline runs then see bit-identical sample times.
+    """
+    return round(k * 1e9 / sample_rate) / 1e9
 
 
 class Simulator:
@@ -144,7 +153,7 @@ class Simulator:
         x = self.x
         for m in range(n):
             k = self.k + m
-            t_out[m] = k / fs
+            t_out[m] = sample_time(k, fs)
             out[m] = x
             t0 = k / fs
             for s in range(self.substeps):

@@ -233,8 +233,9 @@ class SpeedEstimator(ABC):
             # induction, to the latest accepted one); see the module docstring.
             prev_max = np.empty(n)
             prev_max[0] = last_t
-            np.maximum.accumulate(np.maximum(np.where(finite, t, -np.inf)[:-1], last_t),
-                                  out=prev_max[1:])
+            np.maximum.accumulate(
+                np.maximum(np.where(finite, t, -np.inf)[:-1], last_t), out=prev_max[1:]
+            )
             accepted = finite & (t > prev_max)
             n_acc = int(np.count_nonzero(accepted))
             t = t.copy()

@@ -1,0 +1,22 @@
+# speed_estimator defaults. Only L, lambda_m and n_p of the motor are used by
+# the paper and frequency methods (R and j are unknown by design).
+speed_estimator:
+  ros__parameters:
+    motor: {L: 0.0034, lambda_m: 0.4, n_p: 3}
+    estimator:
+      method: paper          # paper | frequency
+      gain: 20.0             # k of the gradient law (34); frequency: bandwidth [1/s]
+      filter_T: 0.01         # T of filter (11) [s] (frequency)
+      omega0: 0.0            # initial estimate [rad/s]
+      min_excitation: 1.0e-9 # |phi| below which the estimate is held
+      variance_tau: 1.0      # time constant of the reported variance [s]
+    publish_regression: false
+    diagnostics_period: 1.0  # [s]
+    stale_timeout: 2.0       # [s] without input -> STALE
+    pair_buffer: 1000        # unpaired samples kept per stream
+    qos_depth: 1000
+    process_period: 0.002    # [s] grouping of per-sample input
+    max_group: 256
+    reset_jump: 0.5          # [s] stamps jumping back further reset the estimator
+    residual_warn: 0.05      # relative residual above which diagnostics WARN
+    excitation_warn: 1.0e-6  # mean phi^2 below which diagnostics WARN

@@ -1,0 +1,415 @@
+"""A live estimation session: what the speed_estimator node does, without ROS.
+
+It takes samples as they come (halves of a pair, or batches), stamps in
+integer nanoseconds, and an optional truth stream; runs the estimator with
+the samples' own stamps; resets on a jump of the stamps backwards (bag loop,
+simulation restart); matches truth to estimates by exact stamp; and keeps the
+counters and windowed statistics the diagnostics report. The offline
+validator replays recorded samples through the same class, so live, replayed
+and offline runs give the same omega_hat.
+
+Counters (cumulative since start):
+
+- ``samples_in``: samples handed to the estimator (pairs completed + batch rows);
+  ``samples_in = samples_used + samples_rejected``;
+- ``samples_unpaired``: half-samples dropped from the pairing buffer without a
+  partner; ``samples_pending`` wait in it;
+- ``batches_malformed``: batch messages refused whole (counted by the caller);
+- ``resets``: estimator resets after a stamp jump backwards.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .estimators import EstimateBatch, make_estimator
+from .pairing import StampPairer
+from .params import EstimatorParams, MotorParams
+
+
+class StampEpoch:
+    """Integer-nanosecond stamps -> float seconds since the run's epoch.
+
+    Wall-clock stamps (about 1.7e9 s) have only 0.2 us resolution as float
+    seconds, which would corrupt dt; seconds since the whole second of the
+    first stamp keep full resolution.
+    """
+
+    def __init__(self) -> None:
+        self.epoch_ns: int | None = None
+
+    def seconds(self, ns: np.ndarray) -> np.ndarray:
+        ns = np.asarray(ns, dtype=np.int64)
+        if self.epoch_ns is None and ns.shape[0]:
+            self.epoch_ns = int(ns[0]) // 1_000_000_000 * 1_000_000_000
+        return (ns - (self.epoch_ns or 0)) / 1e9
+
+    def reset(self) -> None:
+        self.epoch_ns = None
+
+
+@dataclass
+class Window:
+    """Statistics since the last diagnostics snapshot."""
+
+    samples: int = 0
+    used: int = 0
+    rejected: int = 0
+    nonfinite: int = 0
+    bad_stamp: int = 0
+    excited: int = 0
+    phi2_sum: float = 0.0
+    res2_sum: float = 0.0
+    err2_sum: float = 0.0
+    err_n: int = 0
+    latency_sum: float = 0.0
+    latency_max: float = 0.0
+    latency_n: int = 0
+    resets: int = 0
+    malformed: int = 0
+    unpaired: int = 0
+
+
+@dataclass
+class Output:
+    """What the node publishes after processing a group of samples."""
+
+    stamp_ns: int
+    omega_hat: float
+    variance: float
+    batch: EstimateBatch
+    ns: np.ndarray
+    error: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+class EstimationSession:
+    """Pairing, reset policy, truth matching and statistics around one estimator.
+
+    Parameters
+    ----------
+    motor, params
+        Estimator configuration (may be replaced at run time, see :meth:`configure`).
+    pair_capacity : int
+        Bound of the pairing buffer per stream.
+    reset_jump_s : float
+        A stamp earlier than the newest accepted one by more than this resets
+        the estimator; smaller steps back are rejected as out of order.
+    """
+
+    def __init__(
+        self,
+        motor: MotorParams,
+        params: EstimatorParams,
+        pair_capacity: int = 1000,
+        reset_jump_s: float = 0.5,
+    ):
+        self.motor = motor
+        self.params = params
+        self.estimator = make_estimator(motor, params)
+        self.epoch = StampEpoch()
+        self.pairer = StampPairer(pair_capacity)
+        self.reset_jump_ns = int(reset_jump_s * 1e9)
+        self.last_ns: int | None = None
+        self.pending: list[tuple[int, float, float, float, float]] = []
+        self.samples_in = 0
+        self.samples_used = 0
+        self.samples_rejected = 0
+        self.batches_malformed = 0
+        self.resets = 0
+        self.window = Window()
+        self.last_event = ""
+        # Recent estimates for truth matching: deque of (ns array, omega_hat array).
+        self._recent: deque[tuple[np.ndarray, np.ndarray]] = deque()
+        self._recent_len = 0
+        self._recent_cap = 20000
+        self._truth_wait: dict[int, float] = {}
+        self.error_last: float | None = None
+        self.truth_seen = False
+        self._err2_total = 0.0
+        self._err_n_total = 0
+        self._unpaired_seen = 0
+        self.last_psi: float | str = "n/a"
+        self.last_phi: float | str = "n/a"
+
+    # -- configuration --------------------------------------------------------
+    def configure(self, motor: MotorParams, params: EstimatorParams) -> None:
+        """New parameters at run time: a new method restarts from the current estimate."""
+        if params.method != self.params.method or motor != self.motor:
+            w = self.estimator.omega_hat
+            last_t = self.estimator.last_t
+            self.estimator = make_estimator(motor, params)
+            self.estimator.reset(omega0=w)
+            self.estimator.last_t = last_t
+        else:
+            self.estimator.set_params(params)
+        self.motor, self.params = motor, params
+
+    # -- input ------------------------------------------------------------------
+    def add_half(self, stream: str, ns: int, x: float, y: float) -> bool:
+        """One current ("i") or voltage ("v") sample; True when it completed a pair."""
+        pair = self.pairer.add("a" if stream == "i" else "b", ns, (x, y))
+        if pair is None:
+            return False
+        stamp, (i1, i2), (v1, v2) = pair
+        self.pending.append((stamp, i1, i2, v1, v2))
+        return True
+
+    def flush(self, now_ns: int | None = None) -> Output | None:
+        """Process the completed pairs waiting in :attr:`pending`."""
+        if not self.pending:
+            return None
+        rows = np.array(self.pending, dtype=np.float64)
+        ns = np.array([p[0] for p in self.pending], dtype=np.int64)
+        self.pending.clear()
+        return self.process(ns, rows[:, 1:3], rows[:, 3:5], now_ns)
+
+    def add_truth(self, ns: int, omega: float) -> None:
+        """A true speed sample (encoder or simulator) at stamp ns."""
+        self.truth_seen = True
+        for rns, rw in reversed(self._recent):
+            if rns.shape[0] and rns[0] <= ns <= rns[-1]:
+                k = int(np.searchsorted(rns, ns))
+                if k < rns.shape[0] and rns[k] == ns:
+                    self._record_error(np.array([omega - rw[k]]))
+                    return
+                break
+        if len(self._truth_wait) >= 10000:
+            self._truth_wait.pop(next(iter(self._truth_wait)))
+        self._truth_wait[ns] = omega
+
+    def note_malformed(self) -> None:
+        self.batches_malformed += 1
+        self.window.malformed += 1
+
+    # -- processing ---------------------------------------------------------------
+    def process(
+        self,
+        ns: np.ndarray,
+        i_ab: np.ndarray,
+        v_ab: np.ndarray,
+        now_ns: int | None = None,
+        bad: np.ndarray | None = None,
+    ) -> Output | None:
+        """Run samples (stamps ns) through the estimator, resetting on a jump back.
+
+        ``bad`` marks rows whose stamp could not be read; they count as non-finite.
+        """
+        ns = np.asarray(ns, dtype=np.int64)
+        if ns.shape[0] == 0:
+            return None
+        i_ab = np.asarray(i_ab, dtype=np.float64).reshape(-1, 2)
+        v_ab = np.asarray(v_ab, dtype=np.float64).reshape(-1, 2)
+        if bad is not None and bad.any():
+            i_ab = i_ab.copy()
+            i_ab[bad] = np.nan
+        # First sample that jumps back beyond the threshold (against the
+        # newest stamp before it, including earlier batches).
+        ref = np.maximum.accumulate(
+            np.where(bad if bad is not None else False, np.iinfo(np.int64).min, ns)
+        )
+        prev = np.empty_like(ref)
+        prev[0] = self.last_ns if self.last_ns is not None else np.iinfo(np.int64).min
+        np.maximum(ref[:-1], prev[0], out=prev[1:])
+        ok_ns = bad is None or ~bad
+        jumps = np.flatnonzero(
+            ok_ns & (prev != np.iinfo(np.int64).min) & (ns < prev - self.reset_jump_ns)
+        )
+        if jumps.shape[0]:
+            j = int(jumps[0])
+            first = (
+                self._process(ns[:j], i_ab[:j], v_ab[:j], now_ns, None if bad is None else bad[:j])
+                if j
+                else None
+            )
+            back = (int(prev[j]) - int(ns[j])) / 1e9
+            self.reset(f"stamps jumped back by {back:.3f} s: estimator reset")
+            rest = self.process(
+                ns[j:], i_ab[j:], v_ab[j:], now_ns, None if bad is None else bad[j:]
+            )
+            return rest or first
+        return self._process(ns, i_ab, v_ab, now_ns, bad)
+
+    def _process(self, ns, i_ab, v_ab, now_ns, bad) -> Output | None:
+        if ns.shape[0] == 0:
+            return None
+        t = self.epoch.seconds(ns)
+        r = self.estimator.update(t, i_ab, v_ab)
+        acc_ns = ns[r.accepted]
+        if acc_ns.shape[0]:
+            self.last_ns = (
+                int(acc_ns[-1]) if self.last_ns is None else max(self.last_ns, int(acc_ns[-1]))
+            )
+        n = r.n_in
+        self.samples_in += n
+        self.samples_used += r.n_accepted
+        self.samples_rejected += r.n_rejected
+        w = self.window
+        w.samples += n
+        w.used += r.n_accepted
+        w.rejected += r.n_rejected
+        w.nonfinite += r.n_nonfinite
+        w.bad_stamp += r.n_bad_stamp
+        w.excited += r.n_excited
+        if r.n_excited:
+            w.phi2_sum += float(np.dot(r.phi[r.excited], r.phi[r.excited]))
+            res = r.residual[r.excited]
+            w.res2_sum += float(np.dot(res, res))
+        if now_ns is not None and acc_ns.shape[0]:
+            lat = (now_ns - int(acc_ns[-1])) / 1e6
+            if 0 <= lat < 60_000:
+                w.latency_sum += lat
+                w.latency_n += 1
+                w.latency_max = max(w.latency_max, lat)
+        w_acc = r.omega_hat[r.accepted]
+        if acc_ns.shape[0]:
+            last = int(np.flatnonzero(r.accepted)[-1])
+            self.last_psi, self.last_phi = float(r.psi[last]), float(r.phi[last])
+        error = self._match_truth(acc_ns, w_acc)
+        if acc_ns.shape[0]:
+            self._recent.append((acc_ns, w_acc))
+            self._recent_len += acc_ns.shape[0]
+            while self._recent_len - self._recent[0][0].shape[0] >= self._recent_cap:
+                self._recent_len -= self._recent.popleft()[0].shape[0]
+        if not acc_ns.shape[0]:
+            return None
+        return Output(
+            stamp_ns=int(acc_ns[-1]),
+            omega_hat=float(w_acc[-1]),
+            variance=self.estimator.variance,
+            batch=r,
+            ns=ns,
+            error=error,
+        )
+
+    def _match_truth(self, acc_ns: np.ndarray, w_acc: np.ndarray) -> np.ndarray:
+        """Errors for waiting truths that these estimates complete (NaN elsewhere)."""
+        err = np.full(acc_ns.shape[0], np.nan)
+        if not self._truth_wait or not acc_ns.shape[0]:
+            return err
+        keys = np.fromiter(self._truth_wait.keys(), dtype=np.int64)
+        k = np.searchsorted(acc_ns, keys)
+        k = np.minimum(k, acc_ns.shape[0] - 1)
+        hit = acc_ns[k] == keys
+        if hit.any():
+            vals = np.array([self._truth_wait.pop(int(key)) for key in keys[hit]])
+            e = vals - w_acc[k[hit]]
+            err[k[hit]] = e
+            self._record_error(e)
+        return err
+
+    def _record_error(self, e: np.ndarray) -> None:
+        self.error_last = float(e[-1])
+        s = float(np.dot(e, e))
+        self.window.err2_sum += s
+        self.window.err_n += e.shape[0]
+        self._err2_total += s
+        self._err_n_total += e.shape[0]
+
+    def reset(self, why: str) -> None:
+        """Forget the estimate and the timeline (after a jump back of the stamps)."""
+        self.estimator.reset()
+        self.epoch.reset()
+        self.last_ns = None
+        self._recent.clear()
+        self._recent_len = 0
+        self._truth_wait.clear()
+        self._err2_total = 0.0
+        self._err_n_total = 0
+        self.resets += 1
+        self.window.resets += 1
+        self.last_event = why
+
+    # -- diagnostics ------------------------------------------------------------
+    def snapshot(
+        self,
+        period_s: float,
+        since_input_s: float | None,
+        stale_timeout_s: float = 2.0,
+        residual_warn: float = 0.05,
+        excitation_warn: float = 1e-6,
+    ) -> tuple[int, str, dict]:
+        """(level, message, key values) for the last window; starts a new window.
+
+        Levels: 0 OK, 1 WARN, 2 ERROR, 3 STALE (DiagnosticStatus numbering).
+        """
+        w = self.window
+        self.window = Window()
+        unpaired = self.pairer.dropped - self._unpaired_seen
+        self._unpaired_seen = self.pairer.dropped
+        w.unpaired = unpaired
+        est = self.estimator
+        phi_rms = math.sqrt(w.phi2_sum / w.excited) if w.excited else 0.0
+        res_rms = math.sqrt(w.res2_sum / w.excited) if w.excited else 0.0
+        rel_res = res_rms / (phi_rms * max(abs(est.omega_hat), 1.0)) if phi_rms > 0 else 0.0
+        values: dict = {
+            "method": self.params.method,
+            "omega_hat": est.omega_hat,
+            "variance": est.variance,
+            "psi": self.last_psi,
+            "phi": self.last_phi,
+            "excitation": phi_rms**2,
+            "residual_rms": res_rms,
+            "residual_relative": rel_res,
+            "samples_in": self.samples_in,
+            "samples_used": self.samples_used,
+            "samples_rejected": self.samples_rejected,
+            "samples_unpaired": self.pairer.dropped,
+            "samples_pending": self.pairer.pending,
+            "samples_unexcited": est.counters.unexcited,
+            "batches_malformed": self.batches_malformed,
+            "resets": self.resets,
+            "input_rate_hz": w.samples / period_s if period_s > 0 else 0.0,
+            "latency_ms": w.latency_sum / w.latency_n if w.latency_n else "n/a",
+            "latency_max_ms": w.latency_max if w.latency_n else "n/a",
+        }
+        if self.truth_seen:
+            values["error"] = self.error_last if self.error_last is not None else "n/a"
+            values["error_rms"] = (
+                math.sqrt(self._err2_total / self._err_n_total) if self._err_n_total else "n/a"
+            )
+        else:
+            values["error"] = "no truth"
+            values["error_rms"] = "no truth"
+
+        problems: list[str] = []
+        if since_input_s is None:
+            return (
+                3,
+                "waiting for input (motor/current_ab + motor/voltage_ab or motor/samples_ab)",
+                values,
+            )
+        if since_input_s > stale_timeout_s:
+            return 3, f"no input for {since_input_s:.1f} s", values
+        if w.samples and w.rejected >= 0.5 * w.samples:
+            return (
+                2,
+                (
+                    f"most samples rejected ({w.nonfinite} non-finite, {w.bad_stamp} bad "
+                    f"stamps of {w.samples})"
+                ),
+                values,
+            )
+        if w.malformed and not w.samples:
+            return 2, f"{w.malformed} malformed batches, no usable samples", values
+        if w.resets:
+            problems.append(self.last_event)
+        if w.rejected:
+            problems.append(
+                f"{w.rejected} samples rejected ({w.nonfinite} non-finite, "
+                f"{w.bad_stamp} bad stamps)"
+            )
+        if w.malformed:
+            problems.append(f"{w.malformed} malformed batches")
+        if unpaired:
+            problems.append(f"{unpaired} unpaired samples")
+        if w.used and (w.excited < 0.5 * w.used or phi_rms**2 < excitation_warn):
+            problems.append("low excitation (current near zero): estimate held")
+        elif rel_res > residual_warn:
+            problems.append(f"high residual ({100 * rel_res:.1f} % of the estimate)")
+        if problems:
+            return 1, "; ".join(problems), values
+        return 0, "converged and excited", values

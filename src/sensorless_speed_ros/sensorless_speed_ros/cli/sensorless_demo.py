@@ -1,0 +1,319 @@
+"""sensorless_demo: the live pipeline without launch.
+
+    sensorless_demo [--scenario paper_step] [--rtf 10] [--batch-size 100]
+                    [--duration S] [--method paper] [--out DIR] [--no-record]
+
+Starts speed_estimator, bag_recorder and motor_sim as separate processes on
+loopback DDS with a ROS_DOMAIN_ID of their own, shows progress, stops every
+child by its PID at the end or on Ctrl-C, prints the final estimate and error,
+and validates the recorded bag offline (speed_validate) so that the live and
+the offline estimate can be compared. Exit code 0 only if every child
+succeeded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import deque
+from pathlib import Path
+
+CONFIG_NAMES = ("paper_step", "paper_sine", "paper_noise", "constant_matched")
+
+
+def find_config(name: str) -> Path:
+    """config/<name>.yaml of the workspace (source tree or install share)."""
+    here = Path(__file__).resolve()
+    candidates = [p / "config" / f"{name}.yaml" for p in here.parents]
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        share = Path(get_package_share_directory("sensorless_speed_ros"))
+        candidates.insert(0, share / "config" / f"{name}.yaml")
+    except Exception:
+        pass
+    for c in candidates:
+        if c.is_file():
+            return c
+    raise FileNotFoundError(f"no params file config/{name}.yaml found")
+
+
+class Child:
+    """A node process started and stopped by PID, output into a log file."""
+
+    def __init__(self, name: str, args: list[str], env: dict, log_dir: Path):
+        self.name = name
+        self.log_path = log_dir / f"{name}.log"
+        self._log = open(self.log_path, "w")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", *args],
+            env=env,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self, timeout: float = 10.0) -> int:
+        if self.alive():
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._log.close()
+        return self.proc.returncode
+
+    def tail(self, n: int = 8) -> str:
+        try:
+            return "".join(self.log_path.read_text().splitlines(True)[-n:])
+        except OSError:
+            return ""
+
+
+class Monitor:
+    """In-process subscriber to estimator/speed, truth and diagnostics."""
+
+    def __init__(self):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import TwistWithCovarianceStamped
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import JointState
+
+        from ..convert import TOPIC_DIAGNOSTICS, TOPIC_SPEED, TOPIC_TRUTH, stamp_ns
+        from ..nodes.common import data_qos
+
+        rclpy.init(args=[])
+        self.rclpy = rclpy
+        self.node = rclpy.create_node("sensorless_demo_monitor")
+        self.speed: deque = deque(maxlen=200000)
+        self.truth: deque = deque(maxlen=200000)
+        self.diag = ("", "")
+        self._stamp = stamp_ns
+        qos = data_qos(1000)
+        self.node.create_subscription(TwistWithCovarianceStamped, TOPIC_SPEED, self._on_speed, qos)
+        self.node.create_subscription(JointState, TOPIC_TRUTH, self._on_truth, qos)
+        self.node.create_subscription(DiagnosticArray, TOPIC_DIAGNOSTICS, self._on_diag, 50)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def _on_speed(self, msg):
+        self.speed.append((self._stamp(msg.header.stamp) / 1e9, msg.twist.twist.angular.z))
+
+    def _on_truth(self, msg):
+        if msg.velocity:
+            self.truth.append((self._stamp(msg.header.stamp) / 1e9, msg.velocity[0]))
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            if "speed_estimator" in st.name:
+                self.diag = (
+                    {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}.get(st.level[0], "?"),
+                    st.message,
+                )
+
+    def close(self):
+        self._stop.set()
+        self._thread.join(2.0)
+        self.node.destroy_node()
+        self.rclpy.shutdown()
+
+
+def final_mean(series, window: float = 1.0) -> float | None:
+    if not series:
+        return None
+    t_end = series[-1][0]
+    vals = [v for t, v in series if t >= t_end - window]
+    return sum(vals) / len(vals)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="sensorless_demo", description=__doc__.split("\n")[0])
+    ap.add_argument("--scenario", default="paper_step", choices=CONFIG_NAMES)
+    ap.add_argument("--params", type=Path, help="params file (default config/<scenario>.yaml)")
+    ap.add_argument("--rtf", type=float, default=10.0, help="real-time factor of motor_sim")
+    ap.add_argument("--batch-size", type=int, default=100, help="samples per message (1: pairs)")
+    ap.add_argument("--duration", type=float, help="override the scenario's duration [s]")
+    ap.add_argument("--method", help="estimator.method override (paper, frequency)")
+    ap.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
+    ap.add_argument("--no-record", action="store_true", help="do not record a bag")
+    ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: from the pid)")
+    args = ap.parse_args(argv)
+
+    params = args.params or find_config(args.scenario)
+    out = args.out
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    bag = out / "bag"
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    domain = (
+        args.domain_id
+        if args.domain_id is not None
+        else int(os.environ.get("ROS_DOMAIN_ID", 50 + os.getpid() % 50))
+    )
+    env["ROS_DOMAIN_ID"] = str(domain)
+    os.environ.update({"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": str(domain)})
+
+    est_args = [
+        "sensorless_speed_ros.nodes.speed_estimator",
+        "--ros-args",
+        "--params-file",
+        str(params),
+        "-p",
+        "publish_regression:=false",
+    ]
+    if args.method:
+        est_args += ["-p", f"estimator.method:={args.method}"]
+    sim_args = [
+        "sensorless_speed_ros.nodes.motor_sim",
+        "--ros-args",
+        "--params-file",
+        str(params),
+        "-p",
+        f"real_time_factor:={args.rtf}",
+        "-p",
+        f"batch_size:={args.batch_size}",
+    ]
+    if args.duration is not None:
+        sim_args += ["-p", f"scenario.duration:={args.duration}"]
+    record = not args.no_record and _has_recorder()
+    if record and bag.exists():
+        import shutil
+
+        shutil.rmtree(bag)
+
+    print(
+        f"sensorless_demo: {args.scenario} ({params}), real-time factor {args.rtf:g}, "
+        f"batch size {args.batch_size}, ROS_DOMAIN_ID {domain}, logs in {out / 'logs'}",
+        flush=True,
+    )
+    interrupted = threading.Event()
+    signal.signal(signal.SIGINT, lambda *a: interrupted.set())
+    signal.signal(signal.SIGTERM, lambda *a: interrupted.set())
+    monitor = Monitor()
+    children: list[Child] = []
+    codes: dict[str, int] = {}
+    try:
+        children.append(Child("speed_estimator", est_args, env, out / "logs"))
+        if record:
+            children.append(
+                Child(
+                    "bag_recorder",
+                    [
+                        "sensorless_speed_ros.nodes.bag_recorder",
+                        "--ros-args",
+                        "-p",
+                        f"output:={bag}",
+                    ],
+                    env,
+                    out / "logs",
+                )
+            )
+        # motor_sim starts its clock once the estimator (and recorder) match.
+        sim_args += ["-p", f"wait_for_subscribers:={2 if record else 1}"]
+        sim = Child("motor_sim", sim_args, env, out / "logs")
+        children.append(sim)
+        t0 = time.monotonic()
+        last = 0.0
+        while sim.alive() and not interrupted.is_set():
+            time.sleep(0.1)
+            if any(not c.alive() for c in children if c is not sim):
+                break
+            if time.monotonic() - last > 2.0:
+                last = time.monotonic()
+                _progress(monitor, time.monotonic() - t0)
+        if not interrupted.is_set():
+            # Let the estimator and the recorder drain what is in flight.
+            deadline = time.monotonic() + 5.0
+            while (
+                time.monotonic() < deadline
+                and monitor.truth
+                and monitor.speed
+                and monitor.speed[-1][0] < monitor.truth[-1][0]
+            ):
+                time.sleep(0.1)
+            time.sleep(0.5)
+    finally:
+        for c in reversed(children):
+            codes[c.name] = c.stop()
+        monitor.close()
+    _progress(monitor, None)
+    w, w_hat = final_mean(monitor.truth), final_mean(monitor.speed)
+    print("\nlive result (mean over the last second):")
+    print(f"  omega      {_f(w)} rad/s (truth)")
+    print(f"  omega_hat  {_f(w_hat)} rad/s (estimator/speed, {len(monitor.speed)} messages)")
+    if w is not None and w_hat is not None:
+        print(f"  error      {w - w_hat:+.4f} rad/s")
+    failed = {n: c for n, c in codes.items() if c not in (0, None)}
+    for c in children:
+        if c.name in failed:
+            print(
+                f"{c.name} exited with code {failed[c.name]}; last lines of {c.log_path}:\n"
+                f"{c.tail()}",
+                file=sys.stderr,
+            )
+    if interrupted.is_set():
+        print("interrupted: every child stopped", file=sys.stderr)
+        return 130
+    if failed:
+        return 1
+    if record:
+        from . import speed_validate
+
+        print(f"\noffline validation of {bag} (same samples, same estimator code):", flush=True)
+        methods = [args.method] if args.method else ["paper", "frequency"]
+        vargs = [
+            str(bag),
+            "--params",
+            str(params),
+            "--plot",
+            str(out / "validate.png"),
+            "--json",
+            str(out / "validate.json"),
+        ]
+        for m in methods:
+            vargs += ["--method", m]
+        return speed_validate.main(vargs)
+    return 0
+
+
+def _has_recorder() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("sensorless_speed_ros.nodes.bag_recorder") is not None
+
+
+def _f(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.4f}"
+
+
+def _progress(m: Monitor, elapsed: float | None) -> None:
+    t = m.truth[-1][0] if m.truth else 0.0
+    w = m.truth[-1][1] if m.truth else float("nan")
+    w_hat = m.speed[-1][1] if m.speed else float("nan")
+    lead = f"[{elapsed:5.1f} s]" if elapsed is not None else "[done   ]"
+    print(
+        f"{lead} sim t = {t:7.2f} s  omega = {w:8.4f}  omega_hat = {w_hat:8.4f}  "
+        f"diagnostics {m.diag[0]} {m.diag[1]}",
+        flush=True,
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,140 @@
+"""Shared plumbing of the nodes: parameters, QoS, diagnostics, the main loop."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensorless_speed.config import unflatten
+from sensorless_speed.params import ParameterError
+
+#: Parameters every node accepts besides its own.
+_BUILTIN = {"use_sim_time", "start_type_description_service"}
+
+# Levels as ints (DiagnosticStatus stores them as one byte).
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+LEVEL_NAMES = {OK: "OK", WARN: "WARN", ERROR: "ERROR", STALE: "STALE"}
+
+
+def data_qos(depth: int) -> QoSProfile:
+    """Reliable, keep-last ``depth``: measurements and estimates."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE
+    )
+
+
+class SuiteNode(Node):
+    """A node whose parameters come from a flat default table and are validated.
+
+    Parameters given in a params file or with ``-p`` are declared from the
+    overrides first, so that unknown names are caught instead of ignored.
+    """
+
+    def __init__(
+        self, name: str, defaults: Mapping[str, Any], open_prefixes: tuple = (), **kwargs: Any
+    ):
+        super().__init__(name, automatically_declare_parameters_from_overrides=True, **kwargs)
+        dyn = ParameterDescriptor(dynamic_typing=True)
+        for key, value in defaults.items():
+            if not self.has_parameter(key):
+                self.declare_parameter(key, value, dyn)
+        known = set(defaults) | _BUILTIN
+        for pname in self._parameters:
+            if pname in known or pname.startswith("qos_overrides."):
+                continue
+            if any(pname.startswith(p) for p in open_prefixes):
+                continue
+            raise ParameterError(f"{pname} is not a parameter of {name}")
+
+    def param_tree(self) -> dict[str, Any]:
+        """All parameters as a nested dict (``motor.L`` -> tree['motor']['L'])."""
+        flat = {n: p.value for n, p in self._parameters.items() if n not in _BUILTIN}
+        return unflatten(flat)
+
+    def validate_on_set(self, check: Callable[[dict[str, Any]], None]) -> None:
+        """Refuse set_parameters whose result ``check`` rejects (with its reason)."""
+
+        def callback(params) -> SetParametersResult:
+            tree = self.param_tree()
+            for p in params:
+                node = tree
+                *parents, leaf = p.name.split(".")
+                for q in parents:
+                    node = node.setdefault(q, {})
+                node[leaf] = p.value
+            try:
+                check(tree)
+            except (ParameterError, ValueError, TypeError) as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            return SetParametersResult(successful=True)
+
+        self.add_on_set_parameters_callback(callback)
+
+
+def diagnostic_array(
+    node: Node, name: str, level: int, message: str, values: Mapping[str, Any]
+) -> DiagnosticArray:
+    msg = DiagnosticArray()
+    msg.header.stamp = node.get_clock().now().to_msg()
+    st = DiagnosticStatus()
+    st.level = bytes([level])
+    st.name = f"{node.get_name()}: {name}"
+    st.message = message
+    st.hardware_id = "pmsm"
+    st.values = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
+    msg.status = [st]
+    return msg
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def run(make_node: Callable[[], Node], prog: str, args: list[str] | None = None) -> int:
+    """Init rclpy, build the node, spin until it is done or signalled; exit code.
+
+    An invalid parameter ends the process with exit code 2 and one line on
+    stderr. SIGINT and SIGTERM stop the node cleanly (exit code 0).
+    """
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    stop = threading.Event()
+
+    def on_signal(signum, frame):
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    code = 0
+    try:
+        try:
+            node = make_node()
+        except ParameterError as exc:
+            print(f"{prog}: invalid parameter: {exc}", file=sys.stderr, flush=True)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and not getattr(node, "done", False):
+            executor.spin_once(timeout_sec=0.05)
+        if hasattr(node, "finish"):
+            node.finish()
+        code = int(getattr(node, "exit_code", 0))
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code

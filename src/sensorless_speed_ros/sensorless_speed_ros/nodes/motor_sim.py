@@ -1,0 +1,264 @@
+"""motor_sim: the PMSM (4)-(6) driven open loop by (37)-(40), published as measurements.
+
+Publishes motor/current_ab + motor/voltage_ab (one pair per sample, same
+stamp) or motor/samples_ab (batch_size > 1), the truth on motor/joint_state,
+/clock (publish_clock) and diagnostics. Sample stamps are simulation time,
+from zero (time_origin "zero") or from the wall clock at start ("now").
+
+Pacing: real_time_factor 1 follows the wall clock, N runs N times faster, 0
+runs as fast as the subscribers acknowledge (reliable QoS). Samples are never
+skipped: when generation cannot keep up the simulation runs slower instead.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensorless_speed.params import DriveParams, MotorParams, ParameterError
+from sensorless_speed.scenarios import scenario_from_mapping
+from sensorless_speed.simulate import Simulator
+
+from .. import convert as cv
+from .common import OK, WARN, SuiteNode, data_qos, diagnostic_array, run
+
+DEFAULTS: dict[str, Any] = {
+    **{f"motor.{k}": v for k, v in vars(MotorParams()).items()},
+    **{f"drive.{k}": v for k, v in vars(DriveParams()).items()},
+    "scenario.name": "paper_step",
+    "noise.power": -1.0,
+    "seed": 0,
+    "sample_rate": 1000.0,
+    "batch_size": 1,
+    "real_time_factor": 1.0,
+    "publish_clock": False,
+    "time_origin": "zero",
+    "max_step": 2.5e-4,
+    "qos_depth": 1000,
+    "truth_every": 10,
+    "wait_for_subscribers": 0,
+}
+
+
+def build(tree: dict[str, Any]) -> dict[str, Any]:
+    """Validate the parameter tree; returns the objects the simulation needs."""
+    motor = MotorParams.from_mapping(tree.get("motor"))
+    drive = DriveParams.from_mapping(tree.get("drive"))
+    sc_map = dict(tree.get("scenario") or {})
+    noise = (tree.get("noise") or {}).get("power", -1.0)
+    if not isinstance(noise, (int, float)) or isinstance(noise, bool) or not math.isfinite(noise):
+        raise ParameterError(f"noise.power must be a number, got {noise!r}")
+    if noise >= 0:
+        sc_map["noise_power"] = float(noise)
+    scenario = scenario_from_mapping(sc_map)
+    out = {"motor": motor, "drive": drive, "scenario": scenario}
+    for key, kind, ok in (
+        ("sample_rate", float, lambda v: v > 0),
+        ("batch_size", int, lambda v: v >= 1),
+        ("real_time_factor", float, lambda v: v >= 0),
+        ("max_step", float, lambda v: v > 0),
+        ("qos_depth", int, lambda v: v >= 1),
+        ("truth_every", int, lambda v: v >= 1),
+        ("seed", int, lambda v: v >= 0),
+        ("wait_for_subscribers", int, lambda v: v >= 0),
+    ):
+        v = tree.get(key)
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, (int, float))
+            or (kind is int and not float(v).is_integer())
+            or not math.isfinite(v)
+            or not ok(v)
+        ):
+            raise ParameterError(f"{key} has an invalid value {v!r}")
+        out[key] = kind(v)
+    if not isinstance(tree.get("publish_clock"), bool):
+        raise ParameterError(
+            f"publish_clock must be true or false, got {tree.get('publish_clock')!r}"
+        )
+    out["publish_clock"] = tree["publish_clock"]
+    if tree.get("time_origin") not in ("zero", "now"):
+        raise ParameterError(
+            f"time_origin must be 'zero' or 'now', got {tree.get('time_origin')!r}"
+        )
+    out["time_origin"] = tree["time_origin"]
+    return out
+
+
+class MotorSimNode(SuiteNode):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs: Any):
+        super().__init__("motor_sim", DEFAULTS, open_prefixes=("scenario.",), **kwargs)
+        cfg = build(self.param_tree())
+        self.cfg = cfg
+        self.sim = Simulator(
+            cfg["motor"],
+            cfg["drive"],
+            cfg["scenario"],
+            cfg["sample_rate"],
+            cfg["max_step"],
+            cfg["seed"],
+        )
+        dur = cfg["scenario"].duration
+        self.total = math.inf if dur == 0 else int(round(dur * cfg["sample_rate"])) + 1
+        self.origin_ns = (
+            time.time_ns() // 1_000_000 * 1_000_000 if cfg["time_origin"] == "now" else 0
+        )
+        qos = data_qos(cfg["qos_depth"])
+        self.batched = cfg["batch_size"] > 1
+        if self.batched:
+            self.pub_samples = self.create_publisher(cv.Float64MultiArray, cv.TOPIC_SAMPLES, qos)
+        else:
+            self.pub_i = self.create_publisher(cv.Vector3Stamped, cv.TOPIC_CURRENT, qos)
+            self.pub_v = self.create_publisher(cv.Vector3Stamped, cv.TOPIC_VOLTAGE, qos)
+        self.pub_truth = self.create_publisher(cv.JointState, cv.TOPIC_TRUTH, qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, 10)
+        self.pub_clock = (
+            self.create_publisher(ClockMsg, cv.TOPIC_CLOCK, 10) if cfg["publish_clock"] else None
+        )
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.wall0 = time.monotonic()
+        self.published = 0
+        self.done = False
+        self.exit_code = 0
+        self._behind = False
+        self._waiting = cfg["wait_for_subscribers"] > 0
+        self._timer = self.create_timer(0.005, self._tick, clock=steady)
+        self._diag_timer = self.create_timer(1.0, self._diagnostics, clock=steady)
+        sc = cfg["scenario"]
+        mode = f"batches of {cfg['batch_size']}" if self.batched else "per-sample pairs"
+        self.get_logger().info(
+            f"scenario {sc.name}, {dur:g} s at {cfg['sample_rate']:g} Hz, "
+            f"{mode}, "
+            f"real_time_factor {cfg['real_time_factor']:g}"
+        )
+
+    # -- generation ------------------------------------------------------------
+    def _due(self) -> int:
+        """Index one past the last sample due now."""
+        rtf = self.cfg["real_time_factor"]
+        fs = self.cfg["sample_rate"]
+        if rtf == 0:
+            want = self.sim.k + max(self.cfg["batch_size"], int(fs * 0.01))
+        else:
+            want = int((time.monotonic() - self.wall0) * rtf * fs) + 1
+        return int(min(want, self.total))
+
+    def _tick(self) -> None:
+        if self.done:
+            return
+        if self._waiting:
+            # Start the clock only when the expected subscribers are matched,
+            # so that no sample is published into the void.
+            matched = min(p.get_subscription_count() for p in self._data_publishers())
+            if matched < self.cfg["wait_for_subscribers"]:
+                return
+            self._waiting = False
+            self.wall0 = time.monotonic()
+            self.get_logger().info(f"{matched} subscribers matched: starting")
+        due = self._due()
+        t_start = time.monotonic()
+        bs = self.cfg["batch_size"]
+        # Bounded work per tick keeps the executor responsive; what is not
+        # done now is done at the next tick (slower, never skipped).
+        while self.sim.k < due and time.monotonic() - t_start < 0.05:
+            n = due - self.sim.k
+            if self.batched:
+                if n < bs and due < self.total:
+                    break  # wait until a whole batch is due
+                n = min(bs, n)
+            else:
+                n = min(n, 50)
+            self._publish(self.sim.run(n))
+        self._behind = self.sim.k < due - self.cfg["sample_rate"] * 0.1
+        if self.cfg["real_time_factor"] == 0:
+            for pub in self._data_publishers():
+                pub.wait_for_all_acked(Duration(seconds=1.0))
+        if self.sim.k >= self.total:
+            self._finish_run()
+
+    def _data_publishers(self):
+        return [self.pub_samples] if self.batched else [self.pub_i, self.pub_v]
+
+    def _publish(self, s) -> None:
+        ns = [self.origin_ns + cv.sec_to_ns(t) for t in s.t.tolist()]
+        te = self.cfg["truth_every"]
+        if self.batched:
+            t = cv.ns_to_sec(self.origin_ns) + s.t if self.origin_ns else s.t
+            self.pub_samples.publish(cv.samples_msg(t, s.i_ab, s.v_ab))
+            truth_idx = [len(ns) - 1]
+        else:
+            i_l = s.i_ab.tolist()
+            v_l = s.v_ab.tolist()
+            for k, stamp in enumerate(ns):
+                self.pub_i.publish(cv.vector3_stamped(stamp, *i_l[k]))
+                self.pub_v.publish(cv.vector3_stamped(stamp, *v_l[k]))
+            truth_idx = [k for k in range(len(ns)) if (self.published + k) % te == 0]
+        for k in truth_idx:
+            self.pub_truth.publish(cv.joint_state_msg(ns[k], s.theta[k], s.omega[k], s.tau_e[k]))
+        self.published += len(ns)
+        if self.pub_clock is not None:
+            msg = ClockMsg()
+            msg.clock = cv.time_msg(ns[-1])
+            self.pub_clock.publish(msg)
+
+    def _finish_run(self) -> None:
+        for pub in self._data_publishers() + [self.pub_truth]:
+            pub.wait_for_all_acked(Duration(seconds=2.0))
+        self._diagnostics()
+        self.get_logger().info(f"scenario finished: {self.published} samples published")
+        self.done = True
+
+    def _diagnostics(self) -> None:
+        if self._waiting:
+            self.pub_diag.publish(
+                diagnostic_array(
+                    self,
+                    "simulation",
+                    WARN,
+                    "waiting for subscribers",
+                    {
+                        "scenario": self.cfg["scenario"].name,
+                        "sim_time_s": 0.0,
+                        "samples_published": 0,
+                    },
+                )
+            )
+            return
+        elapsed = max(time.monotonic() - self.wall0, 1e-9)
+        t_sim = self.sim.k / self.cfg["sample_rate"]
+        level, text = (
+            (WARN, "behind the requested real-time factor")
+            if self._behind
+            else (OK, "running" if not self.done else "finished")
+        )
+        self.pub_diag.publish(
+            diagnostic_array(
+                self,
+                "simulation",
+                level,
+                text,
+                {
+                    "scenario": self.cfg["scenario"].name,
+                    "sim_time_s": t_sim,
+                    "samples_published": self.published,
+                    "sample_rate_hz": self.cfg["sample_rate"],
+                    "real_time_factor_achieved": t_sim / elapsed,
+                    "omega_true": self.sim.x[2],
+                },
+            )
+        )
+
+
+def main(args: list[str] | None = None) -> int:
+    return run(MotorSimNode, "motor_sim", args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,227 @@
+"""speed_estimator: omega_hat from the stator currents and voltages.
+
+Subscribes to motor/current_ab + motor/voltage_ab (paired by exact stamp) and
+to motor/samples_ab (batches), optionally motor/joint_state (truth). Runs the
+core estimator named by estimator.method with the samples' own stamps and
+publishes estimator/speed, optionally estimator/regression, and diagnostics
+at about 1 Hz. All the logic lives in
+:class:`sensorless_speed.session.EstimationSession`; this node moves messages.
+
+Completed pairs are processed in groups: at once when ``max_group`` are
+waiting, else every ``process_period`` seconds, so one estimator/speed
+message covers all samples of a group (stamp = newest sample).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TwistWithCovarianceStamped, Vector3Stamped
+from rclpy.clock import Clock, ClockType
+from sensor_msgs.msg import JointState
+from sensorless_speed.params import EstimatorParams, MotorParams, ParameterError
+from sensorless_speed.session import EstimationSession
+from std_msgs.msg import Float64MultiArray
+
+from .. import convert as cv
+from .common import LEVEL_NAMES, SuiteNode, data_qos, diagnostic_array, run
+
+DEFAULTS: dict[str, Any] = {
+    **{f"motor.{k}": v for k, v in vars(MotorParams()).items()},
+    **{f"estimator.{k}": v for k, v in vars(EstimatorParams()).items()},
+    "publish_regression": False,
+    "diagnostics_period": 1.0,
+    "stale_timeout": 2.0,
+    "pair_buffer": 1000,
+    "qos_depth": 1000,
+    "process_period": 0.002,
+    "max_group": 256,
+    "reset_jump": 0.5,
+    "residual_warn": 0.05,
+    "excitation_warn": 1e-6,
+}
+
+_POSITIVE = ("diagnostics_period", "stale_timeout", "process_period", "reset_jump")
+_COUNTS = ("pair_buffer", "qos_depth", "max_group")
+
+
+def build(tree: dict[str, Any]) -> dict[str, Any]:
+    """Validate the parameter tree (raises ParameterError naming the parameter)."""
+    out: dict[str, Any] = {
+        "motor": MotorParams.from_mapping(tree.get("motor")),
+        "estimator": EstimatorParams.from_mapping(tree.get("estimator")),
+    }
+    for key in _POSITIVE + ("residual_warn", "excitation_warn"):
+        v = tree.get(key)
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, (int, float))
+            or not np.isfinite(v)
+            or (v <= 0 if key in _POSITIVE else v < 0)
+        ):
+            raise ParameterError(f"{key} must be a positive number, got {v!r}")
+        out[key] = float(v)
+    for key in _COUNTS:
+        v = tree.get(key)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ParameterError(f"{key} must be a positive integer, got {v!r}")
+        out[key] = v
+    if not isinstance(tree.get("publish_regression"), bool):
+        raise ParameterError(
+            f"publish_regression must be true or false, got {tree.get('publish_regression')!r}"
+        )
+    out["publish_regression"] = tree["publish_regression"]
+    return out
+
+
+class SpeedEstimatorNode(SuiteNode):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs: Any):
+        super().__init__("speed_estimator", DEFAULTS, **kwargs)
+        cfg = build(self.param_tree())
+        self.cfg = cfg
+        self.session = EstimationSession(
+            cfg["motor"], cfg["estimator"], cfg["pair_buffer"], cfg["reset_jump"]
+        )
+        qos = data_qos(cfg["qos_depth"])
+        self.pub_speed = self.create_publisher(TwistWithCovarianceStamped, cv.TOPIC_SPEED, qos)
+        self.pub_reg = self.create_publisher(Float64MultiArray, cv.TOPIC_REGRESSION, qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, 10)
+        self.create_subscription(Vector3Stamped, cv.TOPIC_CURRENT, self._on_current, qos)
+        self.create_subscription(Vector3Stamped, cv.TOPIC_VOLTAGE, self._on_voltage, qos)
+        self.create_subscription(Float64MultiArray, cv.TOPIC_SAMPLES, self._on_batch, qos)
+        self.create_subscription(JointState, cv.TOPIC_TRUTH, self._on_truth, qos)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._last_input: float | None = None
+        self._last_diag = time.monotonic()
+        self.last_level: int | None = None
+        self.last_status: tuple[int, str, dict] | None = None
+        self.create_timer(cfg["process_period"], self._flush, clock=steady)
+        self.create_timer(cfg["diagnostics_period"], self._diagnostics, clock=steady)
+        self.validate_on_set(self._apply)
+        m, e = cfg["motor"], cfg["estimator"]
+        self.get_logger().info(
+            f"method {e.method}, gain {e.gain:g}, L {m.L:g} H, lambda_m {m.lambda_m:g} Wb, "
+            f"n_p {m.n_p}"
+        )
+
+    # -- parameters ---------------------------------------------------------------
+    def _apply(self, tree: dict[str, Any]) -> None:
+        cfg = build(tree)  # raises with the reason: the change is refused
+        self.session.configure(cfg["motor"], cfg["estimator"])
+        if cfg["estimator"].method != self.cfg["estimator"].method:
+            self.get_logger().info(f"method changed to {cfg['estimator'].method}")
+        self.cfg.update(
+            {
+                k: cfg[k]
+                for k in (
+                    "motor",
+                    "estimator",
+                    "publish_regression",
+                    "residual_warn",
+                    "excitation_warn",
+                    "stale_timeout",
+                )
+            }
+        )
+
+    # -- input ----------------------------------------------------------------------
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _on_current(self, msg: Vector3Stamped) -> None:
+        self._half("i", msg)
+
+    def _on_voltage(self, msg: Vector3Stamped) -> None:
+        self._half("v", msg)
+
+    def _half(self, stream: str, msg: Vector3Stamped) -> None:
+        self._last_input = time.monotonic()
+        ns = cv.stamp_ns(msg.header.stamp)
+        if self.session.add_half(stream, ns, msg.vector.x, msg.vector.y) and (
+            len(self.session.pending) >= self.cfg["max_group"]
+        ):
+            self._flush()
+
+    def _on_batch(self, msg: Float64MultiArray) -> None:
+        self._last_input = time.monotonic()
+        try:
+            rows = cv.parse_samples(msg)
+        except cv.MalformedMessage as exc:
+            self.session.note_malformed()
+            self.get_logger().warning(
+                f"malformed motor/samples_ab refused: {exc}", throttle_duration_sec=5.0
+            )
+            return
+        self._flush()  # keep time order with any per-sample input
+        ns, bad = cv.rows_to_ns(rows[:, 0])
+        self._publish(self.session.process(ns, rows[:, 1:3], rows[:, 3:5], self._now_ns(), bad))
+
+    def _on_truth(self, msg: JointState) -> None:
+        w = cv.parse_truth(msg)
+        if w is not None:
+            self.session.add_truth(cv.stamp_ns(msg.header.stamp), w)
+
+    # -- output ---------------------------------------------------------------------
+    def _flush(self) -> None:
+        if self.session.pending:
+            self._publish(self.session.flush(self._now_ns()))
+
+    def _publish(self, out) -> None:
+        if out is None:
+            return
+        resets = self.session.resets
+        if resets != getattr(self, "_resets_logged", 0):
+            self._resets_logged = resets
+            self.get_logger().warning(self.session.last_event)
+        self.pub_speed.publish(cv.speed_msg(out.stamp_ns, out.omega_hat, out.variance))
+        if self.cfg["publish_regression"]:
+            b = out.batch
+            acc = b.accepted
+            t = cv.ns_to_sec(out.ns[acc])
+            rows = np.column_stack((t, b.psi[acc], b.phi[acc], b.omega_hat[acc], out.error))
+            self.pub_reg.publish(cv.regression_msg(rows))
+
+    def _diagnostics(self) -> None:
+        now = time.monotonic()
+        period = now - self._last_diag
+        self._last_diag = now
+        since = None if self._last_input is None else now - self._last_input
+        level, text, values = self.session.snapshot(
+            period,
+            since,
+            self.cfg["stale_timeout"],
+            self.cfg["residual_warn"],
+            self.cfg["excitation_warn"],
+        )
+        if level != self.last_level:
+            line = f"diagnostics {LEVEL_NAMES[level]}: {text}"
+            if level == 0:  # rclpy wants one severity per call site
+                self.get_logger().info(line)
+            else:
+                self.get_logger().warning(line)
+        self.last_level = level
+        self.last_status = (level, text, values)
+        self.pub_diag.publish(diagnostic_array(self, "speed estimate", level, text, values))
+
+    def finish(self) -> None:
+        """Process what is waiting and log a summary (on shutdown)."""
+        self._flush()
+        s = self.session
+        self.get_logger().info(
+            f"stopped: {s.samples_in} samples in, {s.samples_used} used, {s.samples_rejected} "
+            f"rejected, {s.pairer.dropped} unpaired, {s.resets} resets; "
+            f"omega_hat {s.estimator.omega_hat:.6f} rad/s"
+        )
+
+
+def main(args: list[str] | None = None) -> int:
+    return run(SpeedEstimatorNode, "speed_estimator", args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
