@@ -78,7 +78,7 @@ class Window:
 class Output:
     """What the node publishes after processing a group of samples."""
 
-    stamp_ns: int
+    stamp_ns: int | None  # newest accepted sample; None when none was accepted
     omega_hat: float
     variance: float
     batch: EstimateBatch
@@ -413,3 +413,32 @@ class EstimationSession:
         if problems:
             return 1, "; ".join(problems), values
         return 0, "converged and excited", values
+
+
+def _join(a: Output | None, b: Output | None) -> Output | None:
+    """One output for two consecutive groups of samples (split at a reset)."""
+    if a is None or b is None:
+        return a or b
+    ba, bb = a.batch, b.batch
+    cat = np.concatenate
+    batch = EstimateBatch(
+        t=cat((ba.t, bb.t)),
+        omega_hat=cat((ba.omega_hat, bb.omega_hat)),
+        psi=cat((ba.psi, bb.psi)),
+        phi=cat((ba.phi, bb.phi)),
+        residual=cat((ba.residual, bb.residual)),
+        variance=bb.variance,
+        accepted=cat((ba.accepted, bb.accepted)),
+        excited=cat((ba.excited, bb.excited)),
+        n_nonfinite=ba.n_nonfinite + bb.n_nonfinite,
+        n_bad_stamp=ba.n_bad_stamp + bb.n_bad_stamp,
+        n_excited=ba.n_excited + bb.n_excited,
+    )
+    return Output(
+        stamp_ns=b.stamp_ns if b.stamp_ns is not None else a.stamp_ns,
+        omega_hat=b.omega_hat,
+        variance=b.variance,
+        batch=batch,
+        ns=cat((a.ns, b.ns)),
+        error=cat((a.error, b.error)),
+    )

@@ -172,7 +172,7 @@ class SpeedEstimatorNode(SuiteNode):
             self._publish(self.session.flush(self._now_ns()))
 
     def _publish(self, out) -> None:
-        if out is None:
+        if out is None or out.stamp_ns is None:
             return
         resets = self.session.resets
         if resets != getattr(self, "_resets_logged", 0):

@@ -1,0 +1,308 @@
+"""rosbag2 bags through the ``rosbags`` library: the suite's topics, reading and writing.
+
+Bags are rosbag2 directories (metadata.yaml + .mcap or .db3) with the message
+definitions and type hashes of ROS 2 Jazzy, so ``ros2 bag info/play`` read them.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
+from rosbags.interfaces import QosTime as QT
+from rosbags.rosbag2 import Reader, Writer
+from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
+from rosbags.typesys import Stores, get_typestore
+
+from . import convert as cv
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+#: The suite's topics and their types (DESIGN.md section 4), bag names without "/".
+SUITE_TOPICS: dict[str, str] = {
+    cv.TOPIC_CURRENT: "geometry_msgs/msg/Vector3Stamped",
+    cv.TOPIC_VOLTAGE: "geometry_msgs/msg/Vector3Stamped",
+    cv.TOPIC_SAMPLES: "std_msgs/msg/Float64MultiArray",
+    cv.TOPIC_TRUTH: "sensor_msgs/msg/JointState",
+    cv.TOPIC_SPEED: "geometry_msgs/msg/TwistWithCovarianceStamped",
+    cv.TOPIC_REGRESSION: "std_msgs/msg/Float64MultiArray",
+    cv.TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+    cv.TOPIC_CLOCK: "rosgraph_msgs/msg/Clock",
+}
+
+
+class BagError(Exception):
+    """A bag that cannot be used; the message is one line for the user."""
+
+
+def qos_profile(depth: int = 1000, reliable: bool = True) -> Qos:
+    """The QoS the suite's publishers offer, as rosbag2 stores it in metadata."""
+    zero = QT(0, 0)
+    return Qos(
+        QosHistory.KEEP_LAST,
+        depth,
+        QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+        QosDurability.VOLATILE,
+        zero,
+        zero,
+        QosLiveliness.AUTOMATIC,
+        zero,
+        False,
+    )
+
+
+def bag_name(topic: str) -> str:
+    """Topic as recorded: absolute name (rosbag2 stores /ns/topic)."""
+    return topic if topic.startswith("/") else "/" + topic
+
+
+def open_writer(path: Path, storage: str = "mcap", compress: bool = False) -> Writer:
+    """A new bag at ``path`` (which must not exist)."""
+    plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}.get(storage)
+    if plugin is None:
+        raise BagError(f"storage must be mcap or sqlite3, got {storage!r}")
+    w = Writer(path, version=9, storage_plugin=plugin)
+    if compress and plugin == StoragePlugin.MCAP:
+        w.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    w.open()
+    return w
+
+
+def add_topic(writer: Writer, topic: str, msgtype: str, depth: int = 1000):
+    return writer.add_connection(
+        bag_name(topic), msgtype, typestore=TYPESTORE, offered_qos_profiles=[qos_profile(depth)]
+    )
+
+
+# -- stamps of serialized messages -----------------------------------------------------
+_HEADER = struct.Struct("<iI")
+
+
+def header_stamp_ns(raw: bytes | memoryview) -> int:
+    """Stamp of a serialized message that starts with std_msgs/Header (CDR little endian)."""
+    sec, nsec = _HEADER.unpack_from(raw, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+# -- reading the samples of a bag ----------------------------------------------------
+@dataclass
+class BagSamples:
+    """What speed_validate needs from a bag, as arrays."""
+
+    ns: np.ndarray
+    i_ab: np.ndarray
+    v_ab: np.ndarray
+    truth_ns: np.ndarray
+    truth_omega: np.ndarray
+    source: str
+    unpaired: int = 0
+    malformed: int = 0
+    ignored_topics: list[str] = field(default_factory=list)
+    read_s: float = 0.0
+    messages: int = 0
+
+
+def _progress(done: int, total: int, t0: float) -> None:
+    if total <= 0 or not sys.stderr.isatty():
+        return
+    frac = done / total
+    bar = "#" * int(30 * frac)
+    sys.stderr.write(
+        f"\rreading bag [{bar:<30}] {100 * frac:5.1f} %  {time.perf_counter() - t0:5.1f} s"
+    )
+    if done >= total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def read_samples(path: str | Path) -> BagSamples:
+    """Read measurements (pairs or batches) and truth from a bag; raises BagError."""
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"{path}: no such file or directory")
+    if path.is_dir() and not (path / "metadata.yaml").is_file():
+        raise BagError(f"{path}: not a rosbag2 bag (no metadata.yaml)")
+    t0 = time.perf_counter()
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as exc:
+        raise BagError(f"{path}: cannot open bag: {_one_line(exc)}") from None
+    try:
+        return _read(reader, path, t0)
+    except BagError:
+        raise
+    except Exception as exc:
+        raise BagError(f"{path}: corrupt or truncated bag: {_one_line(exc)}") from None
+    finally:
+        reader.close()
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return (text[0] if text else type(exc).__name__)[:200]
+
+
+def _read(reader: Reader, path: Path, t0: float) -> BagSamples:
+    by_topic: dict[str, list] = {}
+    wanted = {
+        bag_name(t): t
+        for t in (cv.TOPIC_CURRENT, cv.TOPIC_VOLTAGE, cv.TOPIC_SAMPLES, cv.TOPIC_TRUTH)
+    }
+    conns = []
+    ignored = []
+    for c in reader.connections:
+        short = _match_topic(c.topic, wanted)
+        if short is not None and c.msgtype == SUITE_TOPICS[short]:
+            conns.append(c)
+            by_topic.setdefault(short, [])
+        else:
+            ignored.append(f"{c.topic} ({c.msgtype})")
+    has_pair = cv.TOPIC_CURRENT in by_topic and cv.TOPIC_VOLTAGE in by_topic
+    if not has_pair and cv.TOPIC_SAMPLES not in by_topic:
+        if cv.TOPIC_CURRENT in by_topic:
+            raise BagError(f"{path}: motor/current_ab without motor/voltage_ab; no usable samples")
+        if cv.TOPIC_VOLTAGE in by_topic:
+            raise BagError(f"{path}: motor/voltage_ab without motor/current_ab; no usable samples")
+        raise BagError(
+            f"{path}: no usable topics (needs motor/current_ab + motor/voltage_ab or "
+            f"motor/samples_ab); found {', '.join(ignored) or 'none'}"
+        )
+    total = sum(c.msgcount for c in conns)
+    done = 0
+    for conn, _ts, raw in reader.messages(connections=conns):
+        by_topic[_match_topic(conn.topic, wanted)].append(raw)
+        done += 1
+        if done % 20000 == 0:
+            _progress(done, total, t0)
+    _progress(total, total, t0)
+    out = _decode(by_topic, path)
+    out.ignored_topics = ignored
+    out.messages = done
+    out.read_s = time.perf_counter() - t0
+    return out
+
+
+def _match_topic(name: str, wanted: dict[str, str]) -> str | None:
+    # Exact suite topic, or the same under a namespace (/ns/motor/current_ab).
+    for full, short in wanted.items():
+        if name == full or name.endswith(full):
+            return short
+    return None
+
+
+def _decode(by_topic: dict[str, list], path: Path) -> BagSamples:
+    des = TYPESTORE.deserialize_cdr
+    malformed = 0
+    parts_ns, parts_i, parts_v = [], [], []
+    source = []
+    unpaired = 0
+    if by_topic.get(cv.TOPIC_CURRENT) or by_topic.get(cv.TOPIC_VOLTAGE):
+        i_ns, i_xy = _vectors(by_topic.get(cv.TOPIC_CURRENT, []))
+        v_ns, v_xy = _vectors(by_topic.get(cv.TOPIC_VOLTAGE, []))
+        # Exact-stamp pairing, as the live node does.
+        common, ii, vi = np.intersect1d(i_ns, v_ns, assume_unique=False, return_indices=True)
+        unpaired = (i_ns.shape[0] - ii.shape[0]) + (v_ns.shape[0] - vi.shape[0])
+        if not by_topic.get(cv.TOPIC_SAMPLES) and (i_ns.shape[0] == 0 or v_ns.shape[0] == 0):
+            have, miss = (
+                ("motor/current_ab", "motor/voltage_ab")
+                if i_ns.shape[0]
+                else ("motor/voltage_ab", "motor/current_ab")
+            )
+            raise BagError(f"{path}: {have} has messages but {miss} has none; no usable samples")
+        if i_ns.shape[0] and v_ns.shape[0] and common.shape[0] == 0:
+            raise BagError(f"{path}: current and voltage stamps never match; inconsistent pairs")
+        parts_ns.append(common)
+        parts_i.append(i_xy[ii])
+        parts_v.append(v_xy[vi])
+        source.append("pairs")
+    if by_topic.get(cv.TOPIC_SAMPLES):
+        for raw in by_topic[cv.TOPIC_SAMPLES]:
+            msg = des(raw, SUITE_TOPICS[cv.TOPIC_SAMPLES])
+            try:
+                rows = _table(msg)
+            except cv.MalformedMessage:
+                malformed += 1
+                continue
+            ns, _bad = cv.rows_to_ns(rows[:, 0])
+            parts_ns.append(ns)
+            parts_i.append(rows[:, 1:3])
+            parts_v.append(rows[:, 3:5])
+        source.append("batches")
+    ns = np.concatenate(parts_ns) if parts_ns else np.zeros(0, np.int64)
+    i_ab = np.concatenate(parts_i) if parts_i else np.zeros((0, 2))
+    v_ab = np.concatenate(parts_v) if parts_v else np.zeros((0, 2))
+    if len(parts_ns) > 1:  # both kinds present: one timeline
+        order = np.argsort(ns, kind="stable")
+        ns, i_ab, v_ab = ns[order], i_ab[order], v_ab[order]
+    if ns.shape[0] == 0:
+        raise BagError(f"{path}: the measurement topics hold no usable samples")
+    t_ns, t_w = [], []
+    for raw in by_topic.get(cv.TOPIC_TRUTH, []):
+        msg = des(raw, SUITE_TOPICS[cv.TOPIC_TRUTH])
+        if len(msg.velocity) and math.isfinite(msg.velocity[0]):
+            t_ns.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+            t_w.append(float(msg.velocity[0]))
+    return BagSamples(
+        ns=ns,
+        i_ab=i_ab,
+        v_ab=v_ab,
+        truth_ns=np.array(t_ns, dtype=np.int64),
+        truth_omega=np.array(t_w),
+        source="+".join(source),
+        unpaired=unpaired,
+        malformed=malformed,
+    )
+
+
+def _table(msg) -> np.ndarray:
+    """rosbags Float64MultiArray -> (n, 5) rows, with the same checks as the live node."""
+    dims = msg.layout.dim
+    if len(dims) != 2:
+        raise cv.MalformedMessage("layout must have 2 dimensions")
+    n, c = int(dims[0].size), int(dims[1].size)
+    if c != 5 or dims[1].stride != c or dims[0].stride != n * c:
+        raise cv.MalformedMessage("bad layout")
+    off = int(msg.layout.data_offset)
+    data = np.asarray(msg.data, dtype=np.float64)
+    if data.shape[0] < off + n * c:
+        raise cv.MalformedMessage("short data")
+    return data[off : off + n * c].reshape(n, c)
+
+
+def _vectors(raws: list) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps and (x, y) of serialized Vector3Stamped messages, vectorised when possible.
+
+    CDR layout: 4-byte encapsulation, int32 sec, uint32 nanosec, uint32 length
+    of frame_id + its bytes (NUL included), padding to 8, then x, y, z float64.
+    Messages of one length share one layout and are decoded in one numpy view.
+    """
+    n = len(raws)
+    ns = np.empty(n, dtype=np.int64)
+    xy = np.empty((n, 2))
+    lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=n)
+    for length in np.unique(lengths):
+        idx = np.flatnonzero(lengths == length)
+        first = bytes(raws[idx[0]])
+        flen = struct.unpack_from("<I", first, 12)[0]
+        off = 16 + flen
+        off += (-(off - 4)) % 8  # align to 8 relative to the CDR body
+        if first[:2] not in (b"\x00\x01",) or off + 24 > length:
+            for k in idx:  # unusual encoding: decode one by one
+                m = TYPESTORE.deserialize_cdr(raws[k], "geometry_msgs/msg/Vector3Stamped")
+                ns[k] = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+                xy[k] = (m.vector.x, m.vector.y)
+            continue
+        buf = np.frombuffer(b"".join(bytes(raws[k]) for k in idx), dtype=np.uint8)
+        buf = buf.reshape(idx.shape[0], int(length))
+        sec = buf[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64)
+        nsec = buf[:, 8:12].copy().view("<u4")[:, 0].astype(np.int64)
+        ns[idx] = sec * 1_000_000_000 + nsec
+        xy[idx] = buf[:, off : off + 16].copy().view("<f8")
+    return ns, xy

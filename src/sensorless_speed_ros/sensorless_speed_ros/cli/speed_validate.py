@@ -1,0 +1,176 @@
+"""speed_validate: replay a bag through the estimators offline and report metrics.
+
+    speed_validate BAG [--params FILE] [--method M ...] [--json OUT] [--plot OUT.png]
+
+Reads motor/current_ab + motor/voltage_ab (paired by exact stamp) or
+motor/samples_ab, and motor/joint_state (truth) when present; runs each method
+through the same EstimationSession as the live speed_estimator node (same
+stamps, same reset rule, vectorised core); prints a table (method, samples,
+final omega, final omega_hat, final error, RMS error, settling time) and
+optionally writes JSON and a PNG figure.
+
+Metrics: "final" is the mean over the last second; error = omega - omega_hat
+with the truth interpolated onto the sample times; settling times are
+measured after the set-point changes of the scenario named in the params file
+(motor_sim section), else from the start. Fields needing truth are null
+without it. Exit code 2 with one line on any unusable input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from sensorless_speed.config import load_params_file
+from sensorless_speed.estimators import ESTIMATORS
+from sensorless_speed.metrics import format_table, summarize
+from sensorless_speed.params import EstimatorParams, MotorParams, ParameterError
+from sensorless_speed.scenarios import scenario_from_mapping
+from sensorless_speed.session import EstimationSession
+
+from ..bag import BagError, BagSamples, read_samples
+
+
+def load_settings(path: Path | None) -> tuple[MotorParams, EstimatorParams, list[float] | None]:
+    """Motor and estimator parameters (speed_estimator section) and change times."""
+    if path is None:
+        return MotorParams(), EstimatorParams(), None
+    est = load_params_file(path, "speed_estimator")
+    motor = MotorParams.from_mapping(est.get("motor"))
+    params = EstimatorParams.from_mapping(est.get("estimator"))
+    changes = None
+    try:
+        sim = load_params_file(path, "motor_sim")
+    except ParameterError:
+        sim = None
+    if sim and isinstance(sim.get("scenario"), dict):
+        changes = scenario_from_mapping(sim["scenario"]).change_times()
+    return motor, params, changes
+
+
+def validate(
+    samples: BagSamples,
+    motor: MotorParams,
+    params: EstimatorParams,
+    methods: list[str],
+    change_times: list[float] | None = None,
+) -> tuple[list[dict], dict[str, np.ndarray], np.ndarray, np.ndarray | None]:
+    """Run each method over the samples; rows of metrics, estimates, t and omega."""
+    t0_ns = int(samples.ns[0])
+    t = (samples.ns - t0_ns) / 1e9
+    omega = None
+    if samples.truth_ns.shape[0] >= 2:
+        tt = (samples.truth_ns - t0_ns) / 1e9
+        order = np.argsort(tt, kind="stable")
+        omega = np.interp(t, tt[order], samples.truth_omega[order])
+        inside = (t >= tt.min()) & (t <= tt.max())
+    rows, estimates = [], {}
+    for method in methods:
+        session = EstimationSession(motor, params.with_method(method))
+        c0 = time.perf_counter()
+        out = session.process(samples.ns, samples.i_ab, samples.v_ab)
+        cpu = time.perf_counter() - c0
+        w_hat = out.batch.omega_hat
+        estimates[method] = w_hat
+        if omega is not None:
+            m = summarize(
+                t[inside], w_hat[inside], omega[inside], out.batch.phi[inside], change_times
+            )
+        else:
+            m = summarize(t, w_hat, None, out.batch.phi, change_times)
+        row = {"method": method, **m.as_dict()}
+        row.update(
+            {
+                "samples": int(t.shape[0]),
+                "samples_rejected": session.samples_rejected,
+                "resets": session.resets,
+                "estimate_s": cpu,
+            }
+        )
+        rows.append(row)
+    return rows, estimates, t, omega
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="speed_validate", description=__doc__.split("\n")[0])
+    ap.add_argument("bag", type=Path, help="rosbag2 directory (or .mcap/.db3 file)")
+    ap.add_argument("--params", type=Path, help="params file (speed_estimator section)")
+    ap.add_argument(
+        "--method",
+        action="append",
+        help=f"method to run, repeatable, or 'all' ({', '.join(ESTIMATORS)})",
+    )
+    ap.add_argument("--json", type=Path, help="write the results as JSON")
+    ap.add_argument("--plot", type=Path, help="write a PNG figure")
+    args = ap.parse_args(argv)
+    try:
+        motor, params, changes = load_settings(args.params)
+    except ParameterError as exc:
+        print(f"speed_validate: {exc}", file=sys.stderr)
+        return 2
+    methods = args.method or [params.method]
+    if "all" in methods:
+        methods = list(ESTIMATORS)
+    bad = [m for m in methods if m not in ESTIMATORS]
+    if bad:
+        print(
+            f"speed_validate: unknown method {bad[0]!r} (known: {', '.join(ESTIMATORS)}, all)",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        samples = read_samples(args.bag)
+    except BagError as exc:
+        print(f"speed_validate: {exc}", file=sys.stderr)
+        return 2
+    for note in samples.ignored_topics:
+        print(f"note: ignoring topic {note}", file=sys.stderr)
+    if samples.unpaired:
+        print(
+            f"note: {samples.unpaired} current/voltage samples without a partner were skipped",
+            file=sys.stderr,
+        )
+    if samples.malformed:
+        print(f"note: {samples.malformed} malformed batches were skipped", file=sys.stderr)
+    if samples.truth_ns.shape[0] < 2:
+        print(
+            "note: no truth (motor/joint_state) in the bag: error metrics are null", file=sys.stderr
+        )
+    rows, estimates, t, omega = validate(samples, motor, params, methods, changes)
+    est_s = sum(r["estimate_s"] for r in rows)
+    print(
+        f"{args.bag}: {samples.ns.shape[0]} samples ({samples.source}), "
+        f"{samples.messages} messages read in {samples.read_s:.2f} s, "
+        f"{len(methods)} method(s) estimated in {est_s:.2f} s",
+        file=sys.stderr,
+    )
+    print(format_table(rows))
+    if args.json:
+        keep = (
+            "method",
+            "samples",
+            "omega_true_final",
+            "omega_hat_final",
+            "final_error",
+            "rms_error",
+            "settling_time_s",
+            "settling_times_s",
+            "excitation",
+            "samples_rejected",
+            "resets",
+        )
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps([{k: r[k] for k in keep} for r in rows], indent=2) + "\n")
+    if args.plot:
+        from sensorless_speed.plots import plot_estimates
+
+        plot_estimates(args.plot, t, estimates, omega, title=str(args.bag))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

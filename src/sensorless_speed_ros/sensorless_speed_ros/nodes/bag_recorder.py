@@ -1,0 +1,167 @@
+"""bag_recorder: records the suite's topics into a rosbag2 bag (rosbags writer).
+
+Messages are taken serialized (no decode/encode) and written with the
+message's own header stamp as bag time (batches: the first row's time; /clock:
+its time), so that recording the same seeded scenario twice gives identical
+bags. On SIGINT/SIGTERM, at the end of the input (``stop_after_idle``), or when
+the node is destroyed, the bag is flushed and closed with its metadata.yaml.
+An existing bag is never overwritten unless ``overwrite`` is true.
+"""
+
+from __future__ import annotations
+
+import shutil
+import struct
+import time
+from pathlib import Path
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.serialization import deserialize_message
+from sensorless_speed.params import ParameterError
+from std_msgs.msg import Float64MultiArray
+
+from .. import bag as bg
+from .. import convert as cv
+from .common import OK, WARN, SuiteNode, data_qos, diagnostic_array, run
+
+DEFAULTS: dict[str, Any] = {
+    "output": "",
+    "storage": "mcap",
+    "topics": [t for t in bg.SUITE_TOPICS if t not in (cv.TOPIC_CLOCK,)],
+    "overwrite": False,
+    "compress": False,
+    "qos_depth": 1000,
+    "stop_after_idle": 0.0,
+}
+
+_CLOCK = struct.Struct("<iI")
+
+
+def _stamp_of(topic: str, msgtype: str):
+    """How to get a deterministic bag time from a serialized message of this topic."""
+    if msgtype == "std_msgs/msg/Float64MultiArray":
+
+        def batch_time(raw: bytes) -> int | None:
+            msg = deserialize_message(raw, Float64MultiArray)
+            return cv.sec_to_ns(msg.data[0]) if len(msg.data) else None
+
+        return batch_time
+    if msgtype == "rosgraph_msgs/msg/Clock":
+
+        def clock_time(raw: bytes) -> int:
+            sec, nsec = _CLOCK.unpack_from(raw, 4)
+            return sec * 1_000_000_000 + nsec
+
+        return clock_time
+    return bg.header_stamp_ns
+
+
+def _type_class(msgtype: str):
+    pkg, _, name = msgtype.split("/")
+    module = __import__(f"{pkg}.msg", fromlist=[name])
+    return getattr(module, name)
+
+
+class BagRecorderNode(SuiteNode):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs: Any):
+        super().__init__("bag_recorder", DEFAULTS, **kwargs)
+        tree = self.param_tree()
+        out = tree.get("output")
+        if not isinstance(out, str) or not out:
+            raise ParameterError("output must name the bag directory to create")
+        storage = tree.get("storage")
+        if storage not in ("mcap", "sqlite3"):
+            raise ParameterError(f"storage must be mcap or sqlite3, got {storage!r}")
+        topics = tree.get("topics")
+        if not isinstance(topics, list) or not topics:
+            raise ParameterError("topics must be a non-empty list of topic names")
+        unknown = [
+            t for t in topics if t.lstrip("/") not in bg.SUITE_TOPICS and t not in bg.SUITE_TOPICS
+        ]
+        if unknown:
+            raise ParameterError(
+                f"topics: {', '.join(unknown)} not a suite topic (known: "
+                f"{', '.join(bg.SUITE_TOPICS)})"
+            )
+        self.path = Path(out)
+        if self.path.exists():
+            if not tree.get("overwrite"):
+                raise ParameterError(
+                    f"output {self.path} exists; set overwrite:=true to replace it"
+                )
+            shutil.rmtree(self.path)
+        self.writer = bg.open_writer(self.path, storage, bool(tree.get("compress")))
+        self.closed = False
+        self.count = 0
+        self.done = False
+        self.exit_code = 0
+        self._last_msg = time.monotonic()
+        self._idle = float(tree.get("stop_after_idle") or 0.0)
+        depth = int(tree.get("qos_depth") or 1000)
+        self._subs = []
+        for t in topics:
+            key = t if t in bg.SUITE_TOPICS else t.lstrip("/")
+            msgtype = bg.SUITE_TOPICS[key]
+            conn = bg.add_topic(self.writer, self.resolve_topic_name(key), msgtype, depth)
+            stamp = _stamp_of(key, msgtype)
+            qos = data_qos(depth) if key != cv.TOPIC_DIAGNOSTICS else 50
+            self._subs.append(
+                self.create_subscription(
+                    _type_class(msgtype), key, self._make_cb(conn, stamp), qos, raw=True
+                )
+            )
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0, self._diagnostics, clock=steady)
+        self.pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, 10)
+        self.get_logger().info(f"recording {len(topics)} topics into {self.path} ({storage})")
+
+    def _make_cb(self, conn, stamp):
+        def cb(raw: bytes) -> None:
+            if self.closed:
+                return
+            try:
+                ts = stamp(raw)
+            except Exception:
+                ts = None
+            if ts is None or ts < 0:
+                ts = time.time_ns()
+            self.writer.write(conn, ts, raw)
+            self.count += 1
+            self._last_msg = time.monotonic()
+
+        return cb
+
+    def _diagnostics(self) -> None:
+        if self._idle > 0 and self.count and time.monotonic() - self._last_msg > self._idle:
+            self.done = True
+        level, text = (
+            (OK, f"recording into {self.path}") if self.count else (WARN, "no messages yet")
+        )
+        self.pub_diag.publish(
+            diagnostic_array(
+                self, "recorder", level, text, {"messages": self.count, "bag": str(self.path)}
+            )
+        )
+
+    def finish(self) -> None:
+        """Flush and close the bag (metadata.yaml)."""
+        if not self.closed:
+            self.closed = True
+            self.writer.close()
+            self.get_logger().info(f"bag closed: {self.count} messages in {self.path}")
+
+    def destroy_node(self) -> None:
+        self.finish()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run(BagRecorderNode, "bag_recorder", args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
