@@ -14,8 +14,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
-from rosbags.interfaces import QosTime as QT
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import Reader, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
 from rosbags.typesys import Stores, get_typestore
@@ -43,7 +49,7 @@ class BagError(Exception):
 
 def qos_profile(depth: int = 1000, reliable: bool = True) -> Qos:
     """The QoS the suite's publishers offer, as rosbag2 stores it in metadata."""
-    zero = QT(0, 0)
+    zero = QosTime(0, 0)
     return Qos(
         QosHistory.KEEP_LAST,
         depth,

@@ -1,0 +1,115 @@
+"""Helpers of the integration tests: DDS domains, rclpy contexts, child processes.
+
+Every test gets a ROS_DOMAIN_ID of its own and DDS stays on loopback. Child
+processes are started in their own session and stopped by their PID, on
+success and on failure.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+
+ROOT = Path(__file__).resolve().parents[2]
+INSTALL_LIB = ROOT / "install" / "sensorless_speed_ros" / "lib" / "sensorless_speed_ros"
+_ids = itertools.count(1)
+
+
+def new_domain_id() -> int:
+    """A domain id for one test: distinct within the run, spread by pid across runs."""
+    return 1 + (os.getpid() * 7 + next(_ids)) % 100
+
+
+def ros_env(domain: int) -> dict:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+class RosContext:
+    """An rclpy context on its own domain, with an executor of the chosen kind."""
+
+    def __init__(self, domain: int, executor: str = "single"):
+        self.domain = domain
+        self.context = rclpy.Context()
+        rclpy.init(args=[], context=self.context, domain_id=domain)
+        cls = MultiThreadedExecutor if executor == "multi" else SingleThreadedExecutor
+        self.executor = cls(context=self.context)
+        self.nodes = []
+
+    def add(self, node):
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def spin_until(self, cond, timeout: float, step: float = 0.01) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=step)
+            if cond():
+                return True
+        return cond()
+
+    def spin_for(self, seconds: float) -> None:
+        self.spin_until(lambda: False, seconds)
+
+    def close(self) -> None:
+        for n in self.nodes:
+            self.executor.remove_node(n)
+            n.destroy_node()
+        self.executor.shutdown()
+        rclpy.shutdown(context=self.context)
+
+
+class Proc:
+    """A child process started in a new session and stopped by its PID."""
+
+    def __init__(self, args: list[str], env: dict, log: Path):
+        self.log_path = log
+        self._log = open(log, "w")
+        self.proc = subprocess.Popen(
+            args, env=env, stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True
+        )
+        self.pid = self.proc.pid
+
+    @classmethod
+    def module(cls, module: str, ros_args: list[str], env: dict, log: Path) -> Proc:
+        return cls([sys.executable, "-m", module, "--ros-args", *ros_args], env, log)
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def wait(self, timeout: float) -> int:
+        return self.proc.wait(timeout)
+
+    def signal(self, sig: int) -> None:
+        if self.alive():
+            os.kill(self.pid, sig)
+
+    def stop(self, timeout: float = 10.0) -> int:
+        """SIGINT, then SIGKILL after ``timeout``; returns the exit code."""
+        if self.alive():
+            os.kill(self.pid, signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.kill(self.pid, signal.SIGKILL)
+                self.proc.wait(5)
+        if not self._log.closed:
+            self._log.close()
+        return self.proc.returncode
+
+    def output(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text()

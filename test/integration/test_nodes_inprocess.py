@@ -1,0 +1,317 @@
+"""sim + estimator in one process with rclpy executors: agreement with the core, diagnostics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TwistWithCovarianceStamped, Vector3Stamped
+from rclpy.parameter import Parameter
+from sensorless_speed.estimators import estimate
+from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams, ParameterError
+from sensorless_speed.scenarios import paper_step
+from sensorless_speed.simulate import simulate
+from sensorless_speed_ros.nodes.common import data_qos
+from sensorless_speed_ros.nodes.motor_sim import MotorSimNode
+from sensorless_speed_ros.nodes.speed_estimator import SpeedEstimatorNode
+from std_msgs.msg import Float64MultiArray
+
+from sensorless_speed_ros import convert as cv
+
+REQUIRED_KEYS = {
+    "omega_hat",
+    "psi",
+    "phi",
+    "excitation",
+    "residual_rms",
+    "error",
+    "error_rms",
+    "samples_in",
+    "samples_unpaired",
+    "samples_rejected",
+    "input_rate_hz",
+    "latency_ms",
+}
+
+
+class Probe:
+    """A test node recording estimator/speed and the estimator's diagnostics."""
+
+    def __init__(self, ctx):
+        self.node = ctx.add(ctx_node(ctx, "probe"))
+        self.speed: list[tuple[int, float, float]] = []
+        self.diag: list[tuple[int, str, dict]] = []
+        self.node.create_subscription(
+            TwistWithCovarianceStamped, cv.TOPIC_SPEED, self._speed, data_qos(1000)
+        )
+        self.node.create_subscription(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, self._diag, 50)
+
+    def _speed(self, m):
+        self.speed.append(
+            (cv.stamp_ns(m.header.stamp), m.twist.twist.angular.z, m.twist.covariance[35])
+        )
+
+    def _diag(self, m):
+        for st in m.status:
+            if st.name.startswith("speed_estimator"):
+                self.diag.append((st.level[0], st.message, {kv.key: kv.value for kv in st.values}))
+
+
+def ctx_node(ctx, name):
+    import rclpy
+
+    return rclpy.create_node(name, context=ctx.context)
+
+
+def sim_params(**kw) -> list[Parameter]:
+    base = {
+        "scenario.name": "paper_step",
+        "scenario.duration": 3.0,
+        "scenario.step_time": 2.0,
+        "real_time_factor": 0.0,
+        "batch_size": 50,
+        "wait_for_subscribers": 1,
+    }
+    base.update(kw)
+    return [Parameter(k, value=v) for k, v in base.items()]
+
+
+def est_params(**kw) -> list[Parameter]:
+    base = {"diagnostics_period": 0.25}
+    base.update(kw)
+    return [Parameter(k, value=v) for k, v in base.items()]
+
+
+def offline(duration=3.0, step_time=2.0, sample_rate=1000.0, method="paper", gain=20.0):
+    """The same samples through the core's array API, with the same stamp rule."""
+    s = simulate(
+        paper_step(duration=duration, step_time=step_time),
+        MotorParams(),
+        DriveParams(),
+        sample_rate=sample_rate,
+    )
+    ns = np.array([cv.sec_to_ns(t) for t in s.t], dtype=np.int64)
+    r = estimate(ns / 1e9, s.i_ab, s.v_ab, MotorParams(), EstimatorParams(method=method, gain=gain))
+    return s, r
+
+
+def test_batched_pipeline_matches_core_offline(ros_ctx):
+    # Both executors: SingleThreadedExecutor and MultiThreadedExecutor.
+    est = ros_ctx.add(SpeedEstimatorNode(context=ros_ctx.context, parameter_overrides=est_params()))
+    sim = ros_ctx.add(MotorSimNode(context=ros_ctx.context, parameter_overrides=sim_params()))
+    probe = Probe(ros_ctx)
+    assert ros_ctx.spin_until(lambda: sim.done, 60.0)
+    assert ros_ctx.spin_until(lambda: est.session.samples_in >= 3001, 20.0)
+    assert ros_ctx.spin_until(
+        lambda: (
+            probe.diag
+            and probe.diag[-1][2]["samples_in"] == "3001"
+            and probe.speed
+            and probe.speed[-1][0] == cv.sec_to_ns(3.0)
+        ),
+        5.0,
+    )
+    s, r = offline()
+    assert est.session.samples_in == len(s.t) == 3001
+    assert est.session.samples_rejected == 0 and est.session.pairer.dropped == 0
+    assert est.session.estimator.omega_hat == pytest.approx(r.omega_hat[-1], abs=1e-9)
+    # estimator/speed: the last message carries the newest sample's stamp and estimate.
+    stamp, w_hat, var = probe.speed[-1]
+    assert stamp == cv.sec_to_ns(3.0)
+    assert w_hat == pytest.approx(r.omega_hat[-1], abs=1e-9)
+    assert var >= 0
+    # The paper's bias at 66 rad/s: about 25.69 against 22.
+    assert 25.0 < w_hat < 26.5
+    level, text, values = probe.diag[-1]
+    assert REQUIRED_KEYS <= set(values)
+    assert float(values["error"]) == pytest.approx(s.omega[-1] - r.omega_hat[-1], abs=1e-6)
+
+
+def test_per_sample_pairs_match_batches(ros_single):
+    ctx = ros_single
+    est = ctx.add(SpeedEstimatorNode(context=ctx.context, parameter_overrides=est_params()))
+    sim = ctx.add(
+        MotorSimNode(
+            context=ctx.context,
+            parameter_overrides=sim_params(
+                batch_size=1, sample_rate=200.0, real_time_factor=1.0, **{"scenario.duration": 2.0}
+            ),
+        )
+    )
+    assert ctx.spin_until(lambda: sim.done, 30.0)
+    assert ctx.spin_until(lambda: est.session.samples_in >= 401, 10.0)
+    _, r = offline(duration=2.0, sample_rate=200.0)
+    assert est.session.samples_in == 401 and est.session.pairer.dropped == 0
+    assert est.session.estimator.omega_hat == pytest.approx(r.omega_hat[-1], abs=1e-9)
+
+
+class Injector:
+    """Publishes hand-made measurements to the estimator."""
+
+    def __init__(self, ctx):
+        self.node = ctx.add(ctx_node(ctx, "injector"))
+        q = data_qos(1000)
+        self.i = self.node.create_publisher(Vector3Stamped, cv.TOPIC_CURRENT, q)
+        self.v = self.node.create_publisher(Vector3Stamped, cv.TOPIC_VOLTAGE, q)
+        self.b = self.node.create_publisher(Float64MultiArray, cv.TOPIC_SAMPLES, q)
+
+    def pair(self, ns, i, v, send_v=True):
+        self.i.publish(cv.vector3_stamped(ns, *i))
+        if send_v:
+            self.v.publish(cv.vector3_stamped(ns, *v))
+
+
+def _good(k):
+    # A rotating current and voltage (excited); values need not be physical here.
+    a = 0.06 * k
+    return (90 * math.cos(a), 90 * math.sin(a)), (60 * math.cos(a + 0.3), 60 * math.sin(a + 0.3))
+
+
+@pytest.fixture
+def injected(ros_single):
+    ctx = ros_single
+    est = ctx.add(SpeedEstimatorNode(context=ctx.context, parameter_overrides=est_params()))
+    inj = Injector(ctx)
+    probe = Probe(ctx)
+    assert ctx.spin_until(
+        lambda: inj.i.get_subscription_count() and inj.b.get_subscription_count(), 10.0
+    )
+    return ctx, est, inj, probe
+
+
+def _wait_status(ctx, probe, pred, timeout=5.0):
+    start = len(probe.diag)
+    ok = ctx.spin_until(lambda: any(pred(d) for d in probe.diag[start:]), timeout)
+    return ok, probe.diag[start:]
+
+
+def test_good_input_is_ok_then_bad_inputs_are_counted_and_reported(injected):
+    ctx, est, inj, probe = injected
+    for k in range(400):
+        inj.pair(k * 1_000_000, *_good(k))
+        if k % 50 == 0:
+            ctx.spin_for(0.01)
+    ok, _ = _wait_status(ctx, probe, lambda d: d[0] == 0)
+    assert ok, probe.diag[-3:]
+    ns0 = 400 * 1_000_000
+    # NaN current, a dropped voltage, a duplicate stamp, a malformed batch.
+    inj.pair(ns0, (math.nan, 1.0), (1.0, 1.0))
+    inj.pair(ns0 + 1_000_000, (1.0, 1.0), (1.0, 1.0), send_v=False)
+    inj.pair(ns0 + 2_000_000, *_good(402))
+    inj.pair(ns0 + 2_000_000 - 500_000, *_good(403))  # out of order (small step back)
+    bad = Float64MultiArray()
+    bad.data = [1.0, 2.0, 3.0]
+    inj.b.publish(bad)
+    for k in range(404, 420):
+        inj.pair(k * 1_000_000, *_good(k))
+    ok, seen = _wait_status(ctx, probe, lambda d: d[0] == 1 and "malformed" in d[1])
+    assert ok, seen
+    ctx.spin_for(0.3)
+    s = est.session
+    assert s.samples_rejected == 2  # NaN and out of order
+    assert s.batches_malformed == 1
+    assert s.pairer.pending == 1  # the current without voltage still waits
+    assert s.samples_in == s.samples_used + s.samples_rejected == 400 + 3 + 16
+    assert all(math.isfinite(w) for _, w, _ in probe.speed)
+    text = " ".join(d[1] for d in seen)
+    assert "rejected" in text
+    # Still alive: new samples keep producing estimates.
+    n = len(probe.speed)
+    inj.pair(500 * 1_000_000, *_good(500))
+    assert ctx.spin_until(lambda: len(probe.speed) > n, 3.0)
+
+
+def test_unpaired_samples_are_bounded_and_counted(ros_single):
+    ctx = ros_single
+    est = ctx.add(
+        SpeedEstimatorNode(context=ctx.context, parameter_overrides=est_params(pair_buffer=50))
+    )
+    inj = Injector(ctx)
+    probe = Probe(ctx)
+    assert ctx.spin_until(lambda: inj.i.get_subscription_count() > 0, 10.0)
+    for k in range(300):
+        inj.pair(k * 1_000_000, *_good(k), send_v=(k % 3 != 0))
+        if k % 20 == 0:
+            ctx.spin_for(0.01)
+    ok, seen = _wait_status(ctx, probe, lambda d: "unpaired" in d[1])
+    assert ok, seen
+    s = est.session
+    assert s.pairer.pending <= 50
+    assert s.samples_in == 200
+    assert s.pairer.dropped + s.pairer.pending == 100
+
+
+def test_many_nan_samples_raise_error_level(injected):
+    ctx, est, inj, probe = injected
+    for k in range(200):
+        inj.pair(k * 1_000_000, (math.nan, 0.0), (1.0, 1.0))
+    ok, seen = _wait_status(ctx, probe, lambda d: d[0] == 2)
+    assert ok, seen[-3:]
+    assert "rejected" in [d for d in seen if d[0] == 2][0][1]
+
+
+def test_stamp_jump_back_resets_once(injected):
+    ctx, est, inj, probe = injected
+    for k in range(300):
+        inj.pair(10_000_000_000 + k * 1_000_000, *_good(k))
+    ctx.spin_until(lambda: est.session.samples_in >= 300, 5.0)
+    for k in range(300):  # a restart at t = 0
+        inj.pair(k * 1_000_000, *_good(k))
+    ok, seen = _wait_status(ctx, probe, lambda d: "reset" in d[1])
+    assert ok, seen
+    assert est.session.resets == 1
+    assert est.session.samples_rejected == 0
+
+
+def test_stale_without_input(ros_single):
+    ctx = ros_single
+    ctx.add(
+        SpeedEstimatorNode(
+            context=ctx.context,
+            parameter_overrides=est_params(stale_timeout=0.5, diagnostics_period=0.2),
+        )
+    )
+    inj = Injector(ctx)
+    probe = Probe(ctx)
+    ctx.spin_until(lambda: inj.i.get_subscription_count() > 0, 10.0)
+    assert ctx.spin_until(lambda: probe.diag and probe.diag[-1][0] == 3, 3.0)
+    assert "waiting for input" in probe.diag[-1][1]
+    for k in range(50):
+        inj.pair(k * 1_000_000, *_good(k))
+    assert ctx.spin_until(lambda: probe.diag and probe.diag[-1][0] != 3, 3.0)
+    assert ctx.spin_until(lambda: probe.diag[-1][0] == 3 and "no input" in probe.diag[-1][1], 3.0)
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "fragment"),
+    [
+        ("motor.L", -1.0, "motor.L"),
+        ("motor.n_p", 2.5, "motor.n_p"),
+        ("estimator.method", "kalman", "estimator.method"),
+        ("estimator.gain", 0.0, "estimator.gain"),
+        ("pair_buffer", 0, "pair_buffer"),
+        ("not_a_parameter", 1.0, "not_a_parameter"),
+    ],
+)
+def test_invalid_start_parameters_name_the_parameter(ros_single, name, value, fragment):
+    with pytest.raises(ParameterError) as exc:
+        SpeedEstimatorNode(
+            context=ros_single.context, parameter_overrides=[Parameter(name, value=value)]
+        )
+    assert fragment in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_runtime_parameters_refused_or_applied(ros_single):
+    ctx = ros_single
+    est = ctx.add(SpeedEstimatorNode(context=ctx.context, parameter_overrides=est_params()))
+    res = est.set_parameters([Parameter("estimator.gain", value=-5.0)])[0]
+    assert not res.successful and "estimator.gain" in res.reason
+    res = est.set_parameters([Parameter("motor.L", value=0.0)])[0]
+    assert not res.successful and "motor.L" in res.reason
+    assert est.get_parameter("estimator.gain").value == 20.0
+    assert est.set_parameters([Parameter("estimator.gain", value=50.0)])[0].successful
+    assert est.session.estimator.params.gain == 50.0
+    assert est.set_parameters([Parameter("estimator.method", value="frequency")])[0].successful
+    assert est.session.estimator.method == "frequency"
