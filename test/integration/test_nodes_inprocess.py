@@ -124,7 +124,7 @@ def test_batched_pipeline_matches_core_offline(ros_ctx):
     assert var >= 0
     # The paper's bias at 66 rad/s: about 25.69 against 22.
     assert 25.0 < w_hat < 26.5
-    level, text, values = probe.diag[-1]
+    _level, _text, values = probe.diag[-1]
     assert REQUIRED_KEYS <= set(values)
     assert float(values["error"]) == pytest.approx(s.omega[-1] - r.omega_hat[-1], abs=1e-6)
 
@@ -244,12 +244,12 @@ def test_unpaired_samples_are_bounded_and_counted(ros_single):
 
 
 def test_many_nan_samples_raise_error_level(injected):
-    ctx, est, inj, probe = injected
+    ctx, _est, inj, probe = injected
     for k in range(200):
         inj.pair(k * 1_000_000, (math.nan, 0.0), (1.0, 1.0))
     ok, seen = _wait_status(ctx, probe, lambda d: d[0] == 2)
     assert ok, seen[-3:]
-    assert "rejected" in [d for d in seen if d[0] == 2][0][1]
+    assert "rejected" in next(d for d in seen if d[0] == 2)[1]
 
 
 def test_stamp_jump_back_resets_once(injected):
