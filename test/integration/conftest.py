@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import pytest
 from helpers import Proc, RosContext, new_domain_id, ros_env
 
@@ -50,3 +52,44 @@ def procs(tmp_path, env):
     yield Starter()
     for p in reversed(started):
         p.stop(timeout=10.0)
+
+
+@pytest.fixture(scope="session")
+def recorded_bag(tmp_path_factory):
+    """A 3 s paper_step bag (batches of 50) recorded by motor_sim + bag_recorder."""
+    from helpers import Proc, new_domain_id, ros_env
+
+    d = tmp_path_factory.mktemp("recorded")
+    env = ros_env(new_domain_id())
+    bag = d / "bag"
+    rec = Proc.module(
+        "sensorless_speed_ros.nodes.bag_recorder", ["-p", f"output:={bag}"], env, d / "rec.log"
+    )
+    sim = Proc.module(
+        "sensorless_speed_ros.nodes.motor_sim",
+        [
+            "-p",
+            "scenario.name:=paper_step",
+            "-p",
+            "scenario.duration:=3.0",
+            "-p",
+            "scenario.step_time:=2.0",
+            "-p",
+            "batch_size:=50",
+            "-p",
+            "real_time_factor:=0.0",
+            "-p",
+            "wait_for_subscribers:=1",
+            "-p",
+            "truth_every:=1",
+        ],
+        env,
+        d / "sim.log",
+    )
+    try:
+        assert sim.wait(60) == 0, sim.output()
+        time.sleep(0.5)
+    finally:
+        sim.stop()
+        assert rec.stop() == 0, rec.output()
+    return bag

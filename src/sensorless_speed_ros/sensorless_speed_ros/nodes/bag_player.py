@@ -1,7 +1,7 @@
 """bag_player: replays a rosbag2 bag onto its topics, in time order.
 
 rate 1.0 is real time (bag time against the wall clock), N is N times faster,
-0 is as fast as the subscribers acknowledge (reliable QoS). ``loop`` starts
+0 is as fast as possible (with a short pause every 200 messages). ``loop`` starts
 again at the end (the stamps then jump back, which a speed_estimator answers
 with a reset); ``start_offset`` skips the first seconds of the bag; ``topics`` filters
 (default the measurement and truth topics; ``[all]`` for every topic);
@@ -149,8 +149,10 @@ class BagPlayerNode(SuiteNode):
             self.played += 1
             sent += 1
             if self.rate == 0 and sent % 200 == 0:
+                # A short pause per 200 messages lets the readers drain
+                # (caps rate 0 near the few thousand messages/s a Python node takes).
                 for p in self.pubs.values():
-                    p.wait_for_all_acked(Duration(seconds=1.0))
+                    p.wait_for_all_acked(Duration(seconds=0.02))
         frac = self.played / max(self.total, 1) - self.loops
         if frac >= self._next_report:
             self.get_logger().info(f"played {100 * frac:.0f} % ({self.played} messages)")
@@ -158,7 +160,7 @@ class BagPlayerNode(SuiteNode):
 
     def _finish(self) -> None:
         for p in self.pubs.values():
-            p.wait_for_all_acked(Duration(seconds=2.0))
+            p.wait_for_all_acked(Duration(seconds=3.0))
         self.get_logger().info(f"finished: {self.played} messages played")
         self.done = True
 

@@ -6,8 +6,11 @@ stamp) or motor/samples_ab (batch_size > 1), the truth on motor/joint_state,
 from zero (time_origin "zero") or from the wall clock at start ("now").
 
 Pacing: real_time_factor 1 follows the wall clock, N runs N times faster, 0
-runs as fast as the subscribers acknowledge (reliable QoS). Samples are never
-skipped: when generation cannot keep up the simulation runs slower instead.
+runs as fast as the simulation computes (about 30x real time at 1 kHz). Samples
+are never skipped: when generation cannot keep up the simulation runs slower
+instead. Delivery is reliable (KEEP_LAST qos_depth): a subscriber that falls
+more than qos_depth messages behind loses the oldest, so use batches
+(batch_size > 1) for fast runs; the estimator counts what does not pair.
 """
 
 from __future__ import annotations
@@ -144,8 +147,8 @@ class MotorSimNode(SuiteNode):
         """Index one past the last sample due now."""
         rtf = self.cfg["real_time_factor"]
         fs = self.cfg["sample_rate"]
-        if rtf == 0:
-            want = self.sim.k + max(self.cfg["batch_size"], int(fs * 0.01))
+        if rtf == 0:  # as fast as the simulation computes (bounded per tick)
+            want = self.sim.k + max(self.cfg["batch_size"], int(fs * 0.5))
         else:
             want = int((time.monotonic() - self.wall0) * rtf * fs) + 1
         return int(min(want, self.total))
@@ -177,9 +180,6 @@ class MotorSimNode(SuiteNode):
                 n = min(n, 50)
             self._publish(self.sim.run(n))
         self._behind = self.sim.k < due - self.cfg["sample_rate"] * 0.1
-        if self.cfg["real_time_factor"] == 0:
-            for pub in self._data_publishers():
-                pub.wait_for_all_acked(Duration(seconds=1.0))
         if self.sim.k >= self.total:
             self._finish_run()
 
@@ -209,8 +209,10 @@ class MotorSimNode(SuiteNode):
             self.pub_clock.publish(msg)
 
     def _finish_run(self) -> None:
+        # Reliable delivery needs the writer alive until the readers have
+        # acknowledged (Fast DDS heartbeats come every few seconds at most).
         for pub in self._data_publishers() + [self.pub_truth]:
-            pub.wait_for_all_acked(Duration(seconds=2.0))
+            pub.wait_for_all_acked(Duration(seconds=3.0))
         self._diagnostics()
         self.get_logger().info(f"scenario finished: {self.published} samples published")
         self.done = True
