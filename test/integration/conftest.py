@@ -56,7 +56,7 @@ def procs(tmp_path, env):
 
 @pytest.fixture(scope="session")
 def recorded_bag(tmp_path_factory):
-    """A 3 s paper_step bag (batches of 50) recorded by motor_sim + bag_recorder."""
+    """A 3 s paper_step bag (batches of 50, truth every 10th sample) recorded live."""
     from helpers import Proc, new_domain_id, ros_env
 
     d = tmp_path_factory.mktemp("recorded")
@@ -77,11 +77,11 @@ def recorded_bag(tmp_path_factory):
             "-p",
             "batch_size:=50",
             "-p",
-            "real_time_factor:=0.0",
+            "real_time_factor:=5.0",
             "-p",
             "wait_for_subscribers:=1",
             "-p",
-            "truth_every:=1",
+            "truth_every:=10",
         ],
         env,
         d / "sim.log",

@@ -192,14 +192,13 @@ class MotorSimNode(SuiteNode):
         if self.batched:
             t = cv.ns_to_sec(self.origin_ns) + s.t if self.origin_ns else s.t
             self.pub_samples.publish(cv.samples_msg(t, s.i_ab, s.v_ab))
-            truth_idx = [len(ns) - 1]
         else:
             i_l = s.i_ab.tolist()
             v_l = s.v_ab.tolist()
             for k, stamp in enumerate(ns):
                 self.pub_i.publish(cv.vector3_stamped(stamp, *i_l[k]))
                 self.pub_v.publish(cv.vector3_stamped(stamp, *v_l[k]))
-            truth_idx = [k for k in range(len(ns)) if (self.published + k) % te == 0]
+        truth_idx = [k for k in range(len(ns)) if (self.published + k) % te == 0]
         for k in truth_idx:
             self.pub_truth.publish(cv.joint_state_msg(ns[k], s.theta[k], s.omega[k], s.tau_e[k]))
         self.published += len(ns)
