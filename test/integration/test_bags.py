@@ -92,7 +92,7 @@ def test_player_into_estimator_equals_validate(recorded_bag, procs, domain, caps
         ctx.close()
     assert player.wait(1) == 0
     samples = bg.read_samples(recorded_bag)
-    rows, est_arrays, _, _ = speed_validate.validate(
+    _rows, est_arrays, _, _ = speed_validate.validate(
         samples, *speed_validate.load_settings(None)[:2], ["paper"]
     )
     assert probe.speed[-1][1] == pytest.approx(est_arrays["paper"][-1], abs=1e-9)
