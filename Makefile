@@ -16,7 +16,7 @@ export MPLBACKEND := Agg
 
 ENV := source env.sh &&
 
-.PHONY: setup build demo reproduce test bench lint clean distclean
+.PHONY: setup build demo reproduce test bench lint clean distclean bags
 
 setup: $(STAMP_BUILD)
 
@@ -54,3 +54,6 @@ clean:
 
 distclean: clean
 	rm -rf $(VENV)
+
+bags: $(STAMP_BUILD)
+	$(ENV) python bags/make_bags.py

@@ -15,8 +15,8 @@ speed_estimator:
     stale_timeout: 2.0       # [s] without input -> STALE
     pair_buffer: 1000        # unpaired samples kept per stream
     qos_depth: 1000
-    process_period: 0.002    # [s] grouping of per-sample input
-    max_group: 256
+    process_period: 0.02     # [s] fallback processing of waiting pairs
+    max_group: 256           # messages taken per wake-up
     reset_jump: 0.5          # [s] stamps jumping back further reset the estimator
     residual_warn: 0.05      # relative residual above which diagnostics WARN
     excitation_warn: 1.0e-6  # mean phi^2 below which diagnostics WARN

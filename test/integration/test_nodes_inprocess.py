@@ -113,6 +113,7 @@ def test_batched_pipeline_matches_core_offline(ros_ctx):
         ),
         5.0,
     )
+    ros_ctx.spin_for(0.6)  # two more diagnostics periods: every truth message is in
     s, r = offline()
     assert est.session.samples_in == len(s.t) == 3001
     assert est.session.samples_rejected == 0 and est.session.pairer.dropped == 0

@@ -128,6 +128,7 @@ class EstimationSession:
         self._recent_cap = 20000
         self._truth_wait: dict[int, float] = {}
         self.error_last: float | None = None
+        self._error_ns: int | None = None
         self.truth_seen = False
         self._err2_total = 0.0
         self._err_n_total = 0
@@ -174,7 +175,7 @@ class EstimationSession:
             if rns.shape[0] and rns[0] <= ns <= rns[-1]:
                 k = int(np.searchsorted(rns, ns))
                 if k < rns.shape[0] and rns[k] == ns:
-                    self._record_error(np.array([omega - rw[k]]))
+                    self._record_error(np.array([omega - rw[k]]), ns)
                     return
                 break
         if len(self._truth_wait) >= 10000:
@@ -298,11 +299,14 @@ class EstimationSession:
             vals = np.array([self._truth_wait.pop(int(key)) for key in keys[hit]])
             e = vals - w_acc[k[hit]]
             err[k[hit]] = e
-            self._record_error(e)
+            self._record_error(e, int(keys[hit].max()), float(e[np.argmax(keys[hit])]))
         return err
 
-    def _record_error(self, e: np.ndarray) -> None:
-        self.error_last = float(e[-1])
+    def _record_error(self, e: np.ndarray, newest_ns: int, newest: float | None = None) -> None:
+        # "error" reports the newest stamp matched, whatever the arrival order.
+        if self._error_ns is None or newest_ns >= self._error_ns:
+            self._error_ns = newest_ns
+            self.error_last = float(e[-1]) if newest is None else newest
         s = float(np.dot(e, e))
         self.window.err2_sum += s
         self.window.err_n += e.shape[0]
@@ -317,6 +321,7 @@ class EstimationSession:
         self._recent.clear()
         self._recent_len = 0
         self._truth_wait.clear()
+        self._error_ns = None
         self._err2_total = 0.0
         self._err_n_total = 0
         self.resets += 1

@@ -96,6 +96,7 @@ class Monitor:
         self.rclpy = rclpy
         self.node = rclpy.create_node("sensorless_demo_monitor")
         self.speed: deque = deque(maxlen=200000)
+        self.speed_ns: deque = deque(maxlen=10)
         self.truth: deque = deque(maxlen=200000)
         self.diag = ("", "")
         self._stamp = stamp_ns
@@ -114,7 +115,9 @@ class Monitor:
             self.executor.spin_once(timeout_sec=0.05)
 
     def _on_speed(self, msg):
-        self.speed.append((self._stamp(msg.header.stamp) / 1e9, msg.twist.twist.angular.z))
+        ns = self._stamp(msg.header.stamp)
+        self.speed.append((ns / 1e9, msg.twist.twist.angular.z))
+        self.speed_ns.append((ns, msg.twist.twist.angular.z))
 
     def _on_truth(self, msg):
         if msg.velocity:
@@ -289,8 +292,29 @@ def main(argv: list[str] | None = None) -> int:
         ]
         for m in methods:
             vargs += ["--method", m]
-        return speed_validate.main(vargs)
+        code = speed_validate.main(vargs)
+        if code == 0 and monitor.speed:
+            _compare_live_offline(bag, params, args.method, monitor.speed_ns[-1])
+        return code
     return 0
+
+
+def _compare_live_offline(bag: Path, params: Path, method: str | None, last) -> None:
+    """The live estimate at its last stamp against the offline run of the recorded samples."""
+    import numpy as np
+
+    from ..bag import read_samples
+    from . import speed_validate
+
+    motor, est, _ = speed_validate.load_settings(params)
+    samples = read_samples(bag)
+    _, estimates, _, _ = speed_validate.validate(samples, motor, est, [method or est.method])
+    w_off = next(iter(estimates.values()))
+    k = np.flatnonzero(samples.ns == last[0])
+    if k.shape[0]:
+        diff = last[1] - w_off[k[0]]
+        print(f"live estimator/speed at t = {last[0] / 1e9:.3f} s: {last[1]:.12f} rad/s; offline "
+              f"on the recorded samples: {w_off[k[0]]:.12f} rad/s (difference {diff:.1e})")
 
 
 def _has_recorder() -> bool:

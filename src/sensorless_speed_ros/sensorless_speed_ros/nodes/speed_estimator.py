@@ -7,9 +7,10 @@ publishes estimator/speed, optionally estimator/regression, and diagnostics
 at about 1 Hz. All the logic lives in
 :class:`sensorless_speed.session.EstimationSession`; this node moves messages.
 
-Completed pairs are processed in groups: at once when ``max_group`` are
-waiting, else every ``process_period`` seconds, so one estimator/speed
-message covers all samples of a group (stamp = newest sample).
+Per-sample input is processed on arrival together with whatever else is
+already queued (up to ``max_group`` messages): at low rates each pair gets its
+own estimator/speed message, under load one message covers a group (stamp =
+newest sample). A timer every ``process_period`` catches stragglers.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ DEFAULTS: dict[str, Any] = {
     "stale_timeout": 2.0,
     "pair_buffer": 1000,
     "qos_depth": 1000,
-    "process_period": 0.002,
+    "process_period": 0.02,
     "max_group": 256,
     "reset_jump": 0.5,
     "residual_warn": 0.05,
@@ -91,8 +92,10 @@ class SpeedEstimatorNode(SuiteNode):
         self.pub_speed = self.create_publisher(TwistWithCovarianceStamped, cv.TOPIC_SPEED, qos)
         self.pub_reg = self.create_publisher(Float64MultiArray, cv.TOPIC_REGRESSION, qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, 10)
-        self.create_subscription(Vector3Stamped, cv.TOPIC_CURRENT, self._on_current, qos)
-        self.create_subscription(Vector3Stamped, cv.TOPIC_VOLTAGE, self._on_voltage, qos)
+        self._sub_i = self.create_subscription(Vector3Stamped, cv.TOPIC_CURRENT,
+                                               self._on_current, qos)
+        self._sub_v = self.create_subscription(Vector3Stamped, cv.TOPIC_VOLTAGE,
+                                               self._on_voltage, qos)
         self.create_subscription(Float64MultiArray, cv.TOPIC_SAMPLES, self._on_batch, qos)
         self.create_subscription(JointState, cv.TOPIC_TRUTH, self._on_truth, qos)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -135,17 +138,40 @@ class SpeedEstimatorNode(SuiteNode):
 
     def _on_current(self, msg: Vector3Stamped) -> None:
         self._half("i", msg)
+        self._drain()
 
     def _on_voltage(self, msg: Vector3Stamped) -> None:
         self._half("v", msg)
+        self._drain()
 
     def _half(self, stream: str, msg: Vector3Stamped) -> None:
-        self._last_input = time.monotonic()
         ns = cv.stamp_ns(msg.header.stamp)
-        if self.session.add_half(stream, ns, msg.vector.x, msg.vector.y) and (
-            len(self.session.pending) >= self.cfg["max_group"]
-        ):
-            self._flush()
+        self.session.add_half(stream, ns, msg.vector.x, msg.vector.y)
+
+    def _drain(self) -> None:
+        """Take the messages already waiting, then estimate once for all completed pairs.
+
+        One executor wake-up per message costs more than the estimate itself;
+        taking the queue directly lets a busy node process large groups (its
+        throughput), while at low rates every pair is processed on arrival
+        (its latency).
+        """
+        self._last_input = time.monotonic()
+        budget = self.cfg["max_group"]
+        while budget > 0:
+            got = 0
+            for stream, sub in (("i", self._sub_i), ("v", self._sub_v)):
+                with sub.handle:
+                    for _ in range(min(budget, 64)):
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                        if taken is None:
+                            break
+                        self._half(stream, taken[0])
+                        got += 1
+            budget -= got
+            if got == 0:
+                break
+        self._flush()
 
     def _on_batch(self, msg: Float64MultiArray) -> None:
         self._last_input = time.monotonic()

@@ -1,0 +1,39 @@
+"""speed_validate on each shipped bag reproduces bags/results.json (the README table)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from helpers import ROOT
+from sensorless_speed.estimators import ESTIMATORS
+from sensorless_speed_ros.bag import read_samples
+from sensorless_speed_ros.cli.speed_validate import load_settings, validate
+
+RESULTS = json.loads((ROOT / "bags" / "results.json").read_text())
+
+
+@pytest.mark.parametrize("name", sorted(RESULTS))
+def test_shipped_bag_reproduces_results(name):
+    bag = ROOT / "bags" / name
+    motor, params, changes = load_settings(ROOT / "config" / f"{name}.yaml")
+    rows, *_ = validate(read_samples(bag), motor, params, list(ESTIMATORS), changes)
+    expected = {r["method"]: r for r in RESULTS[name]}
+    for row in rows:
+        exp = expected[row["method"]]
+        for key, value in exp.items():
+            if isinstance(value, float):
+                assert row[key] == pytest.approx(value, rel=1e-9, abs=1e-12), (name, key)
+            else:
+                assert row[key] == value, (name, key)
+
+
+def test_readme_shows_the_shipped_results():
+    readme = (ROOT / "README.md").read_text()
+    for line in (ROOT / "bags" / "results.md").read_text().splitlines():
+        assert line in readme
+
+
+def test_bags_fit_the_repository():
+    size = sum(f.stat().st_size for f in (ROOT / "bags").rglob("*") if f.is_file())
+    assert size < 20 * 2**20
