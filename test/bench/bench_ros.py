@@ -30,13 +30,23 @@ BATCH_RATES = [100_000, 200_000, 400_000, 800_000]
 
 
 def _env() -> dict:
-    return dict(os.environ, ROS_DOMAIN_ID=os.environ.get("ROS_DOMAIN_ID", "43"),
-                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    return dict(
+        os.environ,
+        ROS_DOMAIN_ID=os.environ.get("ROS_DOMAIN_ID", "43"),
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        PYTHONUNBUFFERED="1",
+    )
 
 
 def _start(args: list[str]) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, *args], env=_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, *args],
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
 
 
 def _finish(p: subprocess.Popen, timeout: float = 30.0) -> str:
@@ -94,16 +104,20 @@ def ceiling(fn, rates) -> tuple[int, list[tuple[int, int, int]]]:
 def latency(rate: int = 1000, seconds: float = 10.0) -> tuple[float, float, int]:
     import rclpy
     from geometry_msgs.msg import TwistWithCovarianceStamped
-    from sensorless_speed_ros import convert as cv
     from sensorless_speed_ros.nodes.common import data_qos
+
+    from sensorless_speed_ros import convert as cv
 
     est = _start(["-m", "sensorless_speed_ros.nodes.speed_estimator", "--ros-args"])
     rclpy.init(domain_id=int(_env()["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("bench_latency")
     lat: list[float] = []
     node.create_subscription(
-        TwistWithCovarianceStamped, cv.TOPIC_SPEED,
-        lambda m: lat.append((time.time_ns() - cv.stamp_ns(m.header.stamp)) / 1e6), data_qos(1000))
+        TwistWithCovarianceStamped,
+        cv.TOPIC_SPEED,
+        lambda m: lat.append((time.time_ns() - cv.stamp_ns(m.header.stamp)) / 1e6),
+        data_qos(1000),
+    )
     time.sleep(1.0)
     pub = _start([str(HERE / "ros_pub.py"), "pairs", str(rate), str(seconds), "--wall-stamps"])
     while pub.poll() is None:
@@ -115,7 +129,7 @@ def latency(rate: int = 1000, seconds: float = 10.0) -> tuple[float, float, int]
     node.destroy_node()
     rclpy.shutdown()
     _stop(est)
-    a = np.array(lat[len(lat) // 10:])  # skip the start-up
+    a = np.array(lat[len(lat) // 10 :])  # skip the start-up
     return float(np.percentile(a, 50)), float(np.percentile(a, 99)), a.shape[0]
 
 
@@ -132,21 +146,28 @@ def main() -> list[str]:
     bat, bat_log = ceiling(estimator_batches, BATCH_RATES)
     p50, p99, n = latency()
     lines = [
-        "### ROS: subscription ceiling, estimator throughput and latency (one run)", "",
+        "### ROS: subscription ceiling, estimator throughput and latency (one run)",
+        "",
         f"Each rate runs {SECONDS:g} s; zero loss = every sent sample counted by the receiver.",
-        "", "| receiver | input | highest zero-loss rate tried | next rate: received/sent |",
+        "",
+        "| receiver | input | highest zero-loss rate tried | next rate: received/sent |",
         "|---|---|---|---|",
     ]
-    for name, best, log, unit in (("raw rclpy subscriber", raw, raw_log, "pairs/s"),
-                                  ("speed_estimator", est, est_log, "pairs/s"),
-                                  ("speed_estimator", bat, bat_log, "samples/s")):
+    for name, best, log, unit in (
+        ("raw rclpy subscriber", raw, raw_log, "pairs/s"),
+        ("speed_estimator", est, est_log, "pairs/s"),
+        ("speed_estimator", bat, bat_log, "samples/s"),
+    ):
         nxt = next((f"{g}/{s}" for r, s, g in log if g != s), "none lost up to the last rate")
         kind = "per-sample pairs" if unit == "pairs/s" else "batches of 1000"
         lines.append(f"| {name} | {kind} | {best} {unit} | {nxt} |")
     ratio = est / raw if raw else float("nan")
-    lines += ["", f"speed_estimator / raw ceiling (pairs): {ratio:.0%}.",
-              f"Latency at 1 kHz per-sample input, stamp to estimator/speed arrival "
-              f"({n} messages): p50 {p50:.2f} ms, p99 {p99:.2f} ms."]
+    lines += [
+        "",
+        f"speed_estimator / raw ceiling (pairs): {ratio:.0%}.",
+        f"Latency at 1 kHz per-sample input, stamp to estimator/speed arrival "
+        f"({n} messages): p50 {p50:.2f} ms, p99 {p99:.2f} ms.",
+    ]
     return lines
 
 

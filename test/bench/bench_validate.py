@@ -15,9 +15,10 @@ from rclpy.serialization import serialize_message
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams
 from sensorless_speed.scenarios import paper_step
 from sensorless_speed.simulate import simulate
+from sensorless_speed_ros.cli.speed_validate import validate
+
 from sensorless_speed_ros import bag as bg
 from sensorless_speed_ros import convert as cv
-from sensorless_speed_ros.cli.speed_validate import validate
 
 
 def write_bag(path: Path, s, batch: int) -> None:
@@ -37,16 +38,22 @@ def write_bag(path: Path, s, batch: int) -> None:
             sl = slice(a, a + batch)
             w.write(cb, ns[a], serialize_message(cv.samples_msg(s.t[sl], s.i_ab[sl], s.v_ab[sl])))
     for k in range(0, len(ns), 10):
-        w.write(truth, ns[k], serialize_message(cv.joint_state_msg(ns[k], s.theta[k], s.omega[k],
-                                                                   s.tau_e[k])))
+        w.write(
+            truth,
+            ns[k],
+            serialize_message(cv.joint_state_msg(ns[k], s.theta[k], s.omega[k], s.tau_e[k])),
+        )
     w.close()
 
 
 def main() -> list[str]:
     s = simulate(paper_step(), MotorParams(), DriveParams(), sample_rate=1000.0)
-    lines = ["### speed_validate: 260 s paper_step at 1 kHz (best of 3, one run)", "",
-             "| bag layout | messages | read bag [s] | estimate paper + frequency [s] | "
-             "read share |", "|---|---|---|---|---|"]
+    lines = [
+        "### speed_validate: 260 s paper_step at 1 kHz (best of 3, one run)",
+        "",
+        "| bag layout | messages | read bag [s] | estimate paper + frequency [s] | read share |",
+        "|---|---|---|---|---|",
+    ]
     with tempfile.TemporaryDirectory() as d:
         for batch, label in ((1, "per-sample pairs"), (100, "batches of 100")):
             path = Path(d) / f"b{batch}"
@@ -60,8 +67,9 @@ def main() -> list[str]:
                 validate(samples, MotorParams(), EstimatorParams(), ["paper", "frequency"])
                 est_t.append(time.perf_counter() - t0)
             r, e = min(read_t), min(est_t)
-            lines.append(f"| {label} | {samples.messages} | {r:.2f} | {e:.2f} | "
-                         f"{r / (r + e):.0%} |")
+            lines.append(
+                f"| {label} | {samples.messages} | {r:.2f} | {e:.2f} | {r / (r + e):.0%} |"
+            )
     return lines
 
 

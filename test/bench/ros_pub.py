@@ -15,11 +15,12 @@ import time
 
 import numpy as np
 import rclpy
+from geometry_msgs.msg import Vector3Stamped
 from rclpy.duration import Duration
-from sensorless_speed_ros import convert as cv
 from sensorless_speed_ros.nodes.common import data_qos
 from std_msgs.msg import Float64MultiArray
-from geometry_msgs.msg import Vector3Stamped
+
+from sensorless_speed_ros import convert as cv
 
 
 def main() -> int:
@@ -28,8 +29,10 @@ def main() -> int:
     node = rclpy.create_node("bench_pub")
     q = data_qos(1000)
     if mode == "pairs":
-        pubs = [node.create_publisher(Vector3Stamped, cv.TOPIC_CURRENT, q),
-                node.create_publisher(Vector3Stamped, cv.TOPIC_VOLTAGE, q)]
+        pubs = [
+            node.create_publisher(Vector3Stamped, cv.TOPIC_CURRENT, q),
+            node.create_publisher(Vector3Stamped, cv.TOPIC_VOLTAGE, q),
+        ]
     else:
         pubs = [node.create_publisher(Float64MultiArray, cv.TOPIC_SAMPLES, q)]
     end = time.monotonic() + 20
@@ -47,10 +50,10 @@ def main() -> int:
             wait = due - time.monotonic()
             if wait > 0:  # sleep, not spin: the machine has two cores to share
                 time.sleep(wait)
-            ns = (time.time_ns() if wall else origin + round(k * 1e9 / rate))
+            ns = time.time_ns() if wall else origin + round(k * 1e9 / rate)
             a = 0.06 * k
             pubs[0].publish(cv.vector3_stamped(ns, 90 * math.cos(a), 90 * math.sin(a)))
-            pubs[1].publish(cv.vector3_stamped(ns, 60 * math.cos(a + .3), 60 * math.sin(a + .3)))
+            pubs[1].publish(cv.vector3_stamped(ns, 60 * math.cos(a + 0.3), 60 * math.sin(a + 0.3)))
             sent += 1
     else:
         batch = int(sys.argv[4])
@@ -63,7 +66,7 @@ def main() -> int:
             t = k / rate
             a = 0.06 * k
             i = np.column_stack((90 * np.cos(a), 90 * np.sin(a)))
-            v = np.column_stack((60 * np.cos(a + .3), 60 * np.sin(a + .3)))
+            v = np.column_stack((60 * np.cos(a + 0.3), 60 * np.sin(a + 0.3)))
             pubs[0].publish(cv.samples_msg(t, i, v))
             sent += batch
     elapsed = time.monotonic() - t0

@@ -12,8 +12,9 @@ import time
 import rclpy
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.executors import SingleThreadedExecutor
-from sensorless_speed_ros import convert as cv
 from sensorless_speed_ros.nodes.common import data_qos
+
+from sensorless_speed_ros import convert as cv
 
 
 def main() -> int:
@@ -26,6 +27,7 @@ def main() -> int:
         def f(msg):
             seen[key].add(cv.stamp_ns(msg.header.stamp))
             last[0] = time.monotonic()
+
         return f
 
     node.create_subscription(Vector3Stamped, cv.TOPIC_CURRENT, cb("i"), data_qos(1000))

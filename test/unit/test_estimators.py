@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from conftest import aligned_signals
 from reference_loops import frequency_loop, paper_loop
 from sensorless_speed.estimators import estimate, make_estimator
 from sensorless_speed.params import EstimatorParams, MotorParams
 from sensorless_speed.recurrence import linear_recurrence
+from synthetic import aligned_signals
 
 
 def _closed_form_paper(i_ab, v_ab, m):
