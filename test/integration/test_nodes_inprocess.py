@@ -125,9 +125,13 @@ def test_batched_pipeline_matches_core_offline(ros_ctx):
     assert var >= 0
     # The paper's bias at 66 rad/s: about 25.69 against 22.
     assert 25.0 < w_hat < 26.5
-    _level, _text, values = probe.diag[-1]
-    assert REQUIRED_KEYS <= set(values)
-    assert float(values["error"]) == pytest.approx(s.omega[-1] - r.omega_hat[-1], abs=1e-6)
+    # Diagnostics report the error at the newest stamp against the truth (the
+    # MultiThreadedExecutor may deliver an older diagnostics message last).
+    expected_error = s.omega[-1] - r.omega_hat[-1]
+    assert ros_ctx.spin_until(
+        lambda: abs(float(probe.diag[-1][2]["error"]) - expected_error) < 1e-6, 5.0
+    ), probe.diag[-1]
+    assert REQUIRED_KEYS <= set(probe.diag[-1][2])
 
 
 def test_per_sample_pairs_match_batches(ros_single):
