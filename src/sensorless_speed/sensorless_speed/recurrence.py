@@ -7,10 +7,10 @@ Every discrete-time law in this package (the gradient laws (34), the filter
 
 with 0 <= a[k] <= 1. A Python loop over k is the obvious implementation and
 the slow one. :func:`linear_recurrence` evaluates it as a blocked scan: a
-short loop over the positions inside blocks of about sqrt(n) samples,
-vectorised across all blocks, then the same recurrence, recursively, over the
-block carries, then one vectorised correction. The work is O(n) numpy
-operations, the Python overhead O(sqrt(n)), and the result matches the
+short loop over the 8 positions inside blocks of 8 samples, vectorised
+across all blocks, then the same recurrence, recursively, over the block
+carries, then one vectorised correction. The work is O(n) numpy
+operations, the Python overhead O(log n), and the result matches the
 sequential loop to rounding (both are sums of the same non-negative-weighted
 terms; no quantity grows, since |a| <= 1).
 """
@@ -19,7 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-_MIN_BLOCK = 16
+_BLOCK = 8
+_SEQUENTIAL_BELOW = 64
 
 
 def linear_recurrence(a: np.ndarray, b: np.ndarray, x0: complex | float = 0.0) -> np.ndarray:
@@ -43,28 +44,26 @@ def linear_recurrence(a: np.ndarray, b: np.ndarray, x0: complex | float = 0.0) -
     b = np.asarray(b)
     dtype = np.result_type(b.dtype, np.asarray(x0).dtype, np.float64)
     n = a.shape[0]
-    if n <= 4 * _MIN_BLOCK:
+    if n < _SEQUENTIAL_BELOW:
         return _sequential(a, b.astype(dtype, copy=False), x0)
-    block = max(_MIN_BLOCK, int(np.sqrt(n)))
-    m = -(-n // block)
-    pad = m * block - n
-    # Blocks are columns, so that one position of every block is contiguous.
-    # Padding with the identity step (a = 1, b = 0) makes the blocks whole.
-    A = np.concatenate((a, np.ones(pad))).reshape(m, block).T.copy()
-    B = np.concatenate((b.astype(dtype, copy=False), np.zeros(pad, dtype)))
-    B = B.reshape(m, block).T.copy()
-    # Local scan inside each block from zero state (in place in B), and P,
-    # the product of a since the block start (in place in A).
-    for c in range(1, block):
-        B[c] += A[c] * B[c - 1]
-        A[c] *= A[c - 1]
-    # Carries: the state at the end of each block, a recurrence of length m.
-    ends = linear_recurrence(A[-1], B[-1], x0)
+    m = -(-n // _BLOCK)
+    pad = m * _BLOCK - n
+    # Rows are blocks of _BLOCK consecutive samples; padding with the identity
+    # step (a = 1, b = 0) makes the last block whole.
+    A = np.concatenate((a, np.ones(pad))).reshape(m, _BLOCK)
+    B = np.concatenate((b.astype(dtype, copy=False), np.zeros(pad, dtype))).reshape(m, _BLOCK)
+    # Local scan inside every block at once, from zero state (in place in B),
+    # and the product of a since the block start (in place in A).
+    for c in range(1, _BLOCK):
+        B[:, c] += A[:, c] * B[:, c - 1]
+        A[:, c] *= A[:, c - 1]
+    # Carries: the state at the end of each block, the same recurrence m long.
+    ends = linear_recurrence(A[:, -1], B[:, -1], x0)
     starts = np.empty(m, dtype=dtype)
     starts[0] = x0
     starts[1:] = ends[:-1]
-    B += A * starts
-    return B.T.reshape(-1)[:n]
+    B += A * starts[:, None]
+    return B.reshape(-1)[:n]
 
 
 def _sequential(a: np.ndarray, b: np.ndarray, x0: complex | float) -> np.ndarray:

@@ -309,14 +309,21 @@ class SpeedEstimator(ABC):
         omega = linear_recurrence(1.0 - one_minus_decay, one_minus_decay * target, self.omega_hat)
         # Running variance of target around omega_hat, exponentially weighted
         # over excited samples with time constant variance_tau; only its final
-        # value is kept (the weights exp(-time after sample j) never overflow).
+        # value is kept. Weight of sample j: (1 - exp(-dt_j/tau)) exp(-(time
+        # after j)/tau), never overflowing.
         if excited.any():
-            age = np.where(excited, dt, 0.0) / p.variance_tau
-            np.cumsum(age[::-1], out=age[::-1])  # time after sample j, j included
-            w_new = -np.expm1(-np.where(excited, dt, 0.0) / p.variance_tau)
-            after = age - np.where(excited, dt, 0.0) / p.variance_tau
-            e2 = np.where(excited, (target - omega) ** 2, 0.0)
-            self.variance = float(
-                self.variance * np.exp(-age[0]) + np.sum(w_new * np.exp(-after) * e2)
-            )
+            x = dt / p.variance_tau
+            if not excited.all():
+                x = np.where(excited, x, 0.0)
+            after = np.cumsum(x[::-1])[::-1]  # time from j-1 to the end, j included
+            total = float(after[0])
+            after -= x  # time after sample j
+            np.negative(after, out=after)
+            np.exp(after, out=after)
+            after *= -np.expm1(-x)
+            e = target - omega
+            e *= e
+            if not excited.all():
+                e[~excited] = 0.0
+            self.variance = float(self.variance * np.exp(-total) + np.dot(after, e))
         return omega, excited

@@ -313,8 +313,10 @@ def _compare_live_offline(bag: Path, params: Path, method: str | None, last) -> 
     k = np.flatnonzero(samples.ns == last[0])
     if k.shape[0]:
         diff = last[1] - w_off[k[0]]
-        print(f"live estimator/speed at t = {last[0] / 1e9:.3f} s: {last[1]:.12f} rad/s; offline "
-              f"on the recorded samples: {w_off[k[0]]:.12f} rad/s (difference {diff:.1e})")
+        print(
+            f"live estimator/speed at t = {last[0] / 1e9:.3f} s: {last[1]:.12f} rad/s; offline "
+            f"on the recorded samples: {w_off[k[0]]:.12f} rad/s (difference {diff:.1e})"
+        )
 
 
 def _has_recorder() -> bool:

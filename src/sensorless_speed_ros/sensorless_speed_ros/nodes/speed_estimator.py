@@ -92,10 +92,12 @@ class SpeedEstimatorNode(SuiteNode):
         self.pub_speed = self.create_publisher(TwistWithCovarianceStamped, cv.TOPIC_SPEED, qos)
         self.pub_reg = self.create_publisher(Float64MultiArray, cv.TOPIC_REGRESSION, qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, 10)
-        self._sub_i = self.create_subscription(Vector3Stamped, cv.TOPIC_CURRENT,
-                                               self._on_current, qos)
-        self._sub_v = self.create_subscription(Vector3Stamped, cv.TOPIC_VOLTAGE,
-                                               self._on_voltage, qos)
+        self._sub_i = self.create_subscription(
+            Vector3Stamped, cv.TOPIC_CURRENT, self._on_current, qos
+        )
+        self._sub_v = self.create_subscription(
+            Vector3Stamped, cv.TOPIC_VOLTAGE, self._on_voltage, qos
+        )
         self.create_subscription(Float64MultiArray, cv.TOPIC_SAMPLES, self._on_batch, qos)
         self.create_subscription(JointState, cv.TOPIC_TRUTH, self._on_truth, qos)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
