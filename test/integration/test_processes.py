@@ -170,3 +170,27 @@ def test_estimator_keeps_running_while_sim_restarts(procs, domain):
         ctx.close()
     assert est.alive()
     assert np.isfinite([w for _, w, _ in probe.speed]).all()
+
+
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        ("- a\n- b\n", "must be a mapping"),
+        ("speed_estimator:\n  ros__parameters:\n    motor: {L: [}\n", "not valid YAML"),
+        ("speed_estimator:\n  ros__parameters:\n    motor: {Lq: 1.0}\n", "motor.Lq"),
+        ("speed_estimator:\n  ros__parameters:\n    motor: {L: fast}\n", "motor.L"),
+        ("speed_estimator:\n  ros__parameters:\n    estimator: {gain: [1, 2]}\n", "estimator.gain"),
+        ("speed_estimator:\n  params: {}\n", "ros__parameters"),
+        ("other_node:\n  ros__parameters:\n    x: 1\n", "no section"),
+    ],
+)
+def test_bad_params_file_exits_2_with_one_line(procs, tmp_path, text, fragment):
+    f = tmp_path / "bad.yaml"
+    f.write_text(text)
+    p = procs.run(
+        [str(INSTALL_LIB / "speed_estimator"), "--ros-args", "--params-file", str(f)],
+        "speed_estimator",
+    )
+    assert p.wait(20) == 2
+    lines = [ln for ln in p.output().splitlines() if ln.strip()]
+    assert len(lines) == 1 and fragment in lines[0] and "Traceback" not in p.output(), lines

@@ -40,8 +40,8 @@ def load_params_file(path: str | Path, node: str | None = None) -> dict[str, Any
     if not isinstance(data, dict):
         raise ParameterError(f"params file {path} must be a mapping of node names")
     merged: dict[str, Any] = {}
-    names = [k for k in data if node is None or k in ("/**", node, "/" + node)]
-    names.sort(key=lambda k: k != "/**")
+    names = [k for k in data if node is None or _matches(str(k), node)]
+    names.sort(key=lambda k: "*" not in str(k))
     for name in names:
         section = data[name]
         if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
@@ -52,6 +52,11 @@ def load_params_file(path: str | Path, node: str | None = None) -> dict[str, Any
     if node is not None and not names:
         raise ParameterError(f"params file {path} has no section for node {node!r}")
     return merged
+
+
+def _matches(key: str, node: str) -> bool:
+    # "/**", wildcards, "node", "/node" and "/ns/node" all address the node.
+    return "*" in key or key.rstrip("/").split("/")[-1] == node
 
 
 def _deep_merge(into: dict[str, Any], new: dict[str, Any]) -> None:

@@ -15,7 +15,11 @@ Counters (cumulative since start):
 - ``samples_unpaired``: half-samples dropped from the pairing buffer without a
   partner; ``samples_pending`` wait in it;
 - ``batches_malformed``: batch messages refused whole (counted by the caller);
-- ``resets``: estimator resets after a stamp jump backwards.
+- ``resets``: estimator resets after a stamp jump backwards;
+- ``samples_missing``: samples that never arrived, estimated from gaps in the
+  accepted stamps (a step longer than 1.5 nominal sample periods, the nominal
+  period being the median of the recent steps); transport losses are
+  invisible otherwise.
 """
 
 from __future__ import annotations
@@ -72,6 +76,7 @@ class Window:
     resets: int = 0
     malformed: int = 0
     unpaired: int = 0
+    missing: int = 0
 
 
 @dataclass
@@ -120,6 +125,10 @@ class EstimationSession:
         self.samples_rejected = 0
         self.batches_malformed = 0
         self.resets = 0
+        self.samples_missing = 0
+        self._steps: deque[int] = deque(maxlen=256)
+        self._dt_nominal: float | None = None
+        self._groups = 0
         self.window = Window()
         self.last_event = ""
         # Recent estimates for truth matching: deque of (ns array, omega_hat array).
@@ -286,6 +295,23 @@ class EstimationSession:
             error=error,
         )
 
+    def _count_gaps(self, acc_ns: np.ndarray) -> None:
+        steps = np.diff(acc_ns) if self.last_ns is None else np.diff(acc_ns, prepend=self.last_ns)
+        if steps.shape[0] == 0:
+            return
+        self._steps.extend(steps[-256:].tolist())
+        self._groups += 1
+        if self._dt_nominal is None or self._groups % 16 == 0 or steps.shape[0] >= 64:
+            if len(self._steps) >= 8:
+                self._dt_nominal = float(np.median(np.fromiter(self._steps, dtype=np.int64)))
+        nom = self._dt_nominal
+        if nom and nom > 0:
+            big = steps[steps > 1.5 * nom]
+            if big.shape[0]:
+                n = int(np.sum(np.rint(big / nom) - 1))
+                self.samples_missing += n
+                self.window.missing += n
+
     def _match_truth(self, acc_ns: np.ndarray, w_acc: np.ndarray) -> np.ndarray:
         """Errors for waiting truths that these estimates complete (NaN elsewhere)."""
         err = np.full(acc_ns.shape[0], np.nan)
@@ -318,6 +344,8 @@ class EstimationSession:
         self.estimator.reset()
         self.epoch.reset()
         self.last_ns = None
+        self._steps.clear()
+        self._dt_nominal = None
         self._recent.clear()
         self._recent_len = 0
         self._truth_wait.clear()
@@ -365,6 +393,7 @@ class EstimationSession:
             "samples_unpaired": self.pairer.dropped,
             "samples_pending": self.pairer.pending,
             "samples_unexcited": est.counters.unexcited,
+            "samples_missing": self.samples_missing,
             "batches_malformed": self.batches_malformed,
             "resets": self.resets,
             "input_rate_hz": w.samples / period_s if period_s > 0 else 0.0,
@@ -411,6 +440,8 @@ class EstimationSession:
             problems.append(f"{w.malformed} malformed batches")
         if unpaired:
             problems.append(f"{unpaired} unpaired samples")
+        if w.missing:
+            problems.append(f"{w.missing} samples missing (gaps in the stamps)")
         if w.used and (w.excited < 0.5 * w.used or phi_rms**2 < excitation_warn):
             problems.append("low excitation (current near zero): estimate held")
         elif rel_res > residual_warn:

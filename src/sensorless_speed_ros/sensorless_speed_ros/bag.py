@@ -312,3 +312,68 @@ def _vectors(raws: list) -> tuple[np.ndarray, np.ndarray]:
         ns[idx] = sec * 1_000_000_000 + nsec
         xy[idx] = buf[:, off : off + 16].copy().view("<f8")
     return ns, xy
+
+
+def checkpoint(writer: Writer) -> bool:
+    """Make what was written so far survive a crash (SIGKILL, power loss).
+
+    sqlite3 storage: commit the open transaction and write metadata.yaml for
+    the messages so far (atomically, by rename), as rosbag2 would at close.
+    Returns False for mcap storage, whose index only exists after close.
+    """
+    from io import StringIO
+
+    from rosbags.interfaces import ConnectionExtRosbag2
+    from rosbags.rosbag2.metadata import dump_qos_v9
+    from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
+    from ruamel.yaml import YAML
+
+    storage = writer.storage
+    if not isinstance(storage, Sqlite3Writer):
+        return False
+    storage.conn.commit()
+    count = sum(writer.counts.values())
+    start = writer.min_timestamp if count else 0
+    duration = max(0, writer.max_timestamp - writer.min_timestamp) if count else 0
+    info = {
+        "version": writer.version,
+        "storage_identifier": "sqlite3",
+        "relative_file_paths": [storage.path.name],
+        "duration": {"nanoseconds": duration},
+        "starting_time": {"nanoseconds_since_epoch": start},
+        "message_count": count,
+        "topics_with_message_count": [
+            {
+                "topic_metadata": {
+                    "name": c.topic,
+                    "type": c.msgtype,
+                    "serialization_format": c.ext.serialization_format,
+                    "offered_qos_profiles": dump_qos_v9(c.ext.offered_qos_profiles),
+                    "type_description_hash": c.digest,
+                },
+                "message_count": writer.counts[c.id],
+            }
+            for c in writer.connections
+            if isinstance(c.ext, ConnectionExtRosbag2)
+        ],
+        "compression_format": "",
+        "compression_mode": "",
+        "files": [
+            {
+                "path": storage.path.name,
+                "starting_time": {"nanoseconds_since_epoch": start},
+                "duration": {"nanoseconds": duration},
+                "message_count": count,
+            }
+        ],
+        "custom_data": None,
+        "ros_distro": "rosbags",
+    }
+    yaml = YAML(typ="safe")
+    yaml.default_flow_style = False
+    text = StringIO()
+    yaml.dump({"rosbag2_bagfile_information": info}, text)
+    tmp = writer.metapath.with_suffix(".yaml.tmp")
+    tmp.write_text(text.getvalue(), "utf8")
+    tmp.replace(writer.metapath)
+    return True

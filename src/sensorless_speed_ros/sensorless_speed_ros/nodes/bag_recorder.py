@@ -6,6 +6,11 @@ its time), so that recording the same seeded scenario twice gives identical
 bags. On SIGINT/SIGTERM, at the end of the input (``stop_after_idle``), or when
 the node is destroyed, the bag is flushed and closed with its metadata.yaml.
 An existing bag is never overwritten unless ``overwrite`` is true.
+
+Crash safety (SIGKILL, power loss): with ``storage: sqlite3`` the recorder
+commits and rewrites metadata.yaml every ``checkpoint_period`` seconds, so a
+killed recording loses at most that much; an mcap bag has its index written
+only at close and is unreadable after a SIGKILL.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ DEFAULTS: dict[str, Any] = {
     "compress": False,
     "qos_depth": 1000,
     "stop_after_idle": 0.0,
+    "checkpoint_period": 1.0,
 }
 
 _CLOCK = struct.Struct("<iI")
@@ -116,6 +122,12 @@ class BagRecorderNode(SuiteNode):
             )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._diagnostics, clock=steady)
+        period = tree.get("checkpoint_period")
+        if isinstance(period, bool) or not isinstance(period, (int, float)) or period < 0:
+            raise ParameterError(f"checkpoint_period must be >= 0 [s], got {period!r}")
+        if storage == "sqlite3" and period > 0:
+            bg.checkpoint(self.writer)
+            self.create_timer(float(period), lambda: bg.checkpoint(self.writer), clock=steady)
         self.pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, 10)
         self.get_logger().info(f"recording {len(topics)} topics into {self.path} ({storage})")
 

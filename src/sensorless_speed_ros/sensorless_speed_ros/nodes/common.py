@@ -11,10 +11,11 @@ from typing import Any
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensorless_speed.config import unflatten
+from sensorless_speed.config import load_params_file, unflatten
 from sensorless_speed.params import ParameterError
 
 #: Parameters every node accepts besides its own.
@@ -101,13 +102,33 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def check_params_files(argv: list[str], node_name: str) -> None:
+    """Read every ``--params-file`` safely first, so a bad file gives one clear line.
+
+    rcl's own parser would otherwise fail inside rclpy.init with a traceback.
+    """
+    for k, arg in enumerate(argv):
+        if arg == "--params-file" and k + 1 < len(argv):
+            load_params_file(argv[k + 1], node_name)
+
+
 def run(make_node: Callable[[], Node], prog: str, args: list[str] | None = None) -> int:
     """Init rclpy, build the node, spin until it is done or signalled; exit code.
 
-    An invalid parameter ends the process with exit code 2 and one line on
-    stderr. SIGINT and SIGTERM stop the node cleanly (exit code 0).
+    An invalid parameter or params file ends the process with exit code 2 and
+    one line on stderr. SIGINT and SIGTERM stop the node cleanly (exit code 0).
     """
-    rclpy.init(args=args if args is not None else sys.argv)
+    argv = list(args if args is not None else sys.argv)
+    try:
+        check_params_files(argv, prog)
+        rclpy.init(args=argv)
+    except ParameterError as exc:
+        print(f"{prog}: invalid parameter: {exc}", file=sys.stderr, flush=True)
+        return 2
+    except RCLError as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"{prog}: invalid arguments: {first}", file=sys.stderr, flush=True)
+        return 2
     node = None
     stop = threading.Event()
 

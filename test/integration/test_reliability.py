@@ -1,0 +1,169 @@
+"""Faults with real processes (torn down by PID): kills, restarts, bursts, loops."""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+
+import numpy as np
+from helpers import RosContext
+from sensorless_speed_ros.cli import speed_validate
+from test_nodes_inprocess import Injector, Probe, _good
+
+from sensorless_speed_ros import bag as bg
+
+SIM_BATCH = [
+    "-p",
+    "scenario.name:=paper_step",
+    "-p",
+    "scenario.duration:=0.0",
+    "-p",
+    "batch_size:=50",
+    "-p",
+    "real_time_factor:=2.0",
+]
+
+
+def _rss_kib(pid: int) -> int:
+    for line in open(f"/proc/{pid}/status"):
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    return 0
+
+
+def test_estimator_killed_and_restarted_recorder_keeps_recording(procs, domain, tmp_path):
+    bag = tmp_path / "bag"
+    rec = procs.start(
+        "sensorless_speed_ros.nodes.bag_recorder",
+        ["-p", f"output:={bag}", "-p", "topics:=[motor/samples_ab, estimator/speed]"],
+    )
+    est = procs.start("sensorless_speed_ros.nodes.speed_estimator", [], name="est1")
+    ctx = RosContext(domain)
+    try:
+        probe = Probe(ctx)
+        sim = procs.start(
+            "sensorless_speed_ros.nodes.motor_sim", [*SIM_BATCH, "-p", "wait_for_subscribers:=2"]
+        )
+        assert ctx.spin_until(lambda: probe.speed and probe.speed[-1][0] > 2e9, 30.0)
+        est.signal(signal.SIGKILL)
+        est.wait(5)
+        killed_at = probe.speed[-1][0]
+        procs.start("sensorless_speed_ros.nodes.speed_estimator", [], name="est2")
+        # The new estimator resumes from the next samples and converges again.
+        assert ctx.spin_until(
+            lambda: (
+                probe.speed[-1][0] > killed_at + 3e9 and abs(probe.speed[-1][1] - 23.976) < 0.01
+            ),
+            40.0,
+        )
+    finally:
+        ctx.close()
+    sim.stop()
+    assert rec.stop() == 0
+    s = bg.read_samples(bag)
+    # No gap in what the recorder wrote, across the estimator's restart.
+    steps = np.diff(s.ns)
+    assert s.ns.shape[0] > 5000 and steps.min() == steps.max() == 1_000_000
+
+
+def test_recorder_sigkill_sqlite3_bag_is_readable(procs, tmp_path, capsys):
+    bag = tmp_path / "killed"
+    rec = procs.start(
+        "sensorless_speed_ros.nodes.bag_recorder",
+        ["-p", f"output:={bag}", "-p", "storage:=sqlite3", "-p", "checkpoint_period:=0.5"],
+    )
+    sim = procs.start(
+        "sensorless_speed_ros.nodes.motor_sim", [*SIM_BATCH, "-p", "wait_for_subscribers:=1"]
+    )
+    time.sleep(5.0)
+    rec.signal(signal.SIGKILL)
+    rec.wait(5)
+    sim.stop()
+    s = bg.read_samples(bag)
+    # 2x real time for about 4 s after discovery; at most 0.5 s (1000 samples) lost.
+    assert s.ns.shape[0] > 4000
+    assert np.all(np.diff(s.ns) == 1_000_000)
+    assert speed_validate.main([str(bag)]) == 0
+    assert "| paper |" in capsys.readouterr().out
+
+
+def test_burst_at_ten_times_the_rate_is_processed_or_counted(procs, domain):
+    est = procs.start(
+        "sensorless_speed_ros.nodes.speed_estimator", ["-p", "diagnostics_period:=0.25"]
+    )
+    ctx = RosContext(domain)
+    try:
+        inj = Injector(ctx)
+        probe = Probe(ctx)
+        assert ctx.spin_until(lambda: inj.i.get_subscription_count() > 0, 20.0)
+        ctx.spin_for(1.0)
+        k = 0
+
+        def send(n, rate):
+            nonlocal k
+            t0 = time.monotonic()
+            for j in range(n):
+                if rate:
+                    wait = t0 + j / rate - time.monotonic()
+                    if wait > 0:
+                        time.sleep(wait)
+                inj.pair(k * 1_000_000, *_good(k))
+                k += 1
+
+        send(1000, 1000.0)
+        rss0 = _rss_kib(est.pid)
+        send(10000, 10000.0)  # 1 s at ten times the nominal rate (as fast as we can)
+        send(1000, 1000.0)
+        assert ctx.spin_until(
+            lambda: (
+                probe.diag
+                and int(probe.diag[-1][2]["samples_in"]) + int(probe.diag[-1][2]["samples_missing"])
+                == k
+            ),
+            15.0,
+        ), (k, probe.diag[-1][2])
+        rss1 = _rss_kib(est.pid)
+    finally:
+        ctx.close()
+    assert est.alive()
+    values = probe.diag[-1][2]
+    assert int(values["samples_pending"]) <= 1000  # bounded pairing buffer
+    assert rss1 - rss0 < 20_000, (rss0, rss1)  # KiB
+    assert all(math.isfinite(w) for _, w, _ in probe.speed)
+    assert est.stop() == 0
+
+
+def test_bag_loop_resets_once_per_jump(procs, domain, recorded_bag):
+    est = procs.start(
+        "sensorless_speed_ros.nodes.speed_estimator", ["-p", "diagnostics_period:=0.25"]
+    )
+    ctx = RosContext(domain)
+    try:
+        probe = Probe(ctx)
+        player = procs.start(
+            "sensorless_speed_ros.nodes.bag_player",
+            [
+                "-p",
+                f"bag:={recorded_bag}",
+                "-p",
+                "rate:=4.0",
+                "-p",
+                "loop:=true",
+                "-p",
+                "publish_clock:=true",
+                "-p",
+                "wait_for_subscribers:=1",
+            ],
+        )
+        assert ctx.spin_until(lambda: "loop 2" in player.output(), 30.0), player.output()
+        ctx.spin_for(0.3)
+        player.stop()
+        ctx.spin_for(0.6)
+    finally:
+        ctx.close()
+    loops = player.output().count("end of bag: loop")
+    resets = int(probe.diag[-1][2]["resets"])
+    assert loops >= 2 and resets == loops, (loops, resets)
+    assert any("reset" in d[1] for d in probe.diag)
+    assert est.stop() == 0
