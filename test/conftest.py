@@ -31,3 +31,11 @@ def short_step(motor):
     """paper_step compressed: the frequency step at 4 s, 16 s in all."""
     sc = paper_step(step_time=4.0, duration=16.0)
     return sc, simulate(sc, motor, DriveParams(), sample_rate=1000.0)
+
+
+# CI runs the property tests with a fixed seed (reproducible); locally they explore.
+from hypothesis import settings  # noqa: E402
+
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")

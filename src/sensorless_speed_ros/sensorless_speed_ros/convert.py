@@ -147,9 +147,13 @@ def parse_truth(msg: JointState) -> float | None:
     return w if math.isfinite(w) else None
 
 
-def rows_to_ns(t: np.ndarray) -> np.ndarray:
-    """Batch t column [s] -> integer ns (exact for stamps written by ns / 1e9)."""
-    with np.errstate(invalid="ignore"):
+def rows_to_ns(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Batch t column [s] -> (integer ns, bad mask); exact for stamps written as ns / 1e9.
+
+    Times that are not finite or beyond +-4e9 s (126 years) are bad: they get
+    stamp 0 and the caller rejects their samples.
+    """
+    with np.errstate(all="ignore"):
         ns = np.round(np.asarray(t, dtype=np.float64) * 1e9)
-    bad = ~np.isfinite(ns) | (np.abs(ns) > 9.2e18)
-    return np.where(bad, np.iinfo(np.int64).min, ns).astype(np.int64), bad
+        bad = ~(np.abs(ns) <= 4e18)
+    return np.where(bad, 0.0, ns).astype(np.int64), bad

@@ -21,7 +21,8 @@ which is stable for any gain and step and is evaluated for all samples at once
 by :func:`~sensorless_speed.recurrence.linear_recurrence`.
 
 Input policy (counted, never raised, never NaN out):
-- a sample with a non-finite time, current or voltage is rejected;
+- a sample with a non-finite time, or a current or voltage that is non-finite
+  or at least MAX_INPUT in magnitude, is rejected ("non-finite");
 - a sample whose stamp is not later than every earlier accepted stamp is
   rejected (duplicates, reordering; a caller that wants a reset on a jump
   backwards calls :meth:`SpeedEstimator.reset`);
@@ -42,6 +43,13 @@ from ..recurrence import linear_recurrence
 
 #: Samples per internal chunk of :meth:`SpeedEstimator.update` (fits in L2 cache).
 CHUNK = 65536
+#: Currents and voltages at or beyond this magnitude are rejected as invalid
+#: (no drive measures 1e12 A or V; it keeps every product below overflow).
+MAX_INPUT = 1e12
+#: Instantaneous solutions psi/phi beyond this speed [rad/s] carry no information.
+MAX_SPEED = 1e9
+#: Steps longer than this [s] are treated as this long (no overflow in exp).
+MAX_STEP = 1e6
 
 
 @dataclass
@@ -215,14 +223,18 @@ class SpeedEstimator(ABC):
         cols = [np.ascontiguousarray(x) for x in (i_ab[:, 0], i_ab[:, 1], v_ab[:, 0], v_ab[:, 1])]
         # Any NaN or inf makes the sum non-finite; only then look sample by sample.
         with np.errstate(all="ignore"):
-            all_finite = bool(np.isfinite(t.sum() + i_ab.sum() + v_ab.sum()))
+            all_finite = n == 0 or (
+                bool(np.isfinite(t.sum()))
+                and float(np.abs(i_ab).max()) < MAX_INPUT
+                and float(np.abs(v_ab).max()) < MAX_INPUT
+            )
         if all_finite:
             finite = np.ones(n, dtype=bool)
             n_finite = n
         else:
             finite = np.isfinite(t)
             for x in cols:
-                finite &= np.isfinite(x)
+                finite &= np.abs(x) < MAX_INPUT  # False for NaN too
             n_finite = int(np.count_nonzero(finite))
         last_t = -np.inf if self.last_t is None else self.last_t
         if n_finite == n and (n == 0 or t[0] > last_t) and bool(np.all(t[1:] > t[:-1])):
@@ -244,8 +256,9 @@ class SpeedEstimator(ABC):
         ta = t if n_acc == n else t_acc
         dt = np.empty(n_acc)
         if n_acc:
-            dt[0] = 0.0 if self.last_t is None else ta[0] - self.last_t
-            np.subtract(ta[1:], ta[:-1], out=dt[1:])
+            with np.errstate(over="ignore"):  # extreme stamps: inf steps, clipped later
+                dt[0] = 0.0 if self.last_t is None else ta[0] - self.last_t
+                np.subtract(ta[1:], ta[:-1], out=dt[1:])
         psi_a, phi_a = self._regress(ta, dt, *cols)
         omega_a, excited_a = self._gradient_law(dt, psi_a, phi_a)
 
@@ -296,11 +309,14 @@ class SpeedEstimator(ABC):
         """Exact-step solution of (34) (module docstring); updates the variance state."""
         p = self.params
         with np.errstate(all="ignore"):
-            target = psi / phi
-            g = p.gain * self._normalisation(phi) * (phi * phi)
-            excited = np.abs(phi) > p.min_excitation
-            excited &= np.isfinite(target)
-            excited &= np.isfinite(g)
+            return self._gradient_law_unchecked(np.minimum(dt, MAX_STEP), psi, phi, p)
+
+    def _gradient_law_unchecked(self, dt, psi, phi, p) -> tuple[np.ndarray, np.ndarray]:
+        target = psi / phi
+        g = p.gain * self._normalisation(phi) * (phi * phi)
+        excited = np.abs(phi) > p.min_excitation
+        excited &= np.abs(target) < MAX_SPEED  # False for NaN and inf too
+        excited &= np.isfinite(g)
         if not excited.all():
             target = np.where(excited, target, 0.0)
             g = np.where(excited, g, 0.0)

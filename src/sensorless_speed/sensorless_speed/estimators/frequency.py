@@ -35,9 +35,10 @@ class FrequencyEstimator(SpeedEstimator):
         fresh = self._z_f is None
         # A fresh filter starts at the first sample rather than at zero.
         z0 = z[0] if fresh else self._z_f
-        z_f = lowpass(dt, z, self.params.filter_T, z0)
-        safe_dt = np.where(dt > 0, dt, 1.0)
-        psi, phi = frequency_regression(z_f, z0, safe_dt, self.motor)
+        with np.errstate(all="ignore"):  # extreme stamps: masked by the gradient law
+            z_f = lowpass(np.minimum(dt, 1e6), z, self.params.filter_T, z0)
+            safe_dt = np.where(dt > 0, dt, 1.0)
+            psi, phi = frequency_regression(z_f, z0, safe_dt, self.motor)
         if fresh:
             psi[0] = phi[0] = 0.0  # no earlier sample: no rate yet
         self._z_f = complex(z_f[-1])

@@ -1,0 +1,79 @@
+"""Property-based tests (hypothesis): arbitrary input never raises, never gives NaN out,
+and the counters add up."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from sensorless_speed.estimators import make_estimator
+from sensorless_speed.params import EstimatorParams, MotorParams
+from sensorless_speed.session import EstimationSession
+
+ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True, width=64)
+WILD = st.one_of(
+    ANY_FLOAT,
+    st.sampled_from([0.0, -0.0, 1e308, -1e308, 5e-324, 1e-300, float("nan"), float("inf")]),
+)
+STAMP = st.one_of(ANY_FLOAT, st.floats(0, 1e3), st.sampled_from([0.0, 1.0, 1.0, 2e9]))
+
+
+@st.composite
+def batches(draw, max_n=40):
+    n = draw(st.integers(0, max_n))
+    t = np.array(draw(st.lists(STAMP, min_size=n, max_size=n)), dtype=float)
+    iv = np.array(draw(st.lists(WILD, min_size=4 * n, max_size=4 * n)), dtype=float)
+    return t, iv.reshape(n, 4)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    method=st.sampled_from(["paper", "frequency"]),
+    calls=st.lists(batches(), min_size=1, max_size=5),
+)
+def test_core_streaming_never_raises_nor_returns_nan(method, calls):
+    est = make_estimator(MotorParams(), EstimatorParams(method=method))
+    total = 0
+    for t, iv in calls:
+        with np.errstate(over="raise", invalid="raise", divide="raise"):  # nor any warning
+            r = est.update(t, iv[:, :2], iv[:, 2:])
+        assert r.omega_hat.shape == t.shape
+        assert np.all(np.isfinite(r.omega_hat)) and np.isfinite(r.variance)
+        assert np.all(np.isfinite(r.residual[r.accepted]) | ~r.excited[r.accepted])
+        assert r.n_accepted + r.n_nonfinite + r.n_bad_stamp == r.n_in
+        assert r.n_excited <= r.n_accepted
+        total += r.n_in
+    c = est.counters
+    assert c.samples_in == total == c.accepted + c.nonfinite + c.bad_stamp
+    assert np.isfinite(est.omega_hat)
+
+
+@st.composite
+def stamped(draw, max_n=40):
+    n = draw(st.integers(0, max_n))
+    ns = np.array(
+        draw(st.lists(st.integers(-(2**62), 2**62), min_size=n, max_size=n)), dtype=np.int64
+    )
+    iv = np.array(draw(st.lists(WILD, min_size=4 * n, max_size=4 * n)), dtype=float)
+    return ns, iv.reshape(n, 4)
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    calls=st.lists(stamped(), min_size=1, max_size=5),
+    halves=st.lists(st.tuples(st.sampled_from("iv"), st.integers(0, 50), WILD, WILD), max_size=60),
+)
+def test_session_counters_add_up(calls, halves):
+    s = EstimationSession(MotorParams(), EstimatorParams(), pair_capacity=8)
+    for ns, iv in calls:
+        out = s.process(ns, iv[:, :2], iv[:, 2:], now_ns=0)
+        if out is not None:
+            assert np.isfinite(out.omega_hat)
+    for stream, ns, x, y in halves:
+        s.add_half(stream, ns * 1_000_000, x, y)
+        s.flush()
+    assert s.samples_in == s.samples_used + s.samples_rejected
+    assert s.pairer.pending <= 16
+    level, text, values = s.snapshot(1.0, 0.0)
+    assert level in (0, 1, 2, 3) and text and "\n" not in text
+    assert values["samples_in"] == s.samples_in
