@@ -16,7 +16,7 @@ export MPLBACKEND := Agg
 
 ENV := source env.sh &&
 
-.PHONY: setup build demo reproduce test bench lint clean distclean bags
+.PHONY: setup build demo reproduce test bench lint clean distclean bags soak
 
 setup: $(STAMP_BUILD)
 
@@ -57,3 +57,6 @@ distclean: clean
 
 bags: $(STAMP_BUILD)
 	$(ENV) python bags/make_bags.py
+
+soak: $(STAMP_BUILD)
+	$(ENV) ROS_DOMAIN_ID=49 python test/bench/soak.py
