@@ -1,5 +1,8 @@
 """Core benchmarks: estimator array path vs per-sample loops, and the simulator.
 
+The three implementations do the same work (input checks, regression, exact-step
+law, running variance, residual) and are checked to agree before timing.
+
 All figures of one run are measured side by side on the same data, so their
 ratios are meaningful on a shared, noisy machine; absolute numbers are not.
 Each timing is the best of ``REPEAT`` runs.
@@ -50,8 +53,9 @@ def compiled_loops():
     )
     so = ctypes.CDLL(str(lib))
     dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
-    so.paper_loop.argtypes = [ctypes.c_long, dp, dp, dp] + [ctypes.c_double] * 6 + [dp]
-    so.frequency_loop.argtypes = [ctypes.c_long, dp, dp] + [ctypes.c_double] * 5 + [dp]
+    so.paper_loop.argtypes = [ctypes.c_long, dp, dp, dp] + [ctypes.c_double] * 7 + [dp, dp]
+    so.frequency_loop.argtypes = [ctypes.c_long, dp, dp, dp] + [ctypes.c_double] * 6 + [dp, dp]
+    so.paper_loop.restype = so.frequency_loop.restype = ctypes.c_double
     return so
 
 
@@ -77,40 +81,23 @@ def bench_estimators(n_samples: int = 2_000_000, n_loop: int = 200_000) -> list[
         if method == "paper":
             loop = lambda: paper_loop(ts, il, vl, motor.L, motor.lambda_m, motor.n_p, p.gain)
         else:
-            loop = lambda: frequency_loop(ts, il, motor.n_p, p.gain, p.filter_T)
+            loop = lambda: frequency_loop(ts, il, vl, motor.n_p, p.gain, p.filter_T)
         t_loop = best(loop, 2) * n_samples / n_loop
         t_c = None
         if so is not None:
             out = np.empty(n_samples)
+            res = np.empty(n_samples)
             if method == "paper":
-                c = lambda: so.paper_loop(
-                    n_samples,
-                    t,
-                    i_ab,
-                    v_ab,
-                    motor.L,
-                    motor.lambda_m,
-                    float(motor.n_p),
-                    p.gain,
-                    0.0,
-                    1e-9,
-                    out,
-                )
+                args = (motor.L, motor.lambda_m, float(motor.n_p), p.gain, 0.0, 1e-9, 1.0)
+                c = lambda: so.paper_loop(n_samples, t, i_ab, v_ab, *args, out, res)
             else:
-                c = lambda: so.frequency_loop(
-                    n_samples,
-                    t,
-                    i_ab,
-                    float(motor.n_p),
-                    p.gain,
-                    p.filter_T,
-                    0.0,
-                    1e-9,
-                    out,
-                )
+                args = (float(motor.n_p), p.gain, p.filter_T, 0.0, 1e-9, 1.0)
+                c = lambda: so.frequency_loop(n_samples, t, i_ab, v_ab, *args, out, res)
             t_c = best(c)
-            ref = estimate(t, i_ab, v_ab, motor, p).omega_hat
-            assert np.allclose(out, ref, rtol=1e-9, atol=1e-9), "C loop disagrees"
+            var_c = c()
+            ref = estimate(t, i_ab, v_ab, motor, p)
+            assert np.allclose(out, ref.omega_hat, rtol=1e-9, atol=1e-9), "C loop disagrees"
+            assert np.isclose(var_c, ref.variance, rtol=1e-6), "C loop variance disagrees"
         rows.append(
             {
                 "method": method,

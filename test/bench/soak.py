@@ -33,15 +33,23 @@ def _rss_kib(pid: int) -> int:
 
 
 def main(seconds: float = 600.0) -> list[str]:
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               ROS_DOMAIN_ID=os.environ.get("ROS_DOMAIN_ID", "49"), PYTHONUNBUFFERED="1")
+    env = dict(
+        os.environ,
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        ROS_DOMAIN_ID=os.environ.get("ROS_DOMAIN_ID", "49"),
+        PYTHONUNBUFFERED="1",
+    )
     py = sys.executable
     procs: dict[str, subprocess.Popen] = {}
 
     def start(name, module, args):
-        procs[name] = subprocess.Popen([py, "-m", module, "--ros-args", *args], env=env,
-                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                       start_new_session=True)
+        procs[name] = subprocess.Popen(
+            [py, "-m", module, "--ros-args", *args],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
 
     rclpy.init(domain_id=int(env["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("soak_monitor")
@@ -51,8 +59,15 @@ def main(seconds: float = 600.0) -> list[str]:
         def cb(msg):
             for st in msg.status:
                 if st.name.startswith("speed_estimator"):
-                    diags[ns].append((time.monotonic(), st.level[0], st.message,
-                                      {kv.key: kv.value for kv in st.values}))
+                    diags[ns].append(
+                        (
+                            time.monotonic(),
+                            st.level[0],
+                            st.message,
+                            {kv.key: kv.value for kv in st.values},
+                        )
+                    )
+
         return cb
 
     for ns in diags:
@@ -62,13 +77,42 @@ def main(seconds: float = 600.0) -> list[str]:
         for ns in diags:
             start(f"est_{ns}", "sensorless_speed_ros.nodes.speed_estimator", ["-r", f"__ns:=/{ns}"])
         time.sleep(1.0)
-        start("sim_pairs", "sensorless_speed_ros.nodes.motor_sim", [
-            "-r", "__ns:=/pairs", "-p", "scenario.name:=constant", "-p", "scenario.duration:=0.0",
-            "-p", "sample_rate:=1000.0", "-p", "batch_size:=1", "-p", "wait_for_subscribers:=1"])
-        start("sim_batched", "sensorless_speed_ros.nodes.motor_sim", [
-            "-r", "__ns:=/batched", "-p", "scenario.name:=constant",
-            "-p", "scenario.duration:=0.0", "-p", "sample_rate:=20000.0",
-            "-p", "batch_size:=200", "-p", "wait_for_subscribers:=1"])
+        start(
+            "sim_pairs",
+            "sensorless_speed_ros.nodes.motor_sim",
+            [
+                "-r",
+                "__ns:=/pairs",
+                "-p",
+                "scenario.name:=constant",
+                "-p",
+                "scenario.duration:=0.0",
+                "-p",
+                "sample_rate:=1000.0",
+                "-p",
+                "batch_size:=1",
+                "-p",
+                "wait_for_subscribers:=1",
+            ],
+        )
+        start(
+            "sim_batched",
+            "sensorless_speed_ros.nodes.motor_sim",
+            [
+                "-r",
+                "__ns:=/batched",
+                "-p",
+                "scenario.name:=constant",
+                "-p",
+                "scenario.duration:=0.0",
+                "-p",
+                "sample_rate:=20000.0",
+                "-p",
+                "batch_size:=200",
+                "-p",
+                "wait_for_subscribers:=1",
+            ],
+        )
         t0 = time.monotonic()
         next_rss = t0
         while time.monotonic() - t0 < seconds:
@@ -96,9 +140,13 @@ def main(seconds: float = 600.0) -> list[str]:
                 p.wait()
         node.destroy_node()
         rclpy.shutdown()
-    lines = [f"### Soak: {seconds:g} s live, per-sample pairs at 1 kHz + batches at 20 kHz", "",
-             "| pipeline | samples in | unpaired | missing | rejected | levels after warm-up "
-             "(while running) | RSS after warm-up -> end [MiB] |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        f"### Soak: {seconds:g} s live, per-sample pairs at 1 kHz + batches at 20 kHz",
+        "",
+        "| pipeline | samples in | unpaired | missing | rejected | levels after warm-up "
+        "(while running) | RSS after warm-up -> end [MiB] |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for ns in diags:
         d = diags[ns]
         t_first = d[0][0] if d else 0
@@ -108,9 +156,11 @@ def main(seconds: float = 600.0) -> list[str]:
         names = ",".join({0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}[v] for v in levels)
         warm = [r for t, r in rss[ns] if t >= WARMUP]
         growth = f"{warm[0] / 1024:.1f} -> {warm[-1] / 1024:.1f}" if warm else "n/a"
-        lines.append(f"| /{ns} | {last.get('samples_in')} | {last.get('samples_unpaired')} | "
-                     f"{last.get('samples_missing')} | {last.get('samples_rejected')} | "
-                     f"{names or 'none'} ({len(running)} statuses) | {growth} |")
+        lines.append(
+            f"| /{ns} | {last.get('samples_in')} | {last.get('samples_unpaired')} | "
+            f"{last.get('samples_missing')} | {last.get('samples_rejected')} | "
+            f"{names or 'none'} ({len(running)} statuses) | {growth} |"
+        )
         bad = [x[2] for x in running if x[1] != 0]
         if bad:
             lines.append(f"|  | first non-OK status: {bad[0]} | | | | | |")

@@ -90,25 +90,51 @@ def test_frequency_at_jittered_stamps_stays_close(motor):
     assert r.omega_hat[-1] == pytest.approx(20.0, rel=1e-3)
 
 
+def _loop(method, t, i_ab, v_ab, motor, p):
+    if method == "paper":
+        return paper_loop(
+            t, i_ab.tolist(), v_ab.tolist(), motor.L, motor.lambda_m, motor.n_p, p.gain, p.omega0
+        )
+    return frequency_loop(t, i_ab.tolist(), v_ab.tolist(), motor.n_p, p.gain, p.filter_T, p.omega0)
+
+
 @pytest.mark.parametrize("method", ["paper", "frequency"])
 def test_array_api_matches_independent_loop(motor, short_step, method):
     sc, s = short_step
     p = EstimatorParams(method=method, gain=sc.gain, omega0=1.5)
     r = estimate(s.t, s.i_ab, s.v_ab, motor, p)
-    if method == "paper":
-        ref = paper_loop(
-            s.t,
-            s.i_ab.tolist(),
-            s.v_ab.tolist(),
-            motor.L,
-            motor.lambda_m,
-            motor.n_p,
-            p.gain,
-            p.omega0,
-        )
-    else:
-        ref = frequency_loop(s.t, s.i_ab.tolist(), motor.n_p, p.gain, p.filter_T, p.omega0)
-    np.testing.assert_allclose(r.omega_hat, ref, rtol=1e-11, atol=1e-11)
+    w, var, res, rejected = _loop(method, s.t, s.i_ab, s.v_ab, motor, p)
+    np.testing.assert_allclose(r.omega_hat, w, rtol=1e-11, atol=1e-11)
+    assert r.variance == pytest.approx(var, rel=1e-9)
+    np.testing.assert_allclose(r.residual, res, rtol=1e-9, atol=1e-9)
+    assert rejected == r.n_rejected == 0
+
+
+@pytest.mark.parametrize("method", ["paper", "frequency"])
+def test_array_api_matches_loop_on_bad_input(motor, short_step, method):
+    _, s = short_step
+    rng = np.random.default_rng(9)
+    n = 4000
+    t, i, v = s.t[:n].copy(), s.i_ab[:n].copy(), s.v_ab[:n].copy()
+    bad = rng.choice(n, 200, replace=False)
+    kinds = rng.integers(0, 5, 200)
+    for k, kind in zip(bad, kinds):
+        if kind == 0:
+            i[k, 0] = np.nan
+        elif kind == 1:
+            v[k, 1] = np.inf
+        elif kind == 2:
+            i[k, 1] = 1e13  # out of range
+        elif kind == 3:
+            t[k] = t[k - 1]  # duplicate stamp
+        else:
+            i[k] = 0.0  # no excitation
+    p = EstimatorParams(method=method)
+    r = estimate(t, i, v, motor, p)
+    w, var, _res, rejected = _loop(method, t, i, v, motor, p)
+    np.testing.assert_allclose(r.omega_hat, w, rtol=1e-11, atol=1e-11)
+    assert r.variance == pytest.approx(var, rel=1e-9)
+    assert rejected == r.n_rejected > 100
 
 
 @pytest.mark.parametrize("method", ["paper", "frequency"])
