@@ -219,8 +219,8 @@ class SpeedEstimator(ABC):
 
     def _update_chunk(self, t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray) -> EstimateBatch:
         n = t.shape[0]
-        # Contiguous columns: every operation below streams through memory.
-        cols = [np.ascontiguousarray(x) for x in (i_ab[:, 0], i_ab[:, 1], v_ab[:, 0], v_ab[:, 1])]
+        # Column views (strided): the chunk is in cache, a copy would cost more.
+        cols = [i_ab[:, 0], i_ab[:, 1], v_ab[:, 0], v_ab[:, 1]]
         # Any NaN or inf makes the sum non-finite; only then look sample by sample.
         with np.errstate(all="ignore"):
             all_finite = n == 0 or (
@@ -314,10 +314,18 @@ class SpeedEstimator(ABC):
     def _gradient_law_unchecked(self, dt, psi, phi, p) -> tuple[np.ndarray, np.ndarray]:
         target = psi / phi
         g = p.gain * self._normalisation(phi) * (phi * phi)
-        excited = np.abs(phi) > p.min_excitation
-        excited &= np.abs(target) < MAX_SPEED  # False for NaN and inf too
-        excited &= np.isfinite(g)
-        if not excited.all():
+        n = phi.shape[0]
+        # Reductions first: in the common case every sample is excited and sane.
+        if n and (
+            float(np.abs(phi).min()) > p.min_excitation
+            and float(np.abs(target).max()) < MAX_SPEED
+            and np.isfinite(g.sum())
+        ):
+            excited = np.ones(n, dtype=bool)
+        else:
+            excited = np.abs(phi) > p.min_excitation
+            excited &= np.abs(target) < MAX_SPEED  # False for NaN and inf too
+            excited &= np.isfinite(g)
             target = np.where(excited, target, 0.0)
             g = np.where(excited, g, 0.0)
         g *= dt
