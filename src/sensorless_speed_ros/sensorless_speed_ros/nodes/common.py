@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 import threading
@@ -146,6 +147,10 @@ def run(make_node: Callable[[], Node], prog: str, args: list[str] | None = None)
             return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        # Objects made at start-up (modules, messages, the node) stay alive for
+        # good; freezing them keeps the garbage collector's pauses short.
+        gc.collect()
+        gc.freeze()
         while not stop.is_set() and not getattr(node, "done", False):
             executor.spin_once(timeout_sec=0.05)
         if hasattr(node, "finish"):
