@@ -1,6 +1,7 @@
 """Regenerate the shipped bags with the suite itself (live motor_sim -> bag_recorder).
 
     make bags            (or: source env.sh && python bags/make_bags.py [NAME ...])
+    python bags/make_bags.py --results-only      (re-validate the bags as they are)
 
 Each bag: the scenario's params file from config/, 500 Hz, batches of 100
 samples on motor/samples_ab, truth (motor/joint_state) every 10th sample,
@@ -68,7 +69,7 @@ def record(name: str, duration: float, domain: int) -> Path:
     return bag
 
 
-def main(names: list[str]) -> int:
+def main(names: list[str], results_only: bool = False) -> int:
     from sensorless_speed.metrics import format_table
     from sensorless_speed_ros.cli.speed_validate import load_settings, validate
     from sensorless_speed_ros.bag import read_samples
@@ -78,7 +79,7 @@ def main(names: list[str]) -> int:
     results = json.loads(results_path.read_text()) if results_path.exists() else {}
     for k, name in enumerate(names):
         print(f"== {name}", flush=True)
-        bag = record(name, BAGS[name], 60 + k)
+        bag = HERE / name if results_only else record(name, BAGS[name], 60 + k)
         motor, params, changes = load_settings(ROOT / "config" / f"{name}.yaml")
         rows, *_ = validate(read_samples(bag), motor, params, list(ESTIMATORS), changes)
         results[name] = [{k2: r[k2] for k2 in ("method", "samples", "omega_true_final",
@@ -92,4 +93,5 @@ def main(names: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:] or list(BAGS)))
+    args = [a for a in sys.argv[1:] if a != "--results-only"]
+    sys.exit(main(args or list(BAGS), "--results-only" in sys.argv))

@@ -4,12 +4,14 @@ speed_estimator:
   ros__parameters:
     motor: {L: 0.0034, lambda_m: 0.4, n_p: 3}
     estimator:
-      method: paper          # paper | frequency
+      method: paper          # paper | frequency | paper_rls | frequency_rls
       gain: 20.0             # k of the gradient law (34); frequency: bandwidth [1/s]
       filter_T: 0.01         # T of filter (11) [s] (frequency)
       omega0: 0.0            # initial estimate [rad/s]
       min_excitation: 1.0e-9 # |phi| below which the estimate is held
       variance_tau: 1.0      # time constant of the reported variance [s]
+      forgetting_tau: 0.2    # memory of the RLS methods [s]
+      rls_prior: 1.0e-6      # weight of omega0 as prior information (RLS)
     publish_regression: false
     diagnostics_period: 1.0  # [s]
     stale_timeout: 2.0       # [s] without input -> STALE

@@ -141,7 +141,7 @@ class DriveParams:
         return cls(**_coerce(cls, prefix, data))
 
 
-METHODS = ("paper", "frequency")
+METHODS = ("paper", "frequency", "paper_rls", "frequency_rls")
 
 
 @dataclass(frozen=True)
@@ -151,8 +151,10 @@ class EstimatorParams:
     Attributes
     ----------
     method : str
-        ``paper`` (regression (33), gradient law (34)) or ``frequency``
-        (rotation rate of the filtered current vector).
+        ``paper`` (regression (33), gradient law (34)), ``frequency``
+        (rotation rate of the filtered current vector, normalised gradient
+        law), or ``paper_rls`` / ``frequency_rls`` (the same regressions solved
+        by recursive least squares with forgetting).
     gain : float
         Adaptation gain k of the gradient law [paper: (rad/s)^-2 s^-1 per unit
         regressor; frequency: 1/s, the bandwidth of the normalised law].
@@ -165,6 +167,10 @@ class EstimatorParams:
         the law does not adapt [units of phi].
     variance_tau : float
         Time constant of the running variance reported with the estimate [s].
+    forgetting_tau : float
+        Memory of the RLS methods [s] (forgetting factor exp(-dt/forgetting_tau)).
+    rls_prior : float
+        Weight of omega0 as prior information of the RLS methods [phi^2 units].
     """
 
     method: str = "paper"
@@ -173,6 +179,8 @@ class EstimatorParams:
     omega0: float = 0.0
     min_excitation: float = 1e-9
     variance_tau: float = 1.0
+    forgetting_tau: float = 0.2
+    rls_prior: float = 1e-6
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -184,6 +192,8 @@ class EstimatorParams:
         _finite("estimator.omega0", self.omega0)
         _non_negative("estimator.min_excitation", self.min_excitation)
         _positive("estimator.variance_tau", self.variance_tau)
+        _positive("estimator.forgetting_tau", self.forgetting_tau)
+        _positive("estimator.rls_prior", self.rls_prior)
 
     @classmethod
     def from_mapping(

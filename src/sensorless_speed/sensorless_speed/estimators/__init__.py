@@ -13,10 +13,11 @@ from ..params import EstimatorParams, MotorParams, ParameterError
 from .base import Counters, EstimateBatch, SpeedEstimator
 from .frequency import FrequencyEstimator
 from .paper import PaperEstimator
+from .rls import FrequencyRLSEstimator, PaperRLSEstimator
 
 ESTIMATORS: dict[str, type[SpeedEstimator]] = {
-    PaperEstimator.method: PaperEstimator,
-    FrequencyEstimator.method: FrequencyEstimator,
+    cls.method: cls
+    for cls in (PaperEstimator, FrequencyEstimator, PaperRLSEstimator, FrequencyRLSEstimator)
 }
 
 
@@ -47,7 +48,9 @@ __all__ = [
     "Counters",
     "EstimateBatch",
     "FrequencyEstimator",
+    "FrequencyRLSEstimator",
     "PaperEstimator",
+    "PaperRLSEstimator",
     "SpeedEstimator",
     "estimate",
     "make_estimator",

@@ -303,10 +303,26 @@ class SpeedEstimator(ABC):
         cnt.unexcited += n_acc - n_exc
         return out
 
+    def _law(
+        self,
+        dt: np.ndarray,
+        target: np.ndarray,
+        g: np.ndarray,
+        excited: np.ndarray,
+        phi: np.ndarray,
+    ) -> np.ndarray:
+        """omega_hat after each sample: the exact-step gradient law (module docstring).
+
+        ``target`` = psi/phi and ``g`` = k n(phi) phi^2 are 0 where not excited.
+        """
+        g = g * dt
+        one_minus_decay = -np.expm1(-g)
+        return linear_recurrence(1.0 - one_minus_decay, one_minus_decay * target, self.omega_hat)
+
     def _gradient_law(
         self, dt: np.ndarray, psi: np.ndarray, phi: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Exact-step solution of (34) (module docstring); updates the variance state."""
+        """Input masks, the law of the method and the variance state, for accepted samples."""
         p = self.params
         with np.errstate(all="ignore"):
             return self._gradient_law_unchecked(np.minimum(dt, MAX_STEP), psi, phi, p)
@@ -328,9 +344,7 @@ class SpeedEstimator(ABC):
             excited &= np.isfinite(g)
             target = np.where(excited, target, 0.0)
             g = np.where(excited, g, 0.0)
-        g *= dt
-        one_minus_decay = -np.expm1(-g)
-        omega = linear_recurrence(1.0 - one_minus_decay, one_minus_decay * target, self.omega_hat)
+        omega = self._law(dt, target, g, excited, phi)
         # Running variance of target around omega_hat, exponentially weighted
         # over excited samples with time constant variance_tau; only its final
         # value is kept. Weight of sample j: (1 - exp(-dt_j/tau)) exp(-(time
