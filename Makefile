@@ -16,7 +16,7 @@ export MPLBACKEND := Agg
 
 ENV := source env.sh &&
 
-.PHONY: setup build demo reproduce test bench lint clean distclean bags soak
+.PHONY: setup build demo reproduce test bench lint clean distclean bags soak compare
 
 setup: $(STAMP_BUILD)
 
@@ -60,3 +60,6 @@ bags: $(STAMP_BUILD)
 
 soak: $(STAMP_BUILD)
 	$(ENV) ROS_DOMAIN_ID=49 python test/bench/soak.py
+
+compare: $(STAMP_BUILD)
+	$(ENV) speed_compare --out docs/compare --readme README.md

@@ -1,10 +1,10 @@
-# speed_estimator defaults. Only L, lambda_m and n_p of the motor are used by
-# the paper and frequency methods (R and j are unknown by design).
+# speed_estimator defaults. The paper's methods use only L, lambda_m and n_p
+# (R and j are unknown by design); flux_pll also needs R.
 speed_estimator:
   ros__parameters:
-    motor: {L: 0.0034, lambda_m: 0.4, n_p: 3}
+    motor: {L: 0.0034, lambda_m: 0.4, n_p: 3, R: 0.47}
     estimator:
-      method: paper          # paper | frequency | paper_rls | frequency_rls
+      method: paper          # paper | frequency | paper_rls | frequency_rls | flux_pll
       gain: 20.0             # k of the gradient law (34); frequency: bandwidth [1/s]
       filter_T: 0.01         # T of filter (11) [s] (frequency)
       omega0: 0.0            # initial estimate [rad/s]
@@ -12,6 +12,8 @@ speed_estimator:
       variance_tau: 1.0      # time constant of the reported variance [s]
       forgetting_tau: 0.2    # memory of the RLS methods [s]
       rls_prior: 1.0e-6      # weight of omega0 as prior information (RLS)
+      observer_rate: 500.0   # gamma lambda_m^2 of the flux observer [1/s] (flux_pll)
+      pll_bandwidth: 100.0   # PLL natural frequency [rad/s] (flux_pll)
     publish_regression: false
     diagnostics_period: 1.0  # [s]
     stale_timeout: 2.0       # [s] without input -> STALE

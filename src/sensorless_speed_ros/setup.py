@@ -32,6 +32,7 @@ setup(
             "bag_player = sensorless_speed_ros.nodes.bag_player:main",
             "speed_validate = sensorless_speed_ros.cli.speed_validate:main",
             "sensorless_demo = sensorless_speed_ros.cli.sensorless_demo:main",
+            "speed_compare = sensorless_speed_ros.cli.compare:main",
         ],
     },
 )

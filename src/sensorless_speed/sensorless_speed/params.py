@@ -141,7 +141,7 @@ class DriveParams:
         return cls(**_coerce(cls, prefix, data))
 
 
-METHODS = ("paper", "frequency", "paper_rls", "frequency_rls")
+METHODS = ("paper", "frequency", "paper_rls", "frequency_rls", "flux_pll")
 
 
 @dataclass(frozen=True)
@@ -154,7 +154,8 @@ class EstimatorParams:
         ``paper`` (regression (33), gradient law (34)), ``frequency``
         (rotation rate of the filtered current vector, normalised gradient
         law), or ``paper_rls`` / ``frequency_rls`` (the same regressions solved
-        by recursive least squares with forgetting).
+        by recursive least squares with forgetting), or ``flux_pll`` (the
+        baseline flux observer with a phase-locked loop; needs motor.R).
     gain : float
         Adaptation gain k of the gradient law [paper: (rad/s)^-2 s^-1 per unit
         regressor; frequency: 1/s, the bandwidth of the normalised law].
@@ -171,6 +172,10 @@ class EstimatorParams:
         Memory of the RLS methods [s] (forgetting factor exp(-dt/forgetting_tau)).
     rls_prior : float
         Weight of omega0 as prior information of the RLS methods [phi^2 units].
+    observer_rate : float
+        gamma lambda_m^2 of the flux observer [1/s] (``flux_pll``).
+    pll_bandwidth : float
+        Natural frequency w_n of the PLL [rad/s] (``flux_pll``, damping 1).
     """
 
     method: str = "paper"
@@ -181,6 +186,8 @@ class EstimatorParams:
     variance_tau: float = 1.0
     forgetting_tau: float = 0.2
     rls_prior: float = 1e-6
+    observer_rate: float = 500.0
+    pll_bandwidth: float = 100.0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -194,6 +201,8 @@ class EstimatorParams:
         _positive("estimator.variance_tau", self.variance_tau)
         _positive("estimator.forgetting_tau", self.forgetting_tau)
         _positive("estimator.rls_prior", self.rls_prior)
+        _positive("estimator.observer_rate", self.observer_rate)
+        _positive("estimator.pll_bandwidth", self.pll_bandwidth)
 
     @classmethod
     def from_mapping(

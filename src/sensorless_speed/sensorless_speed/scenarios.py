@@ -46,6 +46,9 @@ class Scenario:
     load_step_time, load_step_tau : float
         At ``load_step_time`` [s] the load torque becomes ``load_step_tau``
         [N m]; a negative time disables it.
+    ramp_start, ramp_stop, ramp_rate : float
+        Between ``ramp_start`` and ``ramp_stop`` [s] the frequency set-point
+        rises by ``ramp_rate`` [rad/s^2] (and keeps the reached value after).
     noise_power : float
         Power N of the band-limited white noise driving W(s) on the measured
         current; 0 disables noise.
@@ -63,6 +66,9 @@ class Scenario:
     sine_omega: float = 0.0
     load_step_time: float = -1.0
     load_step_tau: float = 0.0
+    ramp_start: float = 0.0
+    ramp_stop: float = 0.0
+    ramp_rate: float = 0.0
     noise_power: float = 0.0
     gain: float = 20.0
 
@@ -81,6 +87,8 @@ class Scenario:
             xi0 = self.step_xi0
         if self.sine_amplitude != 0.0 and t >= self.sine_start:
             xi0 += self.sine_amplitude * math.sin(self.sine_omega * t)
+        if self.ramp_rate != 0.0 and t > self.ramp_start:
+            xi0 += self.ramp_rate * (min(t, self.ramp_stop) - self.ramp_start)
         return xi0
 
     def tau_l_at(self, t: float, tau_l: float) -> float:
@@ -98,6 +106,8 @@ class Scenario:
             times.append(self.sine_start)
         if self.load_step_time > 0:
             times.append(self.load_step_time)
+        if self.ramp_rate != 0.0:
+            times += [t for t in (self.ramp_start, self.ramp_stop) if t > 0]
         return sorted(set(times))
 
     def synchronous_speed(self, n_p: int, t: float) -> float:

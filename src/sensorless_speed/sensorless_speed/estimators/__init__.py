@@ -11,13 +11,20 @@ import numpy as np
 
 from ..params import EstimatorParams, MotorParams, ParameterError
 from .base import Counters, EstimateBatch, SpeedEstimator
+from .flux_pll import FluxPLLEstimator
 from .frequency import FrequencyEstimator
 from .paper import PaperEstimator
 from .rls import FrequencyRLSEstimator, PaperRLSEstimator
 
 ESTIMATORS: dict[str, type[SpeedEstimator]] = {
     cls.method: cls
-    for cls in (PaperEstimator, FrequencyEstimator, PaperRLSEstimator, FrequencyRLSEstimator)
+    for cls in (
+        PaperEstimator,
+        FrequencyEstimator,
+        PaperRLSEstimator,
+        FrequencyRLSEstimator,
+        FluxPLLEstimator,
+    )
 }
 
 
@@ -47,6 +54,7 @@ __all__ = [
     "ESTIMATORS",
     "Counters",
     "EstimateBatch",
+    "FluxPLLEstimator",
     "FrequencyEstimator",
     "FrequencyRLSEstimator",
     "PaperEstimator",

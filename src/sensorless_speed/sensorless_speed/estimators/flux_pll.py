@@ -1,0 +1,87 @@
+"""Baseline: nonlinear flux observer with a phase-locked loop (needs R).
+
+The flux observer of Ortega et al., "Estimation of rotor position and speed of
+permanent magnet synchronous motors with guaranteed stability" (IEEE TCST 2011):
+with the stator flux x = L i + lambda_m [cos(theta_e), sin(theta_e)] and
+eta = x_hat - L i,
+
+    d x_hat/dt = v - R i + (gamma / 2) eta (lambda_m^2 - |eta|^2)
+
+drives |eta| to lambda_m, so that eta points along the rotor magnet. A type-2
+PLL locks on the angle of eta,
+
+    e = sin(angle(eta) - theta_pll),  d omega_pll/dt = k_i e,
+    d theta_pll/dt = omega_pll + k_p e,   k_p = 2 w_n, k_i = w_n^2,
+
+and omega_pll / n_p is the mechanical speed, smoothed by the same normalised
+first-order law as ``frequency`` (bandwidth ``gain``).
+
+Discretisation per sample step: the voltage model v - R i by the trapezoidal
+rule, then the radial correction by the exact solution of
+d(r^2)/dt = gamma r^2 (lambda_m^2 - r^2) (a logistic law, stable for any step),
+then the PLL by forward Euler. The observer is nonlinear and has no
+linear-recurrence form: it runs as a per-sample loop in plain floats (about
+a microsecond per sample), the one method here that is not vectorised.
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+
+import numpy as np
+
+from .base import SpeedEstimator
+
+
+class FluxPLLEstimator(SpeedEstimator):
+    """Ortega flux observer + PLL; psi = omega_pll / n_p, phi = 1."""
+
+    method = "flux_pll"
+
+    def _reset_regression(self) -> None:
+        self._x: complex | None = None  # stator flux estimate
+        self._prev: tuple[complex, complex] | None = None  # (i, v) of the last sample
+        self._theta = 0.0
+        self._w_pll = self.motor.n_p * self.omega_hat
+
+    def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray]:
+        m, p = self.motor, self.params
+        L, R, lam = m.L, m.R, m.lambda_m
+        lam2 = lam * lam
+        rate = p.observer_rate  # gamma lambda_m^2 [1/s]
+        wn = p.pll_bandwidth
+        kp, ki = 2.0 * wn, wn * wn
+        n = t.shape[0]
+        psi = np.zeros(n)
+        phi = np.zeros(n)
+        x, prev, th, w = self._x, self._prev, self._theta, self._w_pll
+        for k, (a, b, c, d, h) in enumerate(
+            zip(i1.tolist(), i2.tolist(), v1.tolist(), v2.tolist(), dt.tolist())
+        ):
+            i = complex(a, b)
+            v = complex(c, d)
+            if x is None or prev is None or h <= 0.0:
+                if x is None:
+                    x = L * i + lam  # any start off L i converges
+                prev = (i, v)
+                continue
+            i0, v0 = prev
+            x += 0.5 * h * ((v0 - R * i0) + (v - R * i))
+            eta = x - L * i
+            r2 = eta.real * eta.real + eta.imag * eta.imag
+            if r2 > 0.0:
+                r2_new = lam2 * r2 / (r2 + (lam2 - r2) * math.exp(-rate * h))
+                eta *= math.sqrt(r2_new / r2)
+                x = L * i + eta
+                err = (eta * cmath.exp(-1j * th)).imag / math.sqrt(r2_new)
+                w += ki * err * h
+                th = (th + (w + kp * err) * h) % (2.0 * math.pi)
+                psi[k] = w / m.n_p
+                phi[k] = 1.0
+            prev = (i, v)
+        self._x, self._prev, self._theta, self._w_pll = x, prev, th, w
+        return psi, phi
+
+    def _normalisation(self, phi: np.ndarray) -> np.ndarray:
+        return 1.0 / (phi * phi + self.params.min_excitation**2)

@@ -1,0 +1,296 @@
+"""speed_compare: every method on every shipped bag and on generated cases, side by side.
+
+    speed_compare [--out docs/compare] [--readme README.md] [--bags bags]
+
+Cases beyond the paper's three (simulated at 1 kHz, Table 1 motor, open-loop drive):
+matched voltage (A0 = 24.5 V at xi0 = 60 rad/s), a load-torque step, slow and fast
+speed ramps, low speed (2 % of the paper's), and estimator parameter mismatch
+(R x0.5/x1.5, L x0.8/x1.2, lambda_m x0.9/x1.1; the motor keeps the true values).
+Writes compare.md and compare.json, a bar chart of the final errors and a map of the
+paper method's steady-state bias over operating points with its closed form, and
+replaces the block between ``<!-- compare:begin -->`` and ``<!-- compare:end -->``
+of the README with the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from sensorless_speed.estimators import ESTIMATORS, estimate
+from sensorless_speed.metrics import summarize
+from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams
+from sensorless_speed.regression import paper_steady_state_estimate
+from sensorless_speed.scenarios import constant
+from sensorless_speed.simulate import simulate
+
+from ..bag import read_samples
+from .speed_validate import load_settings, validate
+
+BASE = constant(xi0=60.0, duration=20.0)
+TRUE = MotorParams()
+
+
+def cases() -> dict[str, tuple]:
+    """name -> (scenario, drive, estimator motor params, constant speed at the end?)."""
+    out = {
+        "matched_voltage": (BASE, DriveParams(A0=24.5), TRUE, True),
+        "load_step": (
+            replace(BASE, load_step_time=10.0, load_step_tau=0.5),
+            DriveParams(),
+            TRUE,
+            True,
+        ),
+        "slow_ramp": (
+            replace(BASE, duration=40.0, ramp_start=5.0, ramp_stop=35.0, ramp_rate=0.2),
+            DriveParams(),
+            TRUE,
+            False,
+        ),
+        "fast_ramp": (
+            replace(BASE, duration=15.0, ramp_start=5.0, ramp_stop=8.0, ramp_rate=5.0),
+            DriveParams(),
+            TRUE,
+            False,
+        ),
+        "low_speed": (replace(BASE, xi0=1.2, duration=40.0), DriveParams(A0=2.0), TRUE, True),
+    }
+    for name, factor in (
+        ("R", 0.5),
+        ("R", 1.5),
+        ("L", 0.8),
+        ("L", 1.2),
+        ("lambda_m", 0.9),
+        ("lambda_m", 1.1),
+    ):
+        m = replace(TRUE, **{name: getattr(TRUE, name) * factor})
+        out[f"{name}_x{factor:g}"] = (BASE, DriveParams(), m, True)
+    return out
+
+
+def _row(case, method, t, w_hat, omega, phi, changes, cpu_s) -> dict:
+    m = summarize(t, w_hat, omega, phi, changes)
+    tail = t >= t[-1] - 2.0
+    noise = float(np.std((omega - w_hat)[tail])) if omega is not None else None
+    rel = (
+        abs(m.final_error) / abs(m.omega_true_final)
+        if m.final_error is not None and m.omega_true_final
+        else None
+    )
+    return {
+        "case": case,
+        "method": method,
+        "samples": m.samples,
+        "omega_true_final": m.omega_true_final,
+        "omega_hat_final": m.omega_hat_final,
+        "final_error": m.final_error,
+        "relative_error": rel,
+        "rms_error": m.rms_error,
+        "settling_time_s": m.settling_time_s,
+        "noise_rms": noise,
+        "cpu_ns_per_sample": 1e9 * cpu_s / max(m.samples, 1),
+    }
+
+
+def run_cases(methods: list[str]) -> list[dict]:
+    rows = []
+    for name, (sc, drive, est_motor, _steady) in cases().items():
+        t0 = time.perf_counter()
+        s = simulate(sc, TRUE, drive, sample_rate=1000.0)
+        print(
+            f"  case {name}: simulated {sc.duration:g} s in {time.perf_counter() - t0:.1f} s",
+            file=sys.stderr,
+            flush=True,
+        )
+        for method in methods:
+            c0 = time.perf_counter()
+            r = estimate(s.t, s.i_ab, s.v_ab, est_motor, EstimatorParams(method=method))
+            cpu = time.perf_counter() - c0
+            rows.append(
+                _row(name, method, s.t, r.omega_hat, s.omega, r.phi, sc.change_times(), cpu)
+            )
+    return rows
+
+
+def run_bags(bag_dir: Path, config_dir: Path, methods: list[str]) -> list[dict]:
+    rows = []
+    for bag in sorted(p for p in bag_dir.iterdir() if (p / "metadata.yaml").is_file()):
+        params = config_dir / f"{bag.name}.yaml"
+        motor, est, changes = load_settings(params if params.is_file() else None)
+        samples = read_samples(bag)
+        _, estimates, t, omega = validate(samples, motor, est, methods, changes)
+        for method in methods:
+            c0 = time.perf_counter()
+            r = estimate(t, samples.i_ab, samples.v_ab, motor, est.with_method(method))
+            cpu = time.perf_counter() - c0
+            rows.append(
+                _row(f"bag {bag.name}", method, t, estimates[method], omega, r.phi, changes, cpu)
+            )
+    return rows
+
+
+def _fmt(v, spec):
+    return "n/a" if v is None else format(v, spec)
+
+
+def table(rows: list[dict]) -> str:
+    head = [
+        "case",
+        "method",
+        "final error [rad/s]",
+        "relative",
+        "RMS error",
+        "settling [s]",
+        "noise RMS",
+        "CPU [ns/sample]",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        lines.append(
+            "| "
+            + " | ".join(
+                [
+                    r["case"],
+                    r["method"],
+                    _fmt(r["final_error"], ".3g"),
+                    _fmt(r["relative_error"], ".1e"),
+                    _fmt(r["rms_error"], ".3g"),
+                    _fmt(r["settling_time_s"], ".2f"),
+                    _fmt(r["noise_rms"], ".2g"),
+                    _fmt(r["cpu_ns_per_sample"], ".0f"),
+                ]
+            )
+            + " |"
+        )
+    return "\n".join(lines)
+
+
+def bias_map(path: Path) -> list[dict]:
+    """Steady-state bias of ``paper`` over A0, xi0 and load, with the closed form."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pts = []
+    for tau in (0.01, 0.5):
+        for xi0 in (20.0, 40.0, 60.0, 80.0):
+            for ratio in (0.8, 1.0, 1.05, 1.25, 1.5, 2.0, 2.5):
+                a0 = ratio * TRUE.lambda_m * xi0
+                sc = constant(xi0=xi0, duration=10.0)
+                s = simulate(sc, replace(TRUE, tau_l=tau), DriveParams(A0=a0), sample_rate=500.0)
+                r = estimate(s.t, s.i_ab, s.v_ab, TRUE, EstimatorParams(method="paper"))
+                tail = s.t > 9.0
+                w = float(np.mean(s.omega[tail]))
+                if abs(w - xi0 / TRUE.n_p) > 1e-3 * w:
+                    continue  # the open-loop drive lost synchronism here
+                cf = float(np.mean(paper_steady_state_estimate(s.i_ab[tail], s.v_ab[tail], TRUE)))
+                pts.append(
+                    {
+                        "tau_l": tau,
+                        "xi0": xi0,
+                        "A0": a0,
+                        "ratio": ratio,
+                        "omega": w,
+                        "omega_hat": float(np.mean(r.omega_hat[tail])),
+                        "closed_form": cf,
+                    }
+                )
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    for tau, marker in ((0.01, "o"), (0.5, "s")):
+        for xi0 in (20.0, 40.0, 60.0, 80.0):
+            sel = [p for p in pts if p["tau_l"] == tau and p["xi0"] == xi0]
+            if not sel:
+                continue
+            x = [p["ratio"] for p in sel]
+            ax.plot(
+                x,
+                [100 * (p["omega_hat"] / p["omega"] - 1) for p in sel],
+                marker=marker,
+                ls="-" if tau == 0.01 else ":",
+                label=f"xi0 {xi0:g}, tau_l {tau:g}",
+            )
+            ax.plot(x, [100 * (p["closed_form"] / p["omega"] - 1) for p in sel], "k+", ms=9)
+    ax.axhline(0, color="k", lw=0.8)
+    ax.set_xlabel(r"voltage ratio $A_0 / (\lambda_m \xi_0)$")
+    ax.set_ylabel(r"bias of paper: $\hat\omega/\omega - 1$ [%]")
+    ax.set_title("paper method in steady state (lines: estimator; +: closed form)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return pts
+
+
+def bar_chart(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    case_names = list(dict.fromkeys(r["case"] for r in rows))
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    fig, ax = plt.subplots(figsize=(11, 4.5))
+    width = 0.8 / len(methods)
+    for k, m in enumerate(methods):
+        vals = []
+        for c in case_names:
+            r = next(x for x in rows if x["case"] == c and x["method"] == m)
+            vals.append(max(r["relative_error"] or 1e-12, 1e-12))
+        ax.bar(np.arange(len(case_names)) + k * width, vals, width, label=m)
+    ax.set_yscale("log")
+    ax.set_xticks(np.arange(len(case_names)) + 0.4 - width / 2)
+    ax.set_xticklabels(case_names, rotation=40, ha="right", fontsize=8)
+    ax.set_ylabel("|final error| / omega")
+    ax.axhline(1e-4, color="k", ls=":", lw=0.8)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def update_readme(readme: Path, text: str) -> bool:
+    begin, end = "<!-- compare:begin -->", "<!-- compare:end -->"
+    content = readme.read_text()
+    if begin not in content or end not in content:
+        return False
+    a, b = content.index(begin) + len(begin), content.index(end)
+    readme.write_text(content[:a] + "\n" + text + "\n" + content[b:])
+    return True
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="speed_compare", description=__doc__.split("\n")[0])
+    ap.add_argument("--out", type=Path, default=Path("docs/compare"))
+    ap.add_argument("--readme", type=Path, default=Path("README.md"))
+    ap.add_argument("--bags", type=Path, default=Path("bags"))
+    ap.add_argument("--config", type=Path, default=Path("config"))
+    args = ap.parse_args(argv)
+    methods = list(ESTIMATORS)
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows = run_bags(args.bags, args.config, methods) if args.bags.is_dir() else []
+    rows += run_cases(methods)
+    md = table(rows)
+    (args.out / "compare.md").write_text(md + "\n")
+    bar_chart(rows, args.out / "final_error.png")
+    pts = bias_map(args.out / "bias.png")
+    (args.out / "compare.json").write_text(json.dumps({"rows": rows, "bias": pts}, indent=1))
+    print(md)
+    block = (
+        f"{md}\n\n![final errors]({args.out}/final_error.png)\n"
+        f"![bias of the paper method]({args.out}/bias.png)"
+    )
+    if args.readme.is_file() and update_readme(args.readme, block):
+        print(f"README table updated: {args.readme}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,38 @@
+"""Acceptance of the comparison cases: every method converges on the matched voltage,
+the frequency methods stay within 1e-4 relative whatever the parameter mismatch."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sensorless_speed.estimators import ESTIMATORS, estimate
+from sensorless_speed.params import EstimatorParams
+from sensorless_speed.simulate import simulate
+from sensorless_speed_ros.cli.compare import BASE, TRUE, cases
+
+CASES = cases()
+
+
+@pytest.fixture(scope="module")
+def base_run():
+    return simulate(BASE, TRUE, CASES["R_x0.5"][1], sample_rate=1000.0)
+
+
+def _final_rel(s, motor, method):
+    r = estimate(s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method=method))
+    tail = s.t >= s.t[-1] - 1.0
+    w = np.mean(s.omega[tail])
+    return abs(w - np.mean(r.omega_hat[tail])) / w
+
+
+@pytest.mark.parametrize("case", [c for c in CASES if "_x" in c])
+@pytest.mark.parametrize("method", ["frequency", "frequency_rls"])
+def test_frequency_methods_ignore_parameter_mismatch(base_run, case, method):
+    assert _final_rel(base_run, CASES[case][2], method) < 1e-4
+
+
+def test_every_method_converges_on_matched_voltage():
+    sc, drive, motor, _ = CASES["matched_voltage"]
+    s = simulate(sc, TRUE, drive, sample_rate=1000.0)
+    for method in ESTIMATORS:
+        assert _final_rel(s, motor, method) < 5e-3, method

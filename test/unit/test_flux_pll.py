@@ -1,0 +1,37 @@
+"""The flux observer + PLL baseline against the simulated truth (angle and speed)."""
+
+import cmath
+
+import numpy as np
+import pytest
+from sensorless_speed.estimators import make_estimator
+from sensorless_speed.params import EstimatorParams, MotorParams
+
+
+def _run(motor_est, s, gain=20.0):
+    est = make_estimator(motor_est, EstimatorParams(method="flux_pll", gain=gain))
+    r = est.update(s.t, s.i_ab, s.v_ab)
+    i_last = complex(*s.i_ab[-1])
+    eta = est._x - motor_est.L * i_last  # the observed magnet flux vector
+    true_angle = MotorParams().n_p * s.theta[-1]
+    angle_err = abs(cmath.phase(cmath.exp(1j * (cmath.phase(eta) - true_angle))))
+    return r, abs(eta), angle_err
+
+
+def test_flux_pll_tracks_speed_and_rotor_angle(motor, steady_60):
+    s = steady_60
+    r, radius, angle_err = _run(motor, s)
+    tail = s.t > 9.0
+    assert np.abs(r.omega_hat[tail] / s.omega[tail] - 1).max() < 1e-4
+    assert radius == pytest.approx(motor.lambda_m, rel=1e-3)  # |eta| driven to lambda_m
+    assert angle_err < 0.01  # rad: eta points along the magnet
+
+
+def test_flux_pll_is_sensitive_to_r(motor, steady_60):
+    # Steady-state speed stays right (the observed vector still turns at omega_e),
+    # but the rotor angle estimate degrades with a wrong resistance.
+    _, _, err_true = _run(motor, steady_60)
+    for factor in (0.5, 1.5):
+        r, _, err = _run(MotorParams(R=motor.R * factor), steady_60)
+        assert err > 10 * err_true
+        assert abs(r.omega_hat[-1] / steady_60.omega[-1] - 1) < 1e-3
