@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from helpers import Proc, RosContext, new_domain_id, ros_env
+from helpers import Proc, RosContext, new_domain_id, params, ros_env
 
 
 @pytest.fixture
@@ -67,22 +67,17 @@ def recorded_bag(tmp_path_factory):
     )
     sim = Proc.module(
         "sensorless_speed_ros.nodes.motor_sim",
-        [
-            "-p",
-            "scenario.name:=paper_step",
-            "-p",
-            "scenario.duration:=3.0",
-            "-p",
-            "scenario.step_time:=2.0",
-            "-p",
-            "batch_size:=50",
-            "-p",
-            "real_time_factor:=5.0",
-            "-p",
-            "wait_for_subscribers:=1",
-            "-p",
-            "truth_every:=10",
-        ],
+        params(
+            {
+                "scenario.name": "paper_step",
+                "scenario.duration": "3.0",
+                "scenario.step_time": "2.0",
+                "batch_size": "50",
+                "real_time_factor": "5.0",
+                "wait_for_subscribers": "1",
+                "truth_every": "10",
+            }
+        ),
         env,
         d / "sim.log",
     )

@@ -114,3 +114,13 @@ class Proc:
         if not self._log.closed:
             self._log.flush()
         return self.log_path.read_text()
+
+
+def params(values: dict) -> list[str]:
+    """ROS arguments ``-p name:=value`` for each item (values as ROS would parse them)."""
+    out: list[str] = []
+    for name, value in values.items():
+        if isinstance(value, bool):
+            value = "true" if value else "false"
+        out += ["-p", f"{name}:={value}"]
+    return out

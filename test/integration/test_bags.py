@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import RosContext
+from helpers import RosContext, params
 from rosbags.rosbag2 import Reader
 from sensorless_speed_ros.cli import speed_validate
 from test_nodes_inprocess import Probe, offline
@@ -107,18 +107,15 @@ def test_per_sample_recording_round_trip(procs, tmp_path, capsys):
     )
     sim = procs.start(
         "sensorless_speed_ros.nodes.motor_sim",
-        [
-            "-p",
-            "scenario.duration:=2.0",
-            "-p",
-            "scenario.step_time:=1.0",
-            "-p",
-            "sample_rate:=200.0",
-            "-p",
-            "real_time_factor:=2.0",
-            "-p",
-            "wait_for_subscribers:=1",
-        ],
+        params(
+            {
+                "scenario.duration": "2.0",
+                "scenario.step_time": "1.0",
+                "sample_rate": "200.0",
+                "real_time_factor": "2.0",
+                "wait_for_subscribers": "1",
+            }
+        ),
     )
     assert sim.wait(60) == 0, sim.output()
     time.sleep(0.5)
@@ -137,16 +134,14 @@ def test_sigterm_mid_run_leaves_a_readable_bag(procs, tmp_path, capsys):
     rec = procs.start("sensorless_speed_ros.nodes.bag_recorder", ["-p", f"output:={bag}"])
     sim = procs.start(
         "sensorless_speed_ros.nodes.motor_sim",
-        [
-            "-p",
-            "scenario.duration:=0.0",
-            "-p",
-            "batch_size:=50",
-            "-p",
-            "real_time_factor:=5.0",
-            "-p",
-            "wait_for_subscribers:=1",
-        ],
+        params(
+            {
+                "scenario.duration": "0.0",
+                "batch_size": "50",
+                "real_time_factor": "5.0",
+                "wait_for_subscribers": "1",
+            }
+        ),
     )
     time.sleep(4.0)
     rec.signal(signal.SIGTERM)
@@ -167,20 +162,16 @@ def test_recording_twice_gives_identical_data(procs, tmp_path):
         )
         sim = procs.start(
             "sensorless_speed_ros.nodes.motor_sim",
-            [
-                "-p",
-                "scenario.name:=paper_noise",
-                "-p",
-                "scenario.duration:=1.0",
-                "-p",
-                "batch_size:=100",
-                "-p",
-                "real_time_factor:=0.0",
-                "-p",
-                "seed:=7",
-                "-p",
-                "wait_for_subscribers:=1",
-            ],
+            params(
+                {
+                    "scenario.name": "paper_noise",
+                    "scenario.duration": "1.0",
+                    "batch_size": "100",
+                    "real_time_factor": "0.0",
+                    "seed": "7",
+                    "wait_for_subscribers": "1",
+                }
+            ),
             name=f"sim{k}",
         )
         assert sim.wait(60) == 0

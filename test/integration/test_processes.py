@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import INSTALL_LIB, RosContext
+from helpers import INSTALL_LIB, RosContext, params
 from test_nodes_inprocess import REQUIRED_KEYS, Probe, offline
 
 EXECUTABLES = [
@@ -37,20 +37,16 @@ def test_sim_and_estimator_processes(procs, domain):
         probe = Probe(ctx)
         sim = procs.start(
             "sensorless_speed_ros.nodes.motor_sim",
-            [
-                "-p",
-                "scenario.name:=paper_step",
-                "-p",
-                "scenario.duration:=3.0",
-                "-p",
-                "scenario.step_time:=2.0",
-                "-p",
-                "batch_size:=50",
-                "-p",
-                "real_time_factor:=0.0",
-                "-p",
-                "wait_for_subscribers:=1",
-            ],
+            params(
+                {
+                    "scenario.name": "paper_step",
+                    "scenario.duration": "3.0",
+                    "scenario.step_time": "2.0",
+                    "batch_size": "50",
+                    "real_time_factor": "0.0",
+                    "wait_for_subscribers": "1",
+                }
+            ),
         )
         assert ctx.spin_until(lambda: not sim.alive(), 60.0), sim.output()
         assert sim.wait(1) == 0
@@ -135,18 +131,15 @@ def test_estimator_keeps_running_while_sim_restarts(procs, domain):
     ctx = RosContext(domain)
     try:
         probe = Probe(ctx)
-        sim_args = [
-            "-p",
-            "scenario.name:=paper_step",
-            "-p",
-            "scenario.duration:=0.0",
-            "-p",
-            "batch_size:=50",
-            "-p",
-            "real_time_factor:=2.0",
-            "-p",
-            "wait_for_subscribers:=1",
-        ]
+        sim_args = params(
+            {
+                "scenario.name": "paper_step",
+                "scenario.duration": "0.0",
+                "batch_size": "50",
+                "real_time_factor": "2.0",
+                "wait_for_subscribers": "1",
+            }
+        )
         sim = procs.start("sensorless_speed_ros.nodes.motor_sim", sim_args, name="sim1")
         assert ctx.spin_until(lambda: probe.speed and probe.speed[-1][0] > 2_000_000_000, 30.0)
         sim.signal(signal.SIGKILL)

@@ -7,22 +7,20 @@ import signal
 import time
 
 import numpy as np
-from helpers import RosContext
+from helpers import RosContext, params
 from sensorless_speed_ros.cli import speed_validate
 from test_nodes_inprocess import Injector, Probe, _good
 
 from sensorless_speed_ros import bag as bg
 
-SIM_BATCH = [
-    "-p",
-    "scenario.name:=paper_step",
-    "-p",
-    "scenario.duration:=0.0",
-    "-p",
-    "batch_size:=50",
-    "-p",
-    "real_time_factor:=2.0",
-]
+SIM_BATCH = params(
+    {
+        "scenario.name": "paper_step",
+        "scenario.duration": "0.0",
+        "batch_size": "50",
+        "real_time_factor": "2.0",
+    }
+)
 
 
 def _rss_kib(pid: int) -> int:
@@ -143,18 +141,15 @@ def test_bag_loop_resets_once_per_jump(procs, domain, recorded_bag):
         probe = Probe(ctx)
         player = procs.start(
             "sensorless_speed_ros.nodes.bag_player",
-            [
-                "-p",
-                f"bag:={recorded_bag}",
-                "-p",
-                "rate:=4.0",
-                "-p",
-                "loop:=true",
-                "-p",
-                "publish_clock:=true",
-                "-p",
-                "wait_for_subscribers:=1",
-            ],
+            params(
+                {
+                    "bag": recorded_bag,
+                    "rate": "4.0",
+                    "loop": "true",
+                    "publish_clock": "true",
+                    "wait_for_subscribers": "1",
+                }
+            ),
         )
         assert ctx.spin_until(lambda: "loop 2" in player.output(), 30.0), player.output()
         ctx.spin_for(0.3)
