@@ -125,30 +125,29 @@ def _fmt(value: float | None, spec: str) -> str:
     return "n/a" if value is None else format(value, spec)
 
 
-def format_table(rows: list[dict], first: str = "method") -> str:
+#: Columns of the standard results table: (header, key, format spec or None).
+TABLE_COLUMNS = (
+    ("samples", "samples", None),
+    ("omega final", "omega_true_final", ".4f"),
+    ("omega_hat final", "omega_hat_final", ".4f"),
+    ("final error", "final_error", ".3g"),
+    ("RMS error", "rms_error", ".3g"),
+    ("settling [s]", "settling_time_s", ".2f"),
+)
+
+
+def format_table(rows: list[dict], first: str = "method", columns=TABLE_COLUMNS) -> str:
     """Markdown table of metrics rows (dicts with the fields of :class:`Metrics`).
 
-    ``first`` names the leading column(s) already in each row (comma-separated).
+    ``first`` names the leading column(s) already in each row (comma-separated);
+    ``columns`` the others as (header, key, format spec or None for str).
     """
     lead = first.split(",")
-    head = [
-        *lead,
-        "samples",
-        "omega final",
-        "omega_hat final",
-        "final error",
-        "RMS error",
-        "settling [s]",
-    ]
+    head = [*lead, *(c[0] for c in columns)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [str(r[k]) for k in lead] + [
-            str(r["samples"]),
-            _fmt(r["omega_true_final"], ".4f"),
-            _fmt(r["omega_hat_final"], ".4f"),
-            _fmt(r["final_error"], ".3g"),
-            _fmt(r["rms_error"], ".3g"),
-            _fmt(r["settling_time_s"], ".2f"),
+            str(r[key]) if spec is None else _fmt(r[key], spec) for _, key, spec in columns
         ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

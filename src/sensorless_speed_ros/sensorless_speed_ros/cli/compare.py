@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 from sensorless_speed.estimators import ESTIMATORS, estimate
-from sensorless_speed.metrics import summarize
+from sensorless_speed.metrics import format_table, summarize
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams
 from sensorless_speed.regression import paper_steady_state_estimate
 from sensorless_speed.scenarios import constant
@@ -134,40 +134,18 @@ def run_bags(bag_dir: Path, config_dir: Path, methods: list[str]) -> list[dict]:
     return rows
 
 
-def _fmt(v, spec):
-    return "n/a" if v is None else format(v, spec)
+COLUMNS = (
+    ("final error [rad/s]", "final_error", ".3g"),
+    ("relative", "relative_error", ".1e"),
+    ("RMS error", "rms_error", ".3g"),
+    ("settling [s]", "settling_time_s", ".2f"),
+    ("noise RMS", "noise_rms", ".2g"),
+    ("CPU [ns/sample]", "cpu_ns_per_sample", ".0f"),
+)
 
 
 def table(rows: list[dict]) -> str:
-    head = [
-        "case",
-        "method",
-        "final error [rad/s]",
-        "relative",
-        "RMS error",
-        "settling [s]",
-        "noise RMS",
-        "CPU [ns/sample]",
-    ]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in rows:
-        lines.append(
-            "| "
-            + " | ".join(
-                [
-                    r["case"],
-                    r["method"],
-                    _fmt(r["final_error"], ".3g"),
-                    _fmt(r["relative_error"], ".1e"),
-                    _fmt(r["rms_error"], ".3g"),
-                    _fmt(r["settling_time_s"], ".2f"),
-                    _fmt(r["noise_rms"], ".2g"),
-                    _fmt(r["cpu_ns_per_sample"], ".0f"),
-                ]
-            )
-            + " |"
-        )
-    return "\n".join(lines)
+    return format_table(rows, first="case,method", columns=COLUMNS)
 
 
 def bias_map(path: Path) -> list[dict]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+import math
 import signal
 import sys
 import threading
@@ -80,6 +81,38 @@ class SuiteNode(Node):
             return SetParametersResult(successful=True)
 
         self.add_on_set_parameters_callback(callback)
+
+
+def number(
+    tree: Mapping[str, Any],
+    key: str,
+    kind: type = float,
+    minimum: float | None = None,
+    strict: bool = False,
+) -> float | int:
+    """A finite number parameter (an integer for kind=int) >= minimum (> when strict)."""
+    v = tree.get(key)
+    bad = (
+        isinstance(v, bool)
+        or not isinstance(v, (int, float))
+        or not math.isfinite(v)
+        or (kind is int and not float(v).is_integer())
+    )
+    if not bad and minimum is not None:
+        bad = v <= minimum if strict else v < minimum
+    if bad:
+        bound = "" if minimum is None else f" {'>' if strict else '>='} {minimum:g}"
+        what = "an integer" if kind is int else "a finite number"
+        raise ParameterError(f"{key} must be {what}{bound}, got {v!r}")
+    return kind(v)
+
+
+def flag(tree: Mapping[str, Any], key: str) -> bool:
+    """A boolean parameter."""
+    v = tree.get(key)
+    if not isinstance(v, bool):
+        raise ParameterError(f"{key} must be true or false, got {v!r}")
+    return v
 
 
 def diagnostic_array(

@@ -28,7 +28,7 @@ from sensorless_speed.scenarios import scenario_from_mapping
 from sensorless_speed.simulate import Simulator
 
 from .. import convert as cv
-from .common import OK, WARN, SuiteNode, data_qos, diagnostic_array, run
+from .common import OK, WARN, SuiteNode, data_qos, diagnostic_array, flag, number, run
 
 DEFAULTS: dict[str, Any] = {
     **{f"motor.{k}": v for k, v in vars(MotorParams()).items()},
@@ -60,31 +60,18 @@ def build(tree: dict[str, Any]) -> dict[str, Any]:
         sc_map["noise_power"] = float(noise)
     scenario = scenario_from_mapping(sc_map)
     out = {"motor": motor, "drive": drive, "scenario": scenario}
-    for key, kind, ok in (
-        ("sample_rate", float, lambda v: v > 0),
-        ("batch_size", int, lambda v: v >= 1),
-        ("real_time_factor", float, lambda v: v >= 0),
-        ("max_step", float, lambda v: v > 0),
-        ("qos_depth", int, lambda v: v >= 1),
-        ("truth_every", int, lambda v: v >= 1),
-        ("seed", int, lambda v: v >= 0),
-        ("wait_for_subscribers", int, lambda v: v >= 0),
+    for key, kind, minimum, strict in (
+        ("sample_rate", float, 0, True),
+        ("batch_size", int, 1, False),
+        ("real_time_factor", float, 0, False),
+        ("max_step", float, 0, True),
+        ("qos_depth", int, 1, False),
+        ("truth_every", int, 1, False),
+        ("seed", int, 0, False),
+        ("wait_for_subscribers", int, 0, False),
     ):
-        v = tree.get(key)
-        if (
-            isinstance(v, bool)
-            or not isinstance(v, (int, float))
-            or (kind is int and not float(v).is_integer())
-            or not math.isfinite(v)
-            or not ok(v)
-        ):
-            raise ParameterError(f"{key} has an invalid value {v!r}")
-        out[key] = kind(v)
-    if not isinstance(tree.get("publish_clock"), bool):
-        raise ParameterError(
-            f"publish_clock must be true or false, got {tree.get('publish_clock')!r}"
-        )
-    out["publish_clock"] = tree["publish_clock"]
+        out[key] = number(tree, key, kind, minimum, strict)
+    out["publish_clock"] = flag(tree, "publish_clock")
     if tree.get("time_origin") not in ("zero", "now"):
         raise ParameterError(
             f"time_origin must be 'zero' or 'now', got {tree.get('time_origin')!r}"

@@ -23,12 +23,12 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistWithCovarianceStamped, Vector3Stamped
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
-from sensorless_speed.params import EstimatorParams, MotorParams, ParameterError
+from sensorless_speed.params import EstimatorParams, MotorParams
 from sensorless_speed.session import EstimationSession
 from std_msgs.msg import Float64MultiArray
 
 from .. import convert as cv
-from .common import LEVEL_NAMES, SuiteNode, data_qos, diagnostic_array, run
+from .common import LEVEL_NAMES, SuiteNode, data_qos, diagnostic_array, flag, number, run
 
 DEFAULTS: dict[str, Any] = {
     **{f"motor.{k}": v for k, v in vars(MotorParams()).items()},
@@ -55,26 +55,13 @@ def build(tree: dict[str, Any]) -> dict[str, Any]:
         "motor": MotorParams.from_mapping(tree.get("motor")),
         "estimator": EstimatorParams.from_mapping(tree.get("estimator")),
     }
-    for key in _POSITIVE + ("residual_warn", "excitation_warn"):
-        v = tree.get(key)
-        if (
-            isinstance(v, bool)
-            or not isinstance(v, (int, float))
-            or not np.isfinite(v)
-            or (v <= 0 if key in _POSITIVE else v < 0)
-        ):
-            raise ParameterError(f"{key} must be a positive number, got {v!r}")
-        out[key] = float(v)
+    for key in _POSITIVE:
+        out[key] = number(tree, key, float, 0, strict=True)
+    for key in ("residual_warn", "excitation_warn"):
+        out[key] = number(tree, key, float, 0)
     for key in _COUNTS:
-        v = tree.get(key)
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise ParameterError(f"{key} must be a positive integer, got {v!r}")
-        out[key] = v
-    if not isinstance(tree.get("publish_regression"), bool):
-        raise ParameterError(
-            f"publish_regression must be true or false, got {tree.get('publish_regression')!r}"
-        )
-    out["publish_regression"] = tree["publish_regression"]
+        out[key] = number(tree, key, int, 1)
+    out["publish_regression"] = flag(tree, "publish_regression")
     return out
 
 
