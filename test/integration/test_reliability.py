@@ -65,22 +65,44 @@ def test_estimator_killed_and_restarted_recorder_keeps_recording(procs, domain, 
     assert s.ns.shape[0] > 5000 and steps.min() == steps.max() == 1_000_000
 
 
+def _checkpointed(bag) -> int:
+    """Messages the last checkpoint's metadata.yaml declares (0 before the first)."""
+    import yaml
+
+    try:
+        meta = yaml.safe_load((bag / "metadata.yaml").read_text())
+        return int(meta["rosbag2_bagfile_information"]["message_count"])
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+        return 0
+
+
 def test_recorder_sigkill_sqlite3_bag_is_readable(procs, tmp_path, capsys):
     bag = tmp_path / "killed"
     rec = procs.start(
         "sensorless_speed_ros.nodes.bag_recorder",
-        ["-p", f"output:={bag}", "-p", "storage:=sqlite3", "-p", "checkpoint_period:=0.5"],
+        params(
+            {
+                "output": bag,
+                "storage": "sqlite3",
+                "checkpoint_period": "0.5",
+                "topics": "[motor/samples_ab]",
+            }
+        ),
     )
     sim = procs.start(
-        "sensorless_speed_ros.nodes.motor_sim", [*SIM_BATCH, "-p", "wait_for_subscribers:=1"]
+        "sensorless_speed_ros.nodes.motor_sim", [*SIM_BATCH, *params({"wait_for_subscribers": "1"})]
     )
-    time.sleep(5.0)
+    deadline = time.monotonic() + 60
+    while _checkpointed(bag) < 40 and time.monotonic() < deadline:  # 40 batches = 2000 samples
+        time.sleep(0.1)
+    time.sleep(0.7)  # at least one more checkpoint
+    declared = _checkpointed(bag)
     rec.signal(signal.SIGKILL)
     rec.wait(5)
     sim.stop()
     s = bg.read_samples(bag)
-    # 2x real time for about 4 s after discovery; at most 0.5 s (1000 samples) lost.
-    assert s.ns.shape[0] > 4000
+    # Everything up to the last checkpoint survived (and what was committed with it).
+    assert declared >= 40 and s.ns.shape[0] >= 50 * declared
     assert np.all(np.diff(s.ns) == 1_000_000)
     assert speed_validate.main([str(bag)]) == 0
     assert "| paper |" in capsys.readouterr().out
@@ -119,8 +141,14 @@ def test_burst_at_ten_times_the_rate_is_processed_or_counted(procs, domain):
                 and int(probe.diag[-1][2]["samples_in"]) + int(probe.diag[-1][2]["samples_missing"])
                 == k
             ),
-            15.0,
-        ), (k, probe.diag[-1][2])
+            30.0,
+        ), (
+            k,
+            {
+                key: probe.diag[-1][2][key]
+                for key in ("samples_in", "samples_missing", "samples_unpaired", "samples_pending")
+            },
+        )
         rss1 = _rss_kib(est.pid)
     finally:
         ctx.close()

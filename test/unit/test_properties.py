@@ -77,3 +77,24 @@ def test_session_counters_add_up(calls, halves):
     level, text, values = s.snapshot(1.0, 0.0)
     assert level in (0, 1, 2, 3) and text and "\n" not in text
     assert values["samples_in"] == s.samples_in
+
+
+def test_session_counts_missing_samples_from_gaps():
+    # 1 % of a 1 kHz stream lost, in groups of any size: every loss is counted
+    # (losses only lengthen steps, so the nominal period stays 1 ms).
+    rng = np.random.default_rng(0)
+    k = np.arange(12000)
+    keep = rng.random(k.shape[0]) > 0.01
+    keep[0] = keep[-1] = True  # a loss at either end cannot be seen
+    ns = (k * 1_000_000)[keep]
+    for size in (1, 37, 5000):
+        s = EstimationSession(MotorParams(), EstimatorParams())
+        for a in range(0, ns.shape[0], size):
+            part = ns[a : a + size]
+            s.process(
+                part,
+                np.tile([3.0, 4.0], (part.shape[0], 1)),
+                np.tile([1.0, -2.0], (part.shape[0], 1)),
+            )
+        assert s.samples_in + s.samples_missing == k.shape[0]
+        assert s.samples_missing == int(np.count_nonzero(~keep))

@@ -18,8 +18,8 @@ Counters (cumulative since start):
 - ``resets``: estimator resets after a stamp jump backwards;
 - ``samples_missing``: samples that never arrived, estimated from gaps in the
   accepted stamps (a step longer than 1.5 nominal sample periods, the nominal
-  period being the median of the recent steps); transport losses are
-  invisible otherwise.
+  period being the 10th percentile of the last 256 steps, which losses cannot
+  lengthen); transport losses are invisible otherwise.
 """
 
 from __future__ import annotations
@@ -250,6 +250,7 @@ class EstimationSession:
         r = self.estimator.update(t, i_ab, v_ab)
         acc_ns = ns[r.accepted]
         if acc_ns.shape[0]:
+            self._count_gaps(acc_ns)
             self.last_ns = (
                 int(acc_ns[-1]) if self.last_ns is None else max(self.last_ns, int(acc_ns[-1]))
             )
@@ -303,7 +304,10 @@ class EstimationSession:
         self._groups += 1
         if self._dt_nominal is None or self._groups % 16 == 0 or steps.shape[0] >= 64:
             if len(self._steps) >= 8:
-                self._dt_nominal = float(np.median(np.fromiter(self._steps, dtype=np.int64)))
+                # A low percentile: losses only lengthen steps, so the median
+                # would drift up under heavy loss and hide the gaps.
+                steps_all = np.fromiter(self._steps, dtype=np.int64)
+                self._dt_nominal = float(np.percentile(steps_all, 10))
         nom = self._dt_nominal
         if nom and nom > 0:
             big = steps[steps > 1.5 * nom]
