@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from helpers import Proc, RosContext, new_domain_id, params, ros_env
+from helpers import SHORT_STEP, Proc, RosContext, new_domain_id, params, ros_env
 
 
 @pytest.fixture
@@ -69,10 +69,7 @@ def recorded_bag(tmp_path_factory):
         "sensorless_speed_ros.nodes.motor_sim",
         params(
             {
-                "scenario.name": "paper_step",
-                "scenario.duration": "3.0",
-                "scenario.step_time": "2.0",
-                "batch_size": "50",
+                **SHORT_STEP,
                 "real_time_factor": "5.0",
                 "wait_for_subscribers": "1",
                 "truth_every": "10",

@@ -124,3 +124,12 @@ def params(values: dict) -> list[str]:
             value = "true" if value else "false"
         out += ["-p", f"{name}:={value}"]
     return out
+
+
+#: motor_sim settings of the short paper_step runs (3 s, step at 2 s, batches of 50).
+SHORT_STEP = {
+    "scenario.name": "paper_step",
+    "scenario.duration": "3.0",
+    "scenario.step_time": "2.0",
+    "batch_size": "50",
+}

@@ -43,7 +43,6 @@ def vectors(draw):
 def test_handlers_take_anything(ros_single):
     node = ros_single.add(SpeedEstimatorNode(context=ros_single.context))
     published = []
-    node._publish_orig = node.pub_speed.publish
     node.pub_speed.publish = lambda m: published.append(m.twist.twist.angular.z)
 
     @settings(

@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import INSTALL_LIB, RosContext, params
+from helpers import INSTALL_LIB, SHORT_STEP, RosContext, params
 from test_nodes_inprocess import REQUIRED_KEYS, Probe, offline
 
 EXECUTABLES = [
@@ -39,10 +39,7 @@ def test_sim_and_estimator_processes(procs, domain):
             "sensorless_speed_ros.nodes.motor_sim",
             params(
                 {
-                    "scenario.name": "paper_step",
-                    "scenario.duration": "3.0",
-                    "scenario.step_time": "2.0",
-                    "batch_size": "50",
+                    **SHORT_STEP,
                     "real_time_factor": "0.0",
                     "wait_for_subscribers": "1",
                 }

@@ -24,7 +24,7 @@ from sensorless_speed.params import ParameterError
 from .. import bag as bg
 from .. import convert as cv
 from .bag_recorder import _type_class
-from .common import OK, SuiteNode, data_qos, diagnostic_array, run
+from .common import OK, SubscriberGate, SuiteNode, data_qos, diagnostic_array, run
 
 DEFAULTS: dict[str, Any] = {
     "bag": "",
@@ -100,6 +100,7 @@ class BagPlayerNode(SuiteNode):
         self._it = None
         self._pending = None
         self._waiting = self.wait_for > 0
+        self._gate = SubscriberGate(self.wait_for)
         self._next_report = 0.1
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.002, self._tick, clock=steady)
@@ -117,7 +118,7 @@ class BagPlayerNode(SuiteNode):
         if self.done:
             return
         if self._waiting:
-            if max(p.get_subscription_count() for p in self.pubs.values()) < self.wait_for:
+            if not self._gate.ready(max(p.get_subscription_count() for p in self.pubs.values())):
                 return
             self._waiting = False
         if self._it is None:

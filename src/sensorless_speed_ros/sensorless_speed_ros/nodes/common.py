@@ -7,6 +7,7 @@ import math
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -81,6 +82,32 @@ class SuiteNode(Node):
             return SetParametersResult(successful=True)
 
         self.add_on_set_parameters_callback(callback)
+
+
+class SubscriberGate:
+    """Opens once ``needed`` subscribers have been matched for ``settle`` seconds.
+
+    The publisher side sees a match before the reader side has matched the
+    writer; volatile samples published in between are lost, so wait a moment.
+    """
+
+    def __init__(self, needed: int, settle: float = 0.5):
+        self.needed = needed
+        self.settle = settle
+        self._since: float | None = None
+        self.open = needed <= 0
+
+    def ready(self, matched: int) -> bool:
+        if self.open:
+            return True
+        if matched < self.needed:
+            self._since = None
+            return False
+        now = time.monotonic()
+        if self._since is None:
+            self._since = now
+        self.open = now - self._since >= self.settle
+        return self.open
 
 
 def number(

@@ -28,7 +28,17 @@ from sensorless_speed.scenarios import scenario_from_mapping
 from sensorless_speed.simulate import Simulator
 
 from .. import convert as cv
-from .common import OK, WARN, SuiteNode, data_qos, diagnostic_array, flag, number, run
+from .common import (
+    OK,
+    WARN,
+    SubscriberGate,
+    SuiteNode,
+    data_qos,
+    diagnostic_array,
+    flag,
+    number,
+    run,
+)
 
 DEFAULTS: dict[str, Any] = {
     **{f"motor.{k}": v for k, v in vars(MotorParams()).items()},
@@ -119,6 +129,7 @@ class MotorSimNode(SuiteNode):
         self.exit_code = 0
         self._behind = False
         self._waiting = cfg["wait_for_subscribers"] > 0
+        self._gate = SubscriberGate(cfg["wait_for_subscribers"])
         self._timer = self.create_timer(0.005, self._tick, clock=steady)
         self._diag_timer = self.create_timer(1.0, self._diagnostics, clock=steady)
         sc = cfg["scenario"]
@@ -147,7 +158,7 @@ class MotorSimNode(SuiteNode):
             # Start the clock only when the expected subscribers are matched,
             # so that no sample is published into the void.
             matched = min(p.get_subscription_count() for p in self._data_publishers())
-            if matched < self.cfg["wait_for_subscribers"]:
+            if not self._gate.ready(matched):
                 return
             self._waiting = False
             self.wall0 = time.monotonic()

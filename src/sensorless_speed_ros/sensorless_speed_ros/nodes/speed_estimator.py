@@ -89,6 +89,7 @@ class SpeedEstimatorNode(SuiteNode):
         self.create_subscription(JointState, cv.TOPIC_TRUTH, self._on_truth, qos)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_input: float | None = None
+        self._resets_logged = 0
         self._last_diag = time.monotonic()
         self.last_level: int | None = None
         self.last_status: tuple[int, str, dict] | None = None
@@ -190,7 +191,7 @@ class SpeedEstimatorNode(SuiteNode):
         if out is None or out.stamp_ns is None:
             return
         resets = self.session.resets
-        if resets != getattr(self, "_resets_logged", 0):
+        if resets != self._resets_logged:
             self._resets_logged = resets
             self.get_logger().warning(self.session.last_event)
         self.pub_speed.publish(cv.speed_msg(out.stamp_ns, out.omega_hat, out.variance))
