@@ -65,23 +65,26 @@ def recorded_bag(tmp_path_factory):
     rec = Proc.module(
         "sensorless_speed_ros.nodes.bag_recorder", ["-p", f"output:={bag}"], env, d / "rec.log"
     )
-    sim = Proc.module(
-        "sensorless_speed_ros.nodes.motor_sim",
-        params(
-            {
-                **SHORT_STEP,
-                "real_time_factor": "5.0",
-                "wait_for_subscribers": "1",
-                "truth_every": "10",
-            }
-        ),
-        env,
-        d / "sim.log",
-    )
-    try:
+    sim = None
+    try:  # the recorder is stopped by its PID whatever fails after its start
+        sim = Proc.module(
+            "sensorless_speed_ros.nodes.motor_sim",
+            params(
+                {
+                    **SHORT_STEP,
+                    "real_time_factor": "5.0",
+                    "wait_for_subscribers": "1",
+                    "truth_every": "10",
+                }
+            ),
+            env,
+            d / "sim.log",
+        )
         assert sim.wait(60) == 0, sim.output()
         time.sleep(0.5)
     finally:
-        sim.stop()
-        assert rec.stop() == 0, rec.output()
+        if sim is not None:
+            sim.stop()
+        code = rec.stop()
+    assert code == 0, rec.output()
     return bag
