@@ -57,18 +57,45 @@ def _coerce(cls: type, prefix: str, data: Mapping[str, Any] | None) -> dict[str,
                 value = float(value)
         elif isinstance(default, str) and not isinstance(value, str):
             raise ParameterError(f"{prefix}.{key} must be a string, got {value!r}")
+        elif isinstance(default, tuple):
+            if isinstance(value, (str, bytes, Mapping)) or not hasattr(value, "__iter__"):
+                raise ParameterError(f"{prefix}.{key} must be a list of numbers, got {value!r}")
+            items = list(value)
+            if any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in items):
+                raise ParameterError(f"{prefix}.{key} must be a list of numbers, got {value!r}")
+            value = tuple(float(v) for v in items)
         out[key] = value
     return out
 
 
+SCALINGS = ("paper", "amplitude_invariant")
+
+
 @dataclass(frozen=True)
 class MotorParams:
-    """Non-salient PMSM of equations (4)-(6); defaults are Table 1 (FAST1M6030).
+    """PMSM of equations (4)-(6), salient when L_d != L_q; defaults are Table 1 (FAST1M6030).
+
+    In the rotor (d, q) frame, with omega_e = n_p omega and K the torque factor
+    of ``scaling``::
+
+        L_d di_d/dt = u_d - R i_d + omega_e L_q i_q
+        L_q di_q/dt = u_q - R i_q - omega_e (L_d i_d + lambda_m)
+        tau_e       = K n_p (lambda_m i_q + (L_d - L_q) i_d i_q)
+
+    (e.g. Krause et al., *Analysis of Electric Machinery and Drive Systems*,
+    3rd ed., 2013, ch. 15). With L_d = L_q = L and K = 1 this is the paper's
+    (4)-(6) rotated into the rotor frame.
 
     Attributes
     ----------
     L : float
-        Stator inductance [H].
+        Stator inductance of a non-salient motor [H]: the shorthand
+        L_d = L_q = L. With L_d and L_q given, ``L`` is set to L_q, the
+        inductance that single-inductance estimators use (the q axis carries
+        the torque current; L_q also defines the active flux, see flux_pll).
+    L_d, L_q : float
+        Direct- and quadrature-axis inductances [H]; 0 (the default) means L.
+        Give both or neither.
     R : float
         Stator resistance [ohm].
     j : float
@@ -81,6 +108,12 @@ class MotorParams:
         Viscous friction coefficient [N m s/rad].
     tau_l : float
         Constant load torque [N m].
+    scaling : str
+        ``paper``: the paper's equations as printed, tau_e = n_p lambda_m i_q and
+        input power i.v (a two-phase machine, or a three-phase one in
+        power-invariant quantities). ``amplitude_invariant``: alpha-beta values
+        are peak phase values (alpha = (2a - b - c)/3), so tau_e and the power
+        carry the factor K = 3/2, as datasheets of three-phase motors give them.
     """
 
     L: float = 3.4e-3
@@ -90,9 +123,23 @@ class MotorParams:
     lambda_m: float = 0.4
     f: float = 0.001
     tau_l: float = 0.01
+    L_d: float = 0.0
+    L_q: float = 0.0
+    scaling: str = "paper"
 
     def __post_init__(self) -> None:
-        _positive("motor.L", self.L)
+        _non_negative("motor.L_d", self.L_d)
+        _non_negative("motor.L_q", self.L_q)
+        if (self.L_d == 0) != (self.L_q == 0):
+            raise ParameterError(
+                "motor.L_d and motor.L_q must be given together (or neither, for L_d = L_q = L)"
+            )
+        if self.L_d == 0:
+            _positive("motor.L", self.L)
+            object.__setattr__(self, "L_d", float(self.L))
+            object.__setattr__(self, "L_q", float(self.L))
+        else:
+            object.__setattr__(self, "L", float(self.L_q))
         _positive("motor.R", self.R)
         _positive("motor.j", self.j)
         _positive("motor.lambda_m", self.lambda_m)
@@ -105,6 +152,20 @@ class MotorParams:
         ):
             raise ParameterError(f"motor.n_p must be a positive integer, got {self.n_p!r}")
         object.__setattr__(self, "n_p", int(self.n_p))
+        if self.scaling not in SCALINGS:
+            raise ParameterError(
+                f"motor.scaling must be one of {', '.join(SCALINGS)}, got {self.scaling!r}"
+            )
+
+    @property
+    def salient(self) -> bool:
+        """True when L_d != L_q."""
+        return self.L_d != self.L_q
+
+    @property
+    def torque_factor(self) -> float:
+        """K of the torque and power equations: 1 (``paper``) or 3/2 (``amplitude_invariant``)."""
+        return 1.0 if self.scaling == "paper" else 1.5
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None, prefix: str = "motor") -> MotorParams:
@@ -112,28 +173,86 @@ class MotorParams:
         return cls(**_coerce(cls, prefix, data))
 
 
+DRIVE_MODES = ("auto", "open_loop", "foc")
+CONVERTERS = ("zoh", "pwm")
+
+
 @dataclass(frozen=True)
 class DriveParams:
-    """Open-loop voltage drive (37)-(40).
+    """The drive: the paper's open-loop voltage drive (37)-(40) or field-oriented control.
 
     Attributes
     ----------
+    mode : str
+        ``open_loop`` (37)-(40), ``foc`` (sensored field-oriented control, see
+        :mod:`sensorless_speed.foc`), or ``auto``: the drive the scenario is
+        written for (open loop for the paper's scenarios, FOC for ``foc_*``).
     A0 : float
-        Voltage amplitude set-point [V]. The paper uses 60 V.
+        Voltage amplitude set-point [V] (open loop). The paper uses 60 V.
     lambda1, lambda2 : float
         Poles of the set-point filter lambda1 lambda2 / ((p + lambda1)(p + lambda2))
-        applied to both the amplitude and the electrical frequency [rad/s].
-        The paper does not give them; the defaults start the motor smoothly.
+        applied to both the amplitude and the electrical frequency [rad/s]
+        (open loop). The paper does not give them; the defaults start the motor
+        smoothly.
+    current_bandwidth : float
+        Closed-loop bandwidth alpha_c of the dq current controllers [rad/s] (FOC).
+    speed_bandwidth : float
+        Bandwidth alpha_s of the speed controller [rad/s] (FOC).
+    u_dc : float
+        DC-bus voltage [V] (FOC); the linear modulation range is |u| <= u_dc/sqrt(3).
+    i_max : float
+        Current limit [A, peak] (FOC).
+    converter : str
+        ``zoh``: the period's mean voltage held over the period; ``pwm``:
+        carrier-comparison PWM (symmetric triangle, current sampled at the
+        carrier peak) switching between -u_dc/2 and +u_dc/2 per phase.
+    computational_delay : bool
+        The voltage computed from the sample at t_k is applied from t_{k+1}
+        (one period of delay, as a real drive computes), else at once.
+    dead_time : float
+        Inverter dead time [s]: each phase loses (or gains) dead_time/T_s of its
+        duty cycle against the sign of its current.
+    current_lsb : float
+        ADC quantisation step of the phase currents [A]; 0 is ideal.
+    current_noise_std : float
+        Standard deviation of white noise on each sampled phase current [A].
     """
 
+    mode: str = "auto"
     A0: float = 60.0
     lambda1: float = 2.0
     lambda2: float = 5.0
+    current_bandwidth: float = 2 * math.pi * 200.0
+    speed_bandwidth: float = 2 * math.pi * 10.0
+    u_dc: float = 150.0
+    i_max: float = 20.0
+    converter: str = "zoh"
+    computational_delay: bool = True
+    dead_time: float = 0.0
+    current_lsb: float = 0.0
+    current_noise_std: float = 0.0
 
     def __post_init__(self) -> None:
+        if self.mode not in DRIVE_MODES:
+            raise ParameterError(
+                f"drive.mode must be one of {', '.join(DRIVE_MODES)}, got {self.mode!r}"
+            )
+        if self.converter not in CONVERTERS:
+            raise ParameterError(
+                f"drive.converter must be one of {', '.join(CONVERTERS)}, got {self.converter!r}"
+            )
         _non_negative("drive.A0", self.A0)
         _positive("drive.lambda1", self.lambda1)
         _positive("drive.lambda2", self.lambda2)
+        for key in ("current_bandwidth", "speed_bandwidth", "u_dc", "i_max"):
+            _positive(f"drive.{key}", getattr(self, key))
+        for key in ("dead_time", "current_lsb", "current_noise_std"):
+            _non_negative(f"drive.{key}", getattr(self, key))
+        if self.speed_bandwidth * 4 > self.current_bandwidth:
+            raise ParameterError(
+                "drive.speed_bandwidth must be at most a quarter of drive.current_bandwidth, "
+                f"got {self.speed_bandwidth:g} and {self.current_bandwidth:g} rad/s"
+            )
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None, prefix: str = "drive") -> DriveParams:

@@ -13,6 +13,20 @@ paper_sine      xi0 = 60 + 0.06 sin(0.2 t) for t >= 50 s               50
 paper_noise     xi0 = 20 rad/s, current noise W(s) w(t), N = 0.1       5
 constant        xi0 given (A0 from the drive)                          20
 ==============  =====================================================  ====
+
+Field-oriented-control scenarios (``drive.mode`` foc; defaults for the Table 1
+motor, params files in config/ give them for other motors too): a speed
+reference and a load torque as piecewise-linear profiles (a repeated time is a
+step).
+
+==================  ===========================================================
+foc_idle_load_step  speed step to 20 rad/s at 0 s, idle (friction only), load
+                    step to 1 N m at 1 s, speed step to 30 rad/s at 2 s; 3 s
+foc_reversal        20 rad/s, ramp through zero to -20 rad/s from 1 s to 2 s,
+                    constant load 0.2 N m; 3 s
+foc_ramp_load       5 rad/s, ramp to 30 rad/s from 0.5 s to 2.5 s while the load
+                    ramps from 0 to 1 N m; 3.5 s
+==================  ===========================================================
 """
 
 from __future__ import annotations
@@ -23,6 +37,27 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from .params import ParameterError, _coerce
+
+
+def profile_at(times: tuple[float, ...], values: tuple[float, ...], t: float) -> float:
+    """Piecewise-linear profile at t: held before the first and after the last point.
+
+    A repeated time is a step (the value after the step holds from that time on).
+    """
+    if t < times[0]:
+        return values[0]
+    # index of the last point with time <= t
+    lo, hi = 0, len(times)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if times[mid] <= t:
+            lo = mid
+        else:
+            hi = mid
+    if lo == len(times) - 1:
+        return values[lo]
+    t0, t1 = times[lo], times[lo + 1]
+    return values[lo] + (values[lo + 1] - values[lo]) * (t - t0) / (t1 - t0)
 
 
 @dataclass(frozen=True)
@@ -54,6 +89,14 @@ class Scenario:
         current; 0 disables noise.
     gain : float
         The estimator gain k the paper uses with this scenario.
+    drive : str
+        The drive the scenario is written for: ``open_loop`` or ``foc``
+        (``drive.mode`` auto picks it).
+    speed_times, speed_values : tuple of float
+        Speed reference of the FOC drive, a piecewise-linear profile [s],
+        [rad/s mechanical]; a repeated time is a step.
+    load_times, load_values : tuple of float
+        Load torque profile [s], [N m]; when given it replaces ``motor.tau_l``.
     """
 
     name: str = "constant"
@@ -71,8 +114,31 @@ class Scenario:
     ramp_rate: float = 0.0
     noise_power: float = 0.0
     gain: float = 20.0
+    drive: str = "open_loop"
+    speed_times: tuple = ()
+    speed_values: tuple = ()
+    load_times: tuple = ()
+    load_values: tuple = ()
 
     def __post_init__(self) -> None:
+        if self.drive not in ("open_loop", "foc"):
+            raise ParameterError(f"scenario.drive must be open_loop or foc, got {self.drive!r}")
+        for kind in ("speed", "load"):
+            times = tuple(float(x) for x in getattr(self, f"{kind}_times"))
+            values = tuple(float(x) for x in getattr(self, f"{kind}_values"))
+            object.__setattr__(self, f"{kind}_times", times)
+            object.__setattr__(self, f"{kind}_values", values)
+            if len(times) != len(values):
+                raise ParameterError(
+                    f"scenario.{kind}_times and scenario.{kind}_values must have the same "
+                    f"length, got {len(times)} and {len(values)}"
+                )
+            if not all(math.isfinite(x) for x in times + values):
+                raise ParameterError(f"scenario.{kind}_times/values must be finite numbers")
+            if any(b < a for a, b in zip(times, times[1:])):
+                raise ParameterError(f"scenario.{kind}_times must not decrease, got {times}")
+        if self.drive == "foc" and not self.speed_times:
+            raise ParameterError("scenario.speed_times/speed_values: a FOC scenario needs them")
         for key in ("duration", "noise_power"):
             value = getattr(self, key)
             if not (math.isfinite(value) and value >= 0):
@@ -93,9 +159,15 @@ class Scenario:
 
     def tau_l_at(self, t: float, tau_l: float) -> float:
         """Load torque at time t [N m], given the motor's constant load tau_l."""
+        if self.load_times:
+            return profile_at(self.load_times, self.load_values, t)
         if 0.0 <= self.load_step_time <= t:
             return self.load_step_tau
         return tau_l
+
+    def speed_ref_at(self, t: float) -> float:
+        """Speed reference of the FOC drive at time t [rad/s, mechanical]."""
+        return profile_at(self.speed_times, self.speed_values, t)
 
     def change_times(self) -> list[float]:
         """Times at which a set-point or the load changes, starting with 0."""
@@ -108,6 +180,7 @@ class Scenario:
             times.append(self.load_step_time)
         if self.ramp_rate != 0.0:
             times += [t for t in (self.ramp_start, self.ramp_stop) if t > 0]
+        times += [t for t in self.speed_times + self.load_times if 0 < t < self.duration]
         return sorted(set(times))
 
     def synchronous_speed(self, n_p: int, t: float) -> float:
@@ -154,12 +227,65 @@ def constant(**overrides: Any) -> Scenario:
     return replace(Scenario(name="constant"), **overrides)
 
 
+def foc_idle_load_step(**overrides: Any) -> Scenario:
+    """FOC: speed step, idle at almost zero current, load step at 1 s, speed step at 2 s."""
+    return replace(
+        Scenario(
+            name="foc_idle_load_step",
+            duration=3.0,
+            drive="foc",
+            speed_times=(0.0, 2.0, 2.0),
+            speed_values=(20.0, 20.0, 30.0),
+            load_times=(0.0, 1.0, 1.0),
+            load_values=(0.0, 0.0, 1.0),
+        ),
+        **overrides,
+    )
+
+
+def foc_reversal(**overrides: Any) -> Scenario:
+    """FOC: speed reversal through zero (20 -> -20 rad/s from 1 s to 2 s) under light load."""
+    return replace(
+        Scenario(
+            name="foc_reversal",
+            duration=3.0,
+            drive="foc",
+            speed_times=(0.0, 1.0, 2.0),
+            speed_values=(20.0, 20.0, -20.0),
+            load_times=(0.0,),
+            load_values=(0.2,),
+        ),
+        **overrides,
+    )
+
+
+def foc_ramp_load(**overrides: Any) -> Scenario:
+    """FOC: speed ramp 5 -> 30 rad/s from 0.5 s to 2.5 s under a load ramp 0 -> 1 N m."""
+    return replace(
+        Scenario(
+            name="foc_ramp_load",
+            duration=3.5,
+            drive="foc",
+            speed_times=(0.0, 0.5, 2.5),
+            speed_values=(5.0, 5.0, 30.0),
+            load_times=(0.0, 0.5, 2.5),
+            load_values=(0.0, 0.0, 1.0),
+        ),
+        **overrides,
+    )
+
+
 SCENARIOS = {
     "paper_step": paper_step,
     "paper_sine": paper_sine,
     "paper_noise": paper_noise,
     "constant": constant,
+    "foc_idle_load_step": foc_idle_load_step,
+    "foc_reversal": foc_reversal,
+    "foc_ramp_load": foc_ramp_load,
 }
+
+FOC_SCENARIOS = ("foc_idle_load_step", "foc_reversal", "foc_ramp_load")
 
 PAPER_SCENARIOS = ("paper_step", "paper_sine", "paper_noise")
 

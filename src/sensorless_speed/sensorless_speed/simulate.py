@@ -1,4 +1,4 @@
-"""Integration of the PMSM (4)-(6) driven open loop by (37)-(40).
+"""Integration of the PMSM (4)-(6) driven open loop by (37)-(40), or under FOC.
 
 The state (i1, i2, omega, theta, A1, A, xi1, xi, phase) is integrated by the
 classical fourth-order Runge-Kutta method with a fixed step of at most
@@ -20,9 +20,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from .drive import drive_derivatives, voltage
+from .foc import FocController
+from .inverter import duty_cycles, mean_voltage, measure_current, pwm_segments, with_dead_time
 from .model import electrical_torque, motor_derivatives
 from .noise import ShapedNoise
-from .params import DriveParams, MotorParams
+from .params import DriveParams, MotorParams, ParameterError
 from .scenarios import Scenario
 
 
@@ -46,6 +48,8 @@ class Samples:
         Electrical torque [N m], when known.
     i_ab_true : ndarray (n, 2) or None
         Current without measurement noise, when known.
+    omega_ref : ndarray (n,) or None
+        Speed reference of a FOC drive [rad/s], when there is one.
     """
 
     t: np.ndarray
@@ -55,6 +59,7 @@ class Samples:
     theta: np.ndarray | None = None
     tau_e: np.ndarray | None = None
     i_ab_true: np.ndarray | None = None
+    omega_ref: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -119,6 +124,11 @@ class Simulator:
         self.x = [0.0] * 9
 
     @property
+    def omega(self) -> float:
+        """True mechanical speed at the next sample [rad/s]."""
+        return self.x[2]
+
+    @property
     def t(self) -> float:
         """Time of the next sample [s]."""
         return self.k / self.sample_rate
@@ -176,6 +186,154 @@ class Simulator:
         )
 
 
+class FocSimulator:
+    """Streaming simulation of the motor under sensored FOC (:mod:`.foc`, :mod:`.inverter`).
+
+    Sample k at t_k = k T_s: the current is sampled (measurement chain of
+    :mod:`.inverter` plus the scenario's W(s) noise), the controller computes
+    the next voltage from it, and the period [t_k, t_k+1) is integrated with
+    the voltage due in it (computed at t_k-1 with the computational delay):
+    held (``zoh``) or switched (``pwm``, one RK4 step per switching segment).
+    The published voltage of sample k is the controller's voltage for that
+    period: its reference within the linear range, what a drive knows; the
+    dead-time error is in the plant only. Parameters as :class:`Simulator`.
+    """
+
+    def __init__(
+        self,
+        motor: MotorParams,
+        drive: DriveParams,
+        scenario: Scenario,
+        sample_rate: float = 10000.0,
+        max_step: float = 2.5e-4,
+        seed: int = 0,
+    ):
+        if not (sample_rate > 0 and math.isfinite(sample_rate)):
+            raise ValueError(f"sample_rate must be positive, got {sample_rate!r}")
+        if not max_step > 0:
+            raise ValueError(f"max_step must be positive, got {max_step!r}")
+        if not scenario.speed_times:
+            raise ParameterError(
+                f"scenario {scenario.name} has no speed reference (scenario.speed_times) "
+                "for drive.mode foc"
+            )
+        self.motor = motor
+        self.drive = drive
+        self.scenario = scenario
+        self.sample_rate = float(sample_rate)
+        self.Ts = 1.0 / self.sample_rate
+        self.substeps = max(1, math.ceil(self.Ts / max_step))
+        self.controller = FocController(motor, drive, self.Ts)
+        self.noise = ShapedNoise(scenario.noise_power, self.Ts, 2, seed)
+        self._rng = np.random.default_rng(seed + 1_000_003)
+        self.k = 0
+        self.x = [0.0] * 4  # i1, i2, omega, theta
+        self.u_next = (0.0, 0.0)  # voltage of the coming period
+
+    @property
+    def omega(self) -> float:
+        """True mechanical speed at the next sample [rad/s]."""
+        return self.x[2]
+
+    def _rhs(self, t: float, x: list[float], u1: float, u2: float) -> list[float]:
+        tau_l = self.scenario.tau_l_at(t, self.motor.tau_l)
+        return list(motor_derivatives(x[0], x[1], x[2], x[3], u1, u2, tau_l, self.motor))
+
+    def _rk4(self, t: float, x: list[float], h: float, u1: float, u2: float) -> list[float]:
+        rhs = self._rhs
+        k1 = rhs(t, x, u1, u2)
+        k2 = rhs(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k1)], u1, u2)
+        k3 = rhs(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k2)], u1, u2)
+        k4 = rhs(t + h, [a + h * b for a, b in zip(x, k3)], u1, u2)
+        h6 = h / 6.0
+        return [a + h6 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
+
+    def run(self, n: int) -> Samples:
+        """Emit the next ``n`` samples (the first call starts with t = 0)."""
+        d = self.drive
+        fs = self.sample_rate
+        Ts = self.Ts
+        ctl = self.controller
+        sc = self.scenario
+        shaped = self.noise.draw(n)
+        white = (
+            d.current_noise_std * self._rng.standard_normal((n, 2))
+            if d.current_noise_std > 0
+            else np.zeros((n, 2))
+        )
+        state = np.empty((n, 4))
+        i_meas = np.empty((n, 2))
+        v_pub = np.empty((n, 2))
+        w_ref = np.empty(n)
+        t_out = np.empty(n)
+        x = self.x
+        pwm = d.converter == "pwm"
+        h_zoh = Ts / self.substeps
+        for m in range(n):
+            k = self.k + m
+            t0 = k / fs
+            t_out[m] = sample_time(k, fs)
+            state[m] = x
+            i1, i2 = measure_current(x[0], x[1], white[m, 0], white[m, 1], d.current_lsb)
+            i1 += shaped[m, 0]
+            i2 += shaped[m, 1]
+            i_meas[m] = (i1, i2)
+            w_ref[m] = sc.speed_ref_at(t0)
+            u_new = ctl.step(i1, i2, x[3], x[2], w_ref[m])
+            if d.computational_delay:
+                u_now, self.u_next = self.u_next, u_new
+            else:
+                u_now = u_new
+            v_pub[m] = u_now
+            duties = duty_cycles(u_now[0], u_now[1], d.u_dc)
+            duties = with_dead_time(duties, x[0], x[1], d.dead_time, Ts)
+            if pwm:
+                t = t0
+                for dur, u1, u2 in pwm_segments(duties, d.u_dc, Ts):
+                    x = self._rk4(t, x, dur, u1, u2)
+                    t += dur
+            else:
+                u1, u2 = mean_voltage(duties, d.u_dc)
+                for s in range(self.substeps):
+                    x = self._rk4(t0 + s * h_zoh, x, h_zoh, u1, u2)
+        self.x = x
+        self.k += n
+        i_true = state[:, 0:2].copy()
+        return Samples(
+            t=t_out,
+            i_ab=i_meas,
+            v_ab=v_pub,
+            omega=state[:, 2].copy(),
+            theta=state[:, 3].copy(),
+            tau_e=electrical_torque(i_true, state[:, 3], self.motor),
+            i_ab_true=i_true,
+            omega_ref=w_ref,
+        )
+
+
+def drive_mode(drive: DriveParams, scenario: Scenario) -> str:
+    """The drive in use: ``drive.mode``, or the scenario's own when it is ``auto``."""
+    return scenario.drive if drive.mode == "auto" else drive.mode
+
+
+def make_simulator(
+    motor: MotorParams,
+    drive: DriveParams,
+    scenario: Scenario,
+    sample_rate: float = 1000.0,
+    max_step: float = 2.5e-4,
+    seed: int = 0,
+) -> Simulator | FocSimulator:
+    """The open-loop or the FOC simulator, as ``drive.mode`` and the scenario say."""
+    if drive_mode(drive, scenario) == "foc":
+        return FocSimulator(motor, drive, scenario, sample_rate, max_step, seed)
+    if scenario.drive == "foc":
+        raise ParameterError(
+            f"scenario {scenario.name} is written for drive.mode foc, not open_loop"
+        )
+    return Simulator(motor, drive, scenario, sample_rate, max_step, seed)
+
+
 def simulate(
     scenario: Scenario,
     motor: MotorParams | None = None,
@@ -188,6 +346,6 @@ def simulate(
     """Simulate a whole scenario (``duration`` defaults to the scenario's)."""
     motor = motor or MotorParams()
     drive = drive or DriveParams()
-    sim = Simulator(motor, drive, scenario, sample_rate, max_step, seed)
+    sim = make_simulator(motor, drive, scenario, sample_rate, max_step, seed)
     T = scenario.duration if duration is None else duration
     return sim.run(int(round(T * sample_rate)) + 1)
