@@ -3,9 +3,9 @@
     make bags            (or: source env.sh && python bags/make_bags.py [NAME ...])
     python bags/make_bags.py --results-only      (re-validate the bags as they are)
 
-Each bag: the scenario's params file from config/, 500 Hz, batches of 100
-samples on motor/samples_ab, truth (motor/joint_state) every 10th sample,
-mcap with zstd chunk compression. The script checks that every sample and
+Each bag: the scenario's params file from config/, 500 Hz (the FOC bag: 4 kHz,
+the drive's control rate), batches of 100 samples on motor/samples_ab, truth
+(motor/joint_state) every 10th sample, mcap with zstd chunk compression. The script checks that every sample and
 every truth message arrived, then runs speed_validate (all methods) on each
 bag and writes bags/results.json and bags/results.md (the README table).
 """
@@ -22,18 +22,19 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-RATE = 500.0
 BATCH = 100
 TRUTH_EVERY = 10
+#: name -> (duration [s], sample rate [Hz])
 BAGS = {
-    "paper_step": 260.0,
-    "paper_sine": 150.0,
-    "paper_noise": 100.0,
-    "constant_matched": 60.0,
+    "paper_step": (260.0, 500.0),
+    "paper_sine": (150.0, 500.0),
+    "paper_noise": (100.0, 500.0),
+    "constant_matched": (60.0, 500.0),
+    "foc_idle_load_step_ipm": (3.5, 4000.0),
 }
 
 
-def record(name: str, duration: float, domain: int) -> Path:
+def record(name: str, duration: float, domain: int, rate: float) -> Path:
     bag = HERE / name
     if bag.exists():
         shutil.rmtree(bag)
@@ -48,9 +49,9 @@ def record(name: str, duration: float, domain: int) -> Path:
     try:
         sim = subprocess.run(
             [py, "-m", "sensorless_speed_ros.nodes.motor_sim", "--ros-args",
-             "--params-file", str(params), "-p", f"sample_rate:={RATE}",
+             "--params-file", str(params), "-p", f"sample_rate:={rate}",
              "-p", f"batch_size:={BATCH}", "-p", f"truth_every:={TRUTH_EVERY}",
-             "-p", "real_time_factor:=20.0", "-p", "wait_for_subscribers:=1",
+             "-p", f"real_time_factor:={20.0 if rate <= 500 else 1.0}", "-p", "wait_for_subscribers:=1",
              "-p", f"scenario.duration:={duration}"],
             env=env, check=False)
         if sim.returncode != 0:
@@ -62,7 +63,7 @@ def record(name: str, duration: float, domain: int) -> Path:
     from sensorless_speed_ros.bag import read_samples
 
     s = read_samples(bag)
-    n = int(round(duration * RATE)) + 1
+    n = int(round(duration * rate)) + 1
     if s.ns.shape[0] != n or s.truth_ns.shape[0] != -(-n // TRUTH_EVERY):
         raise SystemExit(f"{name}: {s.ns.shape[0]}/{n} samples, {s.truth_ns.shape[0]} truth: "
                          "recording lost messages, run again")
@@ -79,7 +80,8 @@ def main(names: list[str], results_only: bool = False) -> int:
     results = json.loads(results_path.read_text()) if results_path.exists() else {}
     for k, name in enumerate(names):
         print(f"== {name}", flush=True)
-        bag = HERE / name if results_only else record(name, BAGS[name], 60 + k)
+        duration, rate = BAGS[name]
+        bag = HERE / name if results_only else record(name, duration, 60 + k, rate)
         motor, params, changes = load_settings(ROOT / "config" / f"{name}.yaml")
         rows, *_ = validate(read_samples(bag), motor, params, list(ESTIMATORS), changes)
         results[name] = [{k2: r[k2] for k2 in ("method", "samples", "omega_true_final",

@@ -3,6 +3,8 @@ the frequency methods stay within 1e-4 relative whatever the parameter mismatch.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from sensorless_speed.estimators import ESTIMATORS, estimate
@@ -10,7 +12,7 @@ from sensorless_speed.params import EstimatorParams
 from sensorless_speed.simulate import simulate
 from sensorless_speed_ros.cli.compare import BASE, TRUE, cases
 
-CASES = cases()
+CASES = cases(Path(__file__).resolve().parents[2] / "config")
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +34,15 @@ def test_frequency_methods_ignore_parameter_mismatch(base_run, case, method):
 
 
 def test_every_method_converges_on_matched_voltage():
-    sc, drive, motor, _ = CASES["matched_voltage"]
+    sc, drive, motor, *_ = CASES["matched_voltage"]
     s = simulate(sc, TRUE, drive, sample_rate=1000.0)
     for method in ESTIMATORS:
         assert _final_rel(s, motor, method) < 5e-3, method
+
+
+def test_foc_cases_come_from_their_params_files():
+    sc, drive, est_motor, plant, rate, _ = CASES["foc_idle_load_step_ipm"]
+    assert (drive.mode, drive.converter, rate) == ("foc", "pwm", 4000.0)
+    assert (plant.L_d, plant.L_q, plant.scaling) == (0.036, 0.051, "amplitude_invariant")
+    assert est_motor.L_q == 0.051 and sc.load_values[-1] == 7.0
+    assert CASES["foc_idle_load_step_ipm_zoh"][1].converter == "zoh"

@@ -101,7 +101,7 @@ def test_mtpa_inverse_is_consistent_with_the_torque():
 
 
 def test_idle_current_is_almost_zero_and_the_load_step_is_rejected(ipm_run):
-    s, m = ipm_run, IPM_2K2
+    s = ipm_run
     idle = (s.t > 0.5) & (s.t < 1.0)
     assert np.abs(s.i_ab_true[idle]).max() < 1e-3  # frictionless: no current at idle
     after = (s.t > 1.5) & (s.t < 2.0)
@@ -113,7 +113,7 @@ def _reintegrate(motor, x0, segments, t0, tau_l):
     x, t = list(x0), t0
     for dur, u1, u2 in segments:
         sol = solve_ivp(
-            lambda _t, y: motor_derivatives(*y, u1, u2, tau_l, motor),
+            lambda _t, y, a=u1, b=u2: motor_derivatives(*y, a, b, tau_l, motor),
             (t, t + dur),
             x,
             rtol=1e-12,
@@ -267,7 +267,7 @@ def test_invalid_drive_settings_name_the_parameter():
             DriveParams(**kwargs)
     with pytest.raises(ParameterError, match="current_bandwidth"):
         FocController(TABLE_1, TABLE_1_FOC, 1e-3)  # 1257 rad/s at 1 kHz
-    with pytest.raises(ParameterError, match="L_d and motor.L_q"):
+    with pytest.raises(ParameterError, match=r"L_d and motor\.L_q"):
         MotorParams(L_d=0.01)
     with pytest.raises(ParameterError, match="foc"):
         simulate(foc_reversal(), TABLE_1, DriveParams(mode="open_loop"))

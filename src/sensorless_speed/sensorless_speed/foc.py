@@ -51,12 +51,7 @@ def mtpa_d_current_of_magnitude(i_s: float, motor: MotorParams) -> float:
 
 def torque(i_d: float, i_q: float, motor: MotorParams) -> float:
     """Electrical torque [N m] of rotor-frame currents."""
-    return (
-        motor.torque_factor
-        * motor.n_p
-        * i_q
-        * (motor.lambda_m + (motor.L_d - motor.L_q) * i_d)
-    )
+    return motor.torque_factor * motor.n_p * i_q * (motor.lambda_m + (motor.L_d - motor.L_q) * i_d)
 
 
 def mtpa_currents(tau: float, motor: MotorParams) -> tuple[float, float]:

@@ -73,9 +73,7 @@ def _salient_derivatives(
     diq = (u_q - motor.R * i_q - w_e * (motor.L_d * i_d + motor.lambda_m)) / motor.L_q
     di1 = c * did - s * diq - w_e * (s * i_d + c * i_q)
     di2 = s * did + c * diq + w_e * (c * i_d - s * i_q)
-    tau_e = (
-        motor.torque_factor * n_p * i_q * (motor.lambda_m + (motor.L_d - motor.L_q) * i_d)
-    )
+    tau_e = motor.torque_factor * n_p * i_q * (motor.lambda_m + (motor.L_d - motor.L_q) * i_d)
     domega = (-motor.f * omega + tau_e - tau_l) / motor.j
     return di1, di2, domega, omega
 
@@ -91,9 +89,7 @@ def electrical_torque(i_ab: np.ndarray, theta: np.ndarray, motor: MotorParams) -
     if not motor.salient:
         return motor.torque_factor * motor.lambda_m * motor.n_p * i_q
     i_d = i_ab[:, 0] * c + i_ab[:, 1] * s
-    return (
-        motor.torque_factor * motor.n_p * i_q * (motor.lambda_m + (motor.L_d - motor.L_q) * i_d)
-    )
+    return motor.torque_factor * motor.n_p * i_q * (motor.lambda_m + (motor.L_d - motor.L_q) * i_d)
 
 
 def power_balance(

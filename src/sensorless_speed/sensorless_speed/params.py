@@ -71,6 +71,15 @@ def _coerce(cls: type, prefix: str, data: Mapping[str, Any] | None) -> dict[str,
 SCALINGS = ("paper", "amplitude_invariant")
 
 
+def field_defaults(cls: type) -> dict[str, Any]:
+    """The declared defaults of a parameter class, before any derived value is filled in.
+
+    (MotorParams() fills L_d = L_q = L; as node defaults those would hide a
+    later ``motor.L`` override, so nodes declare these instead.)
+    """
+    return {f.name: f.default for f in fields(cls)}
+
+
 @dataclass(frozen=True)
 class MotorParams:
     """PMSM of equations (4)-(6), salient when L_d != L_q; defaults are Table 1 (FAST1M6030).

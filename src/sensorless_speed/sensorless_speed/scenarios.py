@@ -21,7 +21,7 @@ step).
 
 ==================  ===========================================================
 foc_idle_load_step  speed step to 20 rad/s at 0 s, idle (friction only), load
-                    step to 1 N m at 1 s, speed step to 30 rad/s at 2 s; 3 s
+                    step to 1 N m at 1 s, speed step to 30 rad/s at 2 s; 3.5 s
 foc_reversal        20 rad/s, ramp through zero to -20 rad/s from 1 s to 2 s,
                     constant load 0.2 N m; 3 s
 foc_ramp_load       5 rad/s, ramp to 30 rad/s from 0.5 s to 2.5 s while the load
@@ -232,7 +232,7 @@ def foc_idle_load_step(**overrides: Any) -> Scenario:
     return replace(
         Scenario(
             name="foc_idle_load_step",
-            duration=3.0,
+            duration=3.5,
             drive="foc",
             speed_times=(0.0, 2.0, 2.0),
             speed_values=(20.0, 20.0, 30.0),

@@ -6,6 +6,9 @@ Cases beyond the paper's three (simulated at 1 kHz, Table 1 motor, open-loop dri
 matched voltage (A0 = 24.5 V at xi0 = 60 rad/s), a load-torque step, slow and fast
 speed ramps, low speed (2 % of the paper's), and estimator parameter mismatch
 (R x0.5/x1.5, L x0.8/x1.2, lambda_m x0.9/x1.1; the motor keeps the true values).
+FOC cases (sensored field-oriented control at 4 kHz) come from their params files
+in config/ (``foc_*.yaml``: plant, drive, scenario and estimator settings), the
+salient motor's also with a ZOH converter instead of PWM.
 Writes compare.md and compare.json, a bar chart of the final errors and a map of the
 paper method's steady-state bias over operating points with its closed form, and
 replaces the block between ``<!-- compare:begin -->`` and ``<!-- compare:end -->``
@@ -22,11 +25,13 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from sensorless_speed.config import load_params_file
 from sensorless_speed.estimators import ESTIMATORS, estimate
 from sensorless_speed.metrics import format_table, summarize
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams
+from sensorless_speed.plots import plot_drive
 from sensorless_speed.regression import paper_steady_state_estimate
-from sensorless_speed.scenarios import constant
+from sensorless_speed.scenarios import constant, scenario_from_mapping
 from sensorless_speed.simulate import simulate
 
 from ..bag import read_samples
@@ -36,29 +41,54 @@ BASE = constant(xi0=60.0, duration=20.0)
 TRUE = MotorParams()
 
 
-def cases() -> dict[str, tuple]:
-    """name -> (scenario, drive, estimator motor params, constant speed at the end?)."""
+#: FOC cases: name -> (params file in config/, drive overrides)
+FOC_CASES = {
+    "foc_idle_load_step": ("foc_idle_load_step", {}),
+    "foc_idle_load_step_ipm": ("foc_idle_load_step_ipm", {}),
+    "foc_idle_load_step_ipm_zoh": (
+        "foc_idle_load_step_ipm",
+        {"converter": "zoh", "dead_time": 0.0},
+    ),
+    "foc_reversal": ("foc_reversal", {}),
+    "foc_ramp_load": ("foc_ramp_load", {}),
+}
+
+
+def foc_case(config: Path, drive_overrides: dict) -> tuple:
+    """(scenario, drive, estimator motor, plant motor, sample rate, seed) of a FOC params file."""
+    sim = load_params_file(config, "motor_sim")
+    est_motor, _, _ = load_settings(config)
+    drive = DriveParams.from_mapping({**sim.get("drive", {}), **drive_overrides})
+    return (
+        scenario_from_mapping(sim.get("scenario")),
+        drive,
+        est_motor,
+        MotorParams.from_mapping(sim.get("motor")),
+        float(sim.get("sample_rate", 4000.0)),
+        int(sim.get("seed", 0)),
+    )
+
+
+def cases(config_dir: Path = Path("config")) -> dict[str, tuple]:
+    """name -> (scenario, drive, estimator motor, plant motor, sample rate, seed)."""
     out = {
-        "matched_voltage": (BASE, DriveParams(A0=24.5), TRUE, True),
+        "matched_voltage": (BASE, DriveParams(A0=24.5), TRUE),
         "load_step": (
             replace(BASE, load_step_time=10.0, load_step_tau=0.5),
             DriveParams(),
             TRUE,
-            True,
         ),
         "slow_ramp": (
             replace(BASE, duration=40.0, ramp_start=5.0, ramp_stop=35.0, ramp_rate=0.2),
             DriveParams(),
             TRUE,
-            False,
         ),
         "fast_ramp": (
             replace(BASE, duration=15.0, ramp_start=5.0, ramp_stop=8.0, ramp_rate=5.0),
             DriveParams(),
             TRUE,
-            False,
         ),
-        "low_speed": (replace(BASE, xi0=1.2, duration=40.0), DriveParams(A0=2.0), TRUE, True),
+        "low_speed": (replace(BASE, xi0=1.2, duration=40.0), DriveParams(A0=2.0), TRUE),
     }
     for name, factor in (
         ("R", 0.5),
@@ -69,7 +99,12 @@ def cases() -> dict[str, tuple]:
         ("lambda_m", 1.1),
     ):
         m = replace(TRUE, **{name: getattr(TRUE, name) * factor})
-        out[f"{name}_x{factor:g}"] = (BASE, DriveParams(), m, True)
+        out[f"{name}_x{factor:g}"] = (BASE, DriveParams(), m)
+    out = {k: (*v, TRUE, 1000.0, 0) for k, v in out.items()}
+    for name, (cfg, overrides) in FOC_CASES.items():
+        path = config_dir / f"{cfg}.yaml"
+        if path.is_file():
+            out[name] = foc_case(path, overrides)
     return out
 
 
@@ -97,11 +132,15 @@ def _row(case, method, t, w_hat, omega, phi, changes, cpu_s) -> dict:
     }
 
 
-def run_cases(methods: list[str]) -> list[dict]:
+def run_cases(
+    methods: list[str], config_dir: Path = Path("config"), out: Path | None = None
+) -> list[dict]:
     rows = []
-    for name, (sc, drive, est_motor, _steady) in cases().items():
+    for name, (sc, drive, est_motor, plant, rate, seed) in cases(config_dir).items():
         t0 = time.perf_counter()
-        s = simulate(sc, TRUE, drive, sample_rate=1000.0)
+        s = simulate(sc, plant, drive, sample_rate=rate, seed=seed)
+        if out is not None and name in FOC_CASES:
+            plot_drive(out / f"{name}_drive.png", s, plant, title=f"{name}: {drive.converter}")
         print(
             f"  case {name}: simulated {sc.duration:g} s in {time.perf_counter() - t0:.1f} s",
             file=sys.stderr,
@@ -254,7 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     methods = list(ESTIMATORS)
     args.out.mkdir(parents=True, exist_ok=True)
     rows = run_bags(args.bags, args.config, methods) if args.bags.is_dir() else []
-    rows += run_cases(methods)
+    rows += run_cases(methods, args.config, args.out)
     md = table(rows)
     (args.out / "compare.md").write_text(md + "\n")
     bar_chart(rows, args.out / "final_error.png")

@@ -1,4 +1,11 @@
-"""motor_sim: the PMSM (4)-(6) driven open loop by (37)-(40), published as measurements.
+"""motor_sim: the PMSM (4)-(6) under the paper's open-loop drive (37)-(40) or FOC.
+
+drive.mode (auto: the scenario's drive) selects the paper's open-loop voltage
+drive or sensored field-oriented control with a ZOH or PWM converter
+(:mod:`sensorless_speed.foc`, :mod:`sensorless_speed.inverter`); under FOC the
+published current is the one sampled at each control instant and the voltage
+the controller's voltage for the period that starts there, as a drive knows
+them. Salient motors take motor.L_d and motor.L_q.
 
 Publishes motor/current_ab + motor/voltage_ab (one pair per sample, same
 stamp) or motor/samples_ab (batch_size > 1), the truth on motor/joint_state,
@@ -23,9 +30,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock as ClockMsg
-from sensorless_speed.params import DriveParams, MotorParams, ParameterError
+from sensorless_speed.params import DriveParams, MotorParams, ParameterError, field_defaults
 from sensorless_speed.scenarios import scenario_from_mapping
-from sensorless_speed.simulate import Simulator
+from sensorless_speed.simulate import drive_mode, make_simulator
 
 from .. import convert as cv
 from .common import (
@@ -41,8 +48,8 @@ from .common import (
 )
 
 DEFAULTS: dict[str, Any] = {
-    **{f"motor.{k}": v for k, v in vars(MotorParams()).items()},
-    **{f"drive.{k}": v for k, v in vars(DriveParams()).items()},
+    **{f"motor.{k}": v for k, v in field_defaults(MotorParams).items()},
+    **{f"drive.{k}": v for k, v in field_defaults(DriveParams).items()},
     "scenario.name": "paper_step",
     "noise.power": -1.0,
     "seed": 0,
@@ -81,6 +88,13 @@ def build(tree: dict[str, Any]) -> dict[str, Any]:
         ("wait_for_subscribers", int, 0, False),
     ):
         out[key] = number(tree, key, kind, minimum, strict)
+    if drive_mode(drive, scenario) == "foc":
+        # the controller checks its bandwidth against the sample period
+        make_simulator(motor, drive, scenario, out["sample_rate"], out["max_step"])
+    elif scenario.drive == "foc":
+        raise ParameterError(
+            f"scenario {scenario.name} is written for drive.mode foc, not {drive.mode}"
+        )
     out["publish_clock"] = flag(tree, "publish_clock")
     if tree.get("time_origin") not in ("zero", "now"):
         raise ParameterError(
@@ -97,7 +111,7 @@ class MotorSimNode(SuiteNode):
         super().__init__("motor_sim", DEFAULTS, open_prefixes=("scenario.",), **kwargs)
         cfg = build(self.param_tree())
         self.cfg = cfg
-        self.sim = Simulator(
+        self.sim = make_simulator(
             cfg["motor"],
             cfg["drive"],
             cfg["scenario"],
@@ -134,8 +148,11 @@ class MotorSimNode(SuiteNode):
         self._diag_timer = self.create_timer(1.0, self._diagnostics, clock=steady)
         sc = cfg["scenario"]
         mode = f"batches of {cfg['batch_size']}" if self.batched else "per-sample pairs"
+        drv = drive_mode(cfg["drive"], sc)
+        if drv == "foc":
+            drv = f"foc ({cfg['drive'].converter})"
         self.get_logger().info(
-            f"scenario {sc.name}, {dur:g} s at {cfg['sample_rate']:g} Hz, "
+            f"scenario {sc.name}, {drv} drive, {dur:g} s at {cfg['sample_rate']:g} Hz, "
             f"{mode}, "
             f"real_time_factor {cfg['real_time_factor']:g}"
         )
@@ -249,7 +266,7 @@ class MotorSimNode(SuiteNode):
                     "samples_published": self.published,
                     "sample_rate_hz": self.cfg["sample_rate"],
                     "real_time_factor_achieved": t_sim / elapsed,
-                    "omega_true": self.sim.x[2],
+                    "omega_true": self.sim.omega,
                 },
             )
         )

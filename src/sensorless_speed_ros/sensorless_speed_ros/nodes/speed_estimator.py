@@ -23,7 +23,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistWithCovarianceStamped, Vector3Stamped
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
-from sensorless_speed.params import EstimatorParams, MotorParams
+from sensorless_speed.params import EstimatorParams, MotorParams, field_defaults
 from sensorless_speed.session import EstimationSession
 from std_msgs.msg import Float64MultiArray
 
@@ -31,7 +31,7 @@ from .. import convert as cv
 from .common import LEVEL_NAMES, SuiteNode, data_qos, diagnostic_array, flag, number, run
 
 DEFAULTS: dict[str, Any] = {
-    **{f"motor.{k}": v for k, v in vars(MotorParams()).items()},
+    **{f"motor.{k}": v for k, v in field_defaults(MotorParams).items()},
     **{f"estimator.{k}": v for k, v in vars(EstimatorParams()).items()},
     "publish_regression": False,
     "diagnostics_period": 1.0,
