@@ -8,10 +8,13 @@ speed_estimator:
       gain: 20.0             # k of the gradient law (34); frequency: bandwidth [1/s]
       filter_T: 0.01         # T of filter (11) [s] (frequency)
       omega0: 0.0            # initial estimate [rad/s]
-      min_excitation: 1.0e-9 # |phi| below which the estimate is held
+      min_snr: 3.0           # excited: amplitude > min_snr x the signal's own noise RMS
+      noise_tau: 0.1         # time constant of the noise estimate [s]
+      min_current: 1.0e-6    # resolution floor of the current noise RMS [A]
+      min_voltage: 1.0e-6    # resolution floor of the voltage noise RMS [V]
       variance_tau: 1.0      # time constant of the reported variance [s]
-      forgetting_tau: 0.2    # memory of the RLS methods [s]
-      rls_prior: 1.0e-6      # weight of omega0 as prior information (RLS)
+      forgetting_tau: 0.05   # memory of the RLS methods [s] (1/gain: the same bandwidth)
+      rls_prior: 1.0e-6      # weight of omega0 as prior information, in samples (RLS)
       observer_rate: 500.0   # gamma lambda_m^2 of the flux observer [1/s] (flux_pll)
       pll_bandwidth: 100.0   # PLL natural frequency [rad/s] (flux_pll)
     publish_regression: false
@@ -23,4 +26,4 @@ speed_estimator:
     max_group: 256           # messages taken per wake-up
     reset_jump: 0.5          # [s] stamps jumping back further reset the estimator
     residual_warn: 0.05      # relative residual above which diagnostics WARN
-    excitation_warn: 1.0e-6  # mean phi^2 below which diagnostics WARN
+    excitation_warn: 0.5     # share of excited samples below which diagnostics WARN

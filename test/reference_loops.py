@@ -27,10 +27,38 @@ def _valid(t, i1, i2, v1, v2):
     )
 
 
-def paper_loop(t, i_ab, v_ab, L, lambda_m, n_p, k, omega0=0.0, min_exc=1e-9, tau=1.0):
+class _Noise:
+    """Per-sample noise power: bias-corrected geometric mean of |second difference|^2 / 6,
+    times e^gamma, unknown (inf) before 32 second differences."""
+
+    def __init__(self, tau, floor):
+        self.tau, self.floor2 = tau, floor * floor
+        self.x1 = self.x2 = None
+        self.s = self.w = 0.0
+        self.count = 0
+
+    def step(self, dt, x):
+        out = math.inf
+        if self.x2 is not None:
+            d2 = x - 2.0 * self.x1 + self.x2
+            e = max((d2.real * d2.real + d2.imag * d2.imag) / 6.0, self.floor2)
+            c = 1.0 - math.exp(-max(dt, 0.0) / self.tau)
+            self.s = (1.0 - c) * self.s + c * math.log(e)
+            self.w = (1.0 - c) * self.w + c
+            self.count += 1
+            if self.count >= 32:
+                out = max(math.exp(self.s / self.w) * math.exp(0.5772156649015329), self.floor2)
+        self.x2, self.x1 = self.x1, x
+        return out
+
+
+def paper_loop(
+    t, i_ab, v_ab, L, lambda_m, n_p, k, omega0=0.0, tau=1.0, snr=3.0, noise_tau=0.1, floor=1e-6
+):
     """Regression (33), law (34); returns (omega_hat list, final variance, residuals, rejected)."""
     out, res = [], []
     w, var, t_prev, rejected = omega0, 0.0, None, 0
+    n_i, n_v = _Noise(noise_tau, floor), _Noise(noise_tau, floor)
     for tk, (i1, i2), (v1, v2) in zip(t, i_ab, v_ab):
         if not _valid(tk, i1, i2, v1, v2) or (t_prev is not None and tk <= t_prev):
             rejected += 1
@@ -39,13 +67,16 @@ def paper_loop(t, i_ab, v_ab, L, lambda_m, n_p, k, omega0=0.0, min_exc=1e-9, tau
             continue
         dt = 0.0 if t_prev is None else min(tk - t_prev, MAX_STEP)
         t_prev = tk
+        noise_i = n_i.step(dt, complex(i1, i2))
+        noise_v = n_v.step(dt, complex(v1, v2))
         a_i = math.sqrt(i1 * i1 + i2 * i2)
         a_v = math.sqrt(v1 * v1 + v2 * v2)
         psi = phi = 0.0
         if a_i > 0 and a_v > 0:
             psi = (i2 * v1 - i1 * v2) / a_i
             phi = n_p * (lambda_m * (psi / a_v) - L * a_i)
-        if abs(phi) > min_exc and abs(psi / phi) < MAX_SPEED:
+        above = a_i * a_i > snr * snr * noise_i and a_v * a_v > snr * snr * noise_v
+        if above and phi != 0 and abs(psi / phi) < MAX_SPEED:
             target = psi / phi
             omd = -math.expm1(-k * phi * phi * dt)
             w = (1.0 - omd) * w + omd * target
@@ -56,36 +87,46 @@ def paper_loop(t, i_ab, v_ab, L, lambda_m, n_p, k, omega0=0.0, min_exc=1e-9, tau
     return out, var, res, rejected
 
 
-def frequency_loop(t, i_ab, v_ab, n_p, k, T, omega0=0.0, min_exc=1e-9, tau=1.0):
-    """Filter (11), phase increment of the filtered current, normalised law; as paper_loop."""
+def frequency_loop(
+    t, i_ab, v_ab, n_p, k, T, omega0=0.0, tau=1.0, snr=3.0, noise_tau=0.1, floor=1e-6
+):
+    """Rates of the filtered current and voltage fused by SNR, normalised law; as paper_loop."""
     out, res = [], []
-    w, var, t_prev, z_f, rejected = omega0, 0.0, None, None, 0
+    w, var, t_prev, rejected = omega0, 0.0, None, 0
+    z_f = [None, None]
+    noise = [_Noise(noise_tau, floor), _Noise(noise_tau, floor)]
     for tk, (i1, i2), (v1, v2) in zip(t, i_ab, v_ab):
         if not _valid(tk, i1, i2, v1, v2) or (t_prev is not None and tk <= t_prev):
             rejected += 1
             out.append(w)
             res.append(0.0)
             continue
-        z = complex(i1, i2)
-        if z_f is None:
-            z_f, t_prev = z, tk
-            out.append(w)
-            res.append(0.0)
-            continue
-        dt = min(tk - t_prev, MAX_STEP)
+        fresh = t_prev is None
+        dt = 0.0 if fresh else min(tk - t_prev, MAX_STEP)
         t_prev = tk
-        a = math.exp(-dt / T)
-        z_new = a * z_f + (1.0 - a) * z
-        prod = z_new * z_f.conjugate()
-        phi = abs(prod)
-        psi = phi * cmath.phase(prod) / (n_p * dt)
-        z_f = z_new
-        if phi > min_exc and abs(psi / phi) < MAX_SPEED:
-            target = psi / phi
-            omd = -math.expm1(-k * phi * phi / (phi * phi + min_exc * min_exc) * dt)
-            w = (1.0 - omd) * w + omd * target
+        num = den = 0.0
+        for c, z in enumerate((complex(i1, i2), complex(v1, v2))):
+            n_raw = noise[c].step(dt, z)
+            if fresh:
+                z_f[c] = z
+                continue
+            a = math.exp(-dt / T)
+            z_new = a * z_f[c] + (1.0 - a) * z
+            prod = z_new * z_f[c].conjugate()
+            z_f[c] = z_new
+            amp2 = abs(prod)
+            s_c = amp2 / (n_raw * (1.0 - a) / (1.0 + a))
+            present = z.real * z.real + z.imag * z.imag > snr * snr * n_raw
+            if present and s_c > snr * snr:
+                num += s_c * cmath.phase(prod) / (n_p * dt)
+                den += s_c
+        psi = phi = 0.0
+        if den > 0 and abs(num / den) < MAX_SPEED:
+            psi, phi = num / den, 1.0
+            omd = -math.expm1(-k * dt)
+            w = (1.0 - omd) * w + omd * psi
             x = dt / tau
-            var = math.exp(-x) * var - math.expm1(-x) * (target - w) ** 2
+            var = math.exp(-x) * var - math.expm1(-x) * (psi - w) ** 2
         out.append(w)
         res.append(psi - w * phi)
     return out, var, res, rejected

@@ -88,10 +88,10 @@ def bench_estimators(n_samples: int = 2_000_000, n_loop: int = 200_000) -> list[
             out = np.empty(n_samples)
             res = np.empty(n_samples)
             if method == "paper":
-                args = (motor.L, motor.lambda_m, float(motor.n_p), p.gain, 0.0, 1e-9, 1.0)
+                args = (motor.L, motor.lambda_m, float(motor.n_p), p.gain, 0.0, p.min_snr, 1.0)
                 c = lambda: so.paper_loop(n_samples, t, i_ab, v_ab, *args, out, res)
             else:
-                args = (float(motor.n_p), p.gain, p.filter_T, 0.0, 1e-9, 1.0)
+                args = (float(motor.n_p), p.gain, p.filter_T, 0.0, p.min_snr, 1.0)
                 c = lambda: so.frequency_loop(n_samples, t, i_ab, v_ab, *args, out, res)
             t_c = best(c)
             var_c = c()

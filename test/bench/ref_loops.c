@@ -1,5 +1,6 @@
 /* Compiled reference loops of the two estimators (the benchmarks' yardstick).
- * The same work as test/reference_loops.py: input checks, regression, exact-step
+ * The same work as test/reference_loops.py: input checks, noise floors (bias-
+ * corrected geometric mean of second differences), regression, exact-step
  * gradient law, running variance, residual. Built by bench_core.py with cc -O2. */
 #include <complex.h>
 #include <math.h>
@@ -7,6 +8,38 @@
 #define MAX_INPUT 1e12
 #define MAX_SPEED 1e9
 #define MAX_STEP 1e6
+#define WARM_UP 32
+#define EXP_GAMMA 1.7810724179901979
+
+typedef struct {
+    double tau, floor2, s, w;
+    double complex x1, x2;
+    int have, count;
+} noise_t;
+
+static void noise_init(noise_t *n, double tau, double floor) {
+    n->tau = tau;
+    n->floor2 = floor * floor;
+    n->s = n->w = 0.0;
+    n->x1 = n->x2 = 0;
+    n->have = n->count = 0;
+}
+
+static double noise_step(noise_t *n, double dt, double complex x) {
+    double out = INFINITY;
+    if (n->have >= 2) {
+        double complex d2 = x - 2.0 * n->x1 + n->x2;
+        double e = fmax((creal(d2) * creal(d2) + cimag(d2) * cimag(d2)) / 6.0, n->floor2);
+        double c = 1.0 - exp(-fmax(dt, 0.0) / n->tau);
+        n->s = (1.0 - c) * n->s + c * log(e);
+        n->w = (1.0 - c) * n->w + c;
+        if (++n->count >= WARM_UP) out = fmax(exp(n->s / n->w) * EXP_GAMMA, n->floor2);
+    }
+    n->x2 = n->x1;
+    n->x1 = x;
+    if (n->have < 2) n->have++;
+    return out;
+}
 
 static int valid(double t, double a, double b, double c, double d) {
     return isfinite(t) && fabs(a) < MAX_INPUT && fabs(b) < MAX_INPUT && fabs(c) < MAX_INPUT &&
@@ -14,10 +47,13 @@ static int valid(double t, double a, double b, double c, double d) {
 }
 
 double paper_loop(long n, const double *t, const double *i_ab, const double *v_ab, double L,
-                  double lambda_m, double n_p, double k, double omega0, double min_exc,
+                  double lambda_m, double n_p, double k, double omega0, double snr,
                   double tau, double *out, double *res) {
     double w = omega0, var = 0.0, t_prev = 0.0;
     int have_prev = 0;
+    noise_t ni, nv;
+    noise_init(&ni, 0.1, 1e-6);
+    noise_init(&nv, 0.1, 1e-6);
     for (long m = 0; m < n; ++m) {
         double i1 = i_ab[2 * m], i2 = i_ab[2 * m + 1], v1 = v_ab[2 * m], v2 = v_ab[2 * m + 1];
         if (!valid(t[m], i1, i2, v1, v2) || (have_prev && t[m] <= t_prev)) {
@@ -28,12 +64,14 @@ double paper_loop(long n, const double *t, const double *i_ab, const double *v_a
         double dt = have_prev ? fmin(t[m] - t_prev, MAX_STEP) : 0.0;
         t_prev = t[m];
         have_prev = 1;
+        double noise_i = noise_step(&ni, dt, i1 + I * i2), noise_v = noise_step(&nv, dt, v1 + I * v2);
         double a_i = sqrt(i1 * i1 + i2 * i2), a_v = sqrt(v1 * v1 + v2 * v2), psi = 0, phi = 0;
         if (a_i > 0 && a_v > 0) {
             psi = (i2 * v1 - i1 * v2) / a_i;
             phi = n_p * (lambda_m * (psi / a_v) - L * a_i);
         }
-        if (fabs(phi) > min_exc && fabs(psi / phi) < MAX_SPEED) {
+        int above = a_i * a_i > snr * snr * noise_i && a_v * a_v > snr * snr * noise_v;
+        if (above && phi != 0 && fabs(psi / phi) < MAX_SPEED) {
             double target = psi / phi, omd = -expm1(-k * phi * phi * dt), x = dt / tau;
             w = (1.0 - omd) * w + omd * target;
             var = exp(-x) * var - expm1(-x) * (target - w) * (target - w);
@@ -45,37 +83,50 @@ double paper_loop(long n, const double *t, const double *i_ab, const double *v_a
 }
 
 double frequency_loop(long n, const double *t, const double *i_ab, const double *v_ab,
-                      double n_p, double k, double T, double omega0, double min_exc, double tau,
+                      double n_p, double k, double T, double omega0, double snr, double tau,
                       double *out, double *res) {
     double w = omega0, var = 0.0, t_prev = 0.0;
-    double complex z_f = 0;
+    double complex z_f[2] = {0, 0};
     int have_prev = 0;
+    noise_t nz[2];
+    noise_init(&nz[0], 0.1, 1e-6);
+    noise_init(&nz[1], 0.1, 1e-6);
     for (long m = 0; m < n; ++m) {
-        double i1 = i_ab[2 * m], i2 = i_ab[2 * m + 1];
-        if (!valid(t[m], i1, i2, v_ab[2 * m], v_ab[2 * m + 1]) || (have_prev && t[m] <= t_prev)) {
+        double i1 = i_ab[2 * m], i2 = i_ab[2 * m + 1], v1 = v_ab[2 * m], v2 = v_ab[2 * m + 1];
+        if (!valid(t[m], i1, i2, v1, v2) || (have_prev && t[m] <= t_prev)) {
             out[m] = w;
             res[m] = 0.0;
             continue;
         }
-        double complex z = i1 + I * i2;
-        if (!have_prev) {
-            z_f = z;
-            t_prev = t[m];
-            have_prev = 1;
-            out[m] = w;
-            res[m] = 0.0;
-            continue;
-        }
-        double dt = fmin(t[m] - t_prev, MAX_STEP), a = exp(-dt / T);
+        int fresh = !have_prev;
+        double dt = fresh ? 0.0 : fmin(t[m] - t_prev, MAX_STEP);
         t_prev = t[m];
-        double complex z_new = a * z_f + (1.0 - a) * z, prod = z_new * conj(z_f);
-        double phi = cabs(prod), psi = phi * carg(prod) / (n_p * dt);
-        z_f = z_new;
-        if (phi > min_exc && fabs(psi / phi) < MAX_SPEED) {
-            double target = psi / phi, x = dt / tau;
-            double omd = -expm1(-k * phi * phi / (phi * phi + min_exc * min_exc) * dt);
-            w = (1.0 - omd) * w + omd * target;
-            var = exp(-x) * var - expm1(-x) * (target - w) * (target - w);
+        have_prev = 1;
+        double complex zs[2] = {i1 + I * i2, v1 + I * v2};
+        double num = 0.0, den = 0.0;
+        for (int c = 0; c < 2; ++c) {
+            double n_raw = noise_step(&nz[c], dt, zs[c]);
+            if (fresh) {
+                z_f[c] = zs[c];
+                continue;
+            }
+            double a = exp(-dt / T);
+            double complex z_new = a * z_f[c] + (1.0 - a) * zs[c], prod = z_new * conj(z_f[c]);
+            z_f[c] = z_new;
+            double s_c = cabs(prod) / (n_raw * (1.0 - a) / (1.0 + a));
+            double r2 = creal(zs[c]) * creal(zs[c]) + cimag(zs[c]) * cimag(zs[c]);
+            if (r2 > snr * snr * n_raw && s_c > snr * snr) {
+                num += s_c * carg(prod) / (n_p * dt);
+                den += s_c;
+            }
+        }
+        double psi = 0.0, phi = 0.0;
+        if (den > 0 && fabs(num / den) < MAX_SPEED) {
+            double x = dt / tau, omd = -expm1(-k * dt);
+            psi = num / den;
+            phi = 1.0;
+            w = (1.0 - omd) * w + omd * psi;
+            var = exp(-x) * var - expm1(-x) * (psi - w) * (psi - w);
         }
         out[m] = w;
         res[m] = psi - w * phi;

@@ -78,7 +78,10 @@ def test_irregular_steps_follow_the_continuous_solution(motor):
     i, v = aligned_signals(motor, omega, a_i=4.0, t=t)
     r = estimate(t, i, v, motor, EstimatorParams(method="paper", gain=k, omega0=w0))
     phi2 = r.phi[1] ** 2
-    expected = omega + (w0 - omega) * np.exp(-k * phi2 * (t - t[0]))
+    # the noise floor is known after 32 second differences: the law starts there
+    assert not r.excited[:33].any() and r.excited[33:].all()
+    start = np.maximum(t - t[32], 0.0)
+    expected = omega + (w0 - omega) * np.exp(-k * phi2 * start)
     np.testing.assert_allclose(r.omega_hat, expected, rtol=1e-10, atol=1e-10)
 
 
@@ -155,18 +158,30 @@ def test_streaming_equals_array(motor, short_step, method):
     np.testing.assert_allclose(ones, whole[:3000], rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("method", ["paper", "frequency"])
+@pytest.mark.parametrize("method", ["paper", "frequency", "paper_rls", "frequency_rls"])
 def test_zero_current_is_counted_not_nan(motor, method):
     t = np.arange(100) * 1e-3
     z = np.zeros((100, 2))
     v = np.column_stack((np.full(100, 10.0), np.zeros(100)))
     est = make_estimator(motor, EstimatorParams(method=method, omega0=4.0))
-    for i_ab, v_ab in ((z, v), (z, z)):
+    # the paper's regression needs the current; the frequency methods read the
+    # voltage too, so for them only zero current and zero voltage is unexcited
+    cases = ((z, v), (z, z)) if method.startswith("paper") else ((z, z),)
+    for i_ab, v_ab in cases:
         est.reset()
         r = est.update(t, i_ab, v_ab)
         assert np.all(np.isfinite(r.omega_hat)) and np.all(r.omega_hat == 4.0)
         assert r.n_unexcited == 100 and r.n_rejected == 0
         assert np.all(np.isfinite(r.residual)) and np.all(np.isfinite(r.variance))
+
+
+@pytest.mark.parametrize("method", ["frequency", "frequency_rls"])
+def test_frequency_reads_a_standing_voltage_as_zero_speed(motor, method):
+    # Zero current, a constant (non-rotating) voltage: the voltage alone says 0.
+    t = np.arange(2000) * 1e-3
+    v = np.column_stack((np.full(2000, 10.0), np.zeros(2000)))
+    r = estimate(t, np.zeros((2000, 2)), v, motor, EstimatorParams(method=method, omega0=4.0))
+    assert r.n_excited == 2000 - 33 and abs(r.omega_hat[-1]) < 1e-6  # after the warm-up
 
 
 @pytest.mark.parametrize("method", ["paper", "frequency"])

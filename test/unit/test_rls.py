@@ -26,8 +26,9 @@ def test_frequency_rls_settles_at_omega_whatever_the_motor_parameters(steady_60,
 
 
 def test_rls_equals_explicit_weighted_least_squares(motor):
-    # theta_k = (d0 w0 e^{-T_k} + sum_j e^{-(t_k - t_j)/tau} phi_j psi_j) /
-    #           (d0 e^{-T_k} + sum_j e^{-(t_k - t_j)/tau} phi_j^2), every sample excited.
+    # theta_k = (d0 w0 e^{-T_k} + sum_j e^{-(t_k - t_j)/tau} w_j psi_j / phi_j) /
+    #           (d0 e^{-T_k} + sum_j e^{-(t_k - t_j)/tau} w_j), every sample excited,
+    # w_j = phi_j^2 / S_j with S the geometric running mean of phi^2 (tau / 4).
     rng = np.random.default_rng(3)
     t = np.cumsum(rng.uniform(5e-4, 2e-3, 400))
     i, v = aligned_signals(motor, 12.0, a_i=5.0, t=t)
@@ -35,14 +36,27 @@ def test_rls_equals_explicit_weighted_least_squares(motor):
     p = EstimatorParams(method="paper_rls", forgetting_tau=0.05, rls_prior=0.3, omega0=4.0)
     r = estimate(t, i, v, motor, p)
     psi, phi = paper_regression(i[:, 0], i[:, 1], v[:, 0], v[:, 1], motor)
+    # the noise floors are known after 32 second differences: samples 33 on
+    first = 33
+    assert not r.excited[:first].any() and r.excited[first:].all()
+    assert (r.omega_hat[:first] == p.omega0).all()
+    t, psi, phi = t[first - 1 :], psi[first - 1 :], phi[first - 1 :]
     dt = np.diff(t, prepend=t[0])
-    decay_to_end = np.cumsum(dt)  # time since the first sample, first dt = 0
-    for k in (0, 10, 199, 399):
+    decay_to_end = np.cumsum(dt)  # time since the last held sample
+    log_s, s_list = None, []
+    for k in range(1, len(t)):  # S written out as its own loop
+        b = np.exp(-dt[k] / (0.25 * p.forgetting_tau))
+        lp = np.log(phi[k] ** 2)
+        log_s = lp if log_s is None else b * log_s + (1 - b) * lp
+        s_list.append(np.exp(log_s))
+    ls_w = np.concatenate(([0.0], phi[1:] ** 2 / np.array(s_list)))
+    for k in (1, 10, 199, 360):
         w = np.exp(-(decay_to_end[k] - decay_to_end[: k + 1]) / p.forgetting_tau)
+        w = w * ls_w[: k + 1]
         prior = p.rls_prior * np.exp(-decay_to_end[k] / p.forgetting_tau)
-        num = prior * p.omega0 + np.sum(w * phi[: k + 1] * psi[: k + 1])
-        den = prior + np.sum(w * phi[: k + 1] ** 2)
-        assert r.omega_hat[k] == pytest.approx(num / den, rel=1e-10)
+        num = prior * p.omega0 + np.sum(w[1:] * psi[1 : k + 1] / phi[1 : k + 1])
+        den = prior + np.sum(w)
+        assert r.omega_hat[k + first - 1] == pytest.approx(num / den, rel=1e-10)
 
 
 @pytest.mark.parametrize("method", ["paper_rls", "frequency_rls"])
@@ -52,9 +66,11 @@ def test_no_wind_up_without_excitation(motor, steady_60, method):
     est.update(s.t[:5000], s.i_ab[:5000], s.v_ab[:5000])
     p_before, w_before = est.covariance, est.omega_hat
     t_gap = s.t[4999] + np.arange(1, 10001) * 1e-3  # 10 s without current
-    est.update(t_gap[:1000], np.zeros((1000, 2)), s.v_ab[:1000])
-    p_1s = est.covariance  # the filtered current of frequency_rls fades in ~0.2 s
-    est.update(t_gap[1000:], np.zeros((9000, 2)), s.v_ab[1000:10000])
+    # frequency_rls also reads the voltage: without excitation means without both
+    v_gap = np.zeros((10000, 2)) if method == "frequency_rls" else s.v_ab[:10000]
+    est.update(t_gap[:1000], np.zeros((1000, 2)), v_gap[:1000])
+    p_1s = est.covariance  # the filtered signals of frequency_rls fade in ~0.2 s
+    est.update(t_gap[1000:], np.zeros((9000, 2)), v_gap[1000:10000])
     assert est.covariance == p_1s < 10 * p_before  # stops growing: no wind-up
     later = s.t[5000:6000] + 10.0
     r = est.update(later, s.i_ab[5000:6000], s.v_ab[5000:6000])

@@ -9,7 +9,8 @@ Conventions (used by the demo, speed_validate and the README tables):
   the change until omega_hat stays inside +-2 % of its own final value in that
   segment (so a biased estimate can settle; its bias is the final error).
   The run's settling time is the longest over the segments; None when the
-  estimate leaves the band within the last window of a segment;
+  estimate leaves the band within the last window of a segment (a segment
+  shorter than two windows is judged over its second half);
 - excitation: mean of phi^2 over the record (the integral condition (36)
   divided by t), and over the final window.
 """
@@ -69,13 +70,16 @@ def settling_times(
             out.append(None)
             continue
         ts, xs = t[seg], omega_hat[seg]
-        final = final_mean(ts, xs, window)
+        # segments shorter than two windows (the FOC scenarios change every
+        # second) are judged over their second half
+        win = min(window, 0.5 * (ts[-1] - ts[0]))
+        final = final_mean(ts, xs, win)
         outside = np.abs(xs - final) > band * abs(final)
         if not outside.any():
             out.append(0.0)
         else:
             last = np.flatnonzero(outside)[-1]
-            if last == ts.shape[0] - 1 or ts[last + 1] > ts[-1] - window:
+            if last == ts.shape[0] - 1 or ts[last + 1] > ts[-1] - win:
                 out.append(None)  # not shown to stay in the band for a window
             else:
                 out.append(float(ts[last + 1] - c0))

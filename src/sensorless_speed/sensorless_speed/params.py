@@ -280,9 +280,10 @@ class EstimatorParams:
     ----------
     method : str
         ``paper`` (regression (33), gradient law (34)), ``frequency``
-        (rotation rate of the filtered current vector, normalised gradient
-        law), or ``paper_rls`` / ``frequency_rls`` (the same regressions solved
-        by recursive least squares with forgetting), or ``flux_pll`` (the
+        (rotation rates of the filtered current and voltage vectors, fused by
+        their SNR, normalised gradient law), or ``paper_rls`` /
+        ``frequency_rls`` (the same regressions solved by recursive least
+        squares with forgetting), or ``flux_pll`` (the
         baseline flux observer with a phase-locked loop; needs motor.R).
     gain : float
         Adaptation gain k of the gradient law [paper: (rad/s)^-2 s^-1 per unit
@@ -291,15 +292,25 @@ class EstimatorParams:
         Time constant T of filter (11) [s] (``frequency`` only).
     omega0 : float
         Initial estimate omega_hat(0) [rad/s, mechanical].
-    min_excitation : float
-        Regressor magnitude below which a sample carries no information and
-        the law does not adapt [units of phi].
+    min_snr : float
+        Excitation floor: a signal (current or voltage) carries information
+        when its amplitude exceeds min_snr times its own noise RMS, estimated
+        from the signal (:mod:`sensorless_speed.excitation`); below it for
+        every signal a method uses, the estimate is held [-].
+    noise_tau : float
+        Time constant of the running noise estimate [s].
+    min_current, min_voltage : float
+        Smallest noise RMS assumed for the current [A] and the voltage [V]:
+        the resolution floor of a real measurement chain (1 uA and 1 uV are
+        below any drive's ADC, from watt to 100-kW motors).
     variance_tau : float
         Time constant of the running variance reported with the estimate [s].
     forgetting_tau : float
-        Memory of the RLS methods [s] (forgetting factor exp(-dt/forgetting_tau)).
+        Memory of the RLS methods [s] (forgetting factor exp(-dt/forgetting_tau));
+        the default is 1/gain of the gradient laws, the same bandwidth.
     rls_prior : float
-        Weight of omega0 as prior information of the RLS methods [phi^2 units].
+        Weight of omega0 as prior information of the RLS methods, in excited
+        samples [-] (each excited sample weighs 1).
     observer_rate : float
         gamma lambda_m^2 of the flux observer [1/s] (``flux_pll``).
     pll_bandwidth : float
@@ -310,9 +321,12 @@ class EstimatorParams:
     gain: float = 20.0
     filter_T: float = 0.01
     omega0: float = 0.0
-    min_excitation: float = 1e-9
+    min_snr: float = 3.0
+    noise_tau: float = 0.1
+    min_current: float = 1e-6
+    min_voltage: float = 1e-6
     variance_tau: float = 1.0
-    forgetting_tau: float = 0.2
+    forgetting_tau: float = 0.05
     rls_prior: float = 1e-6
     observer_rate: float = 500.0
     pll_bandwidth: float = 100.0
@@ -325,7 +339,10 @@ class EstimatorParams:
         _positive("estimator.gain", self.gain)
         _positive("estimator.filter_T", self.filter_T)
         _finite("estimator.omega0", self.omega0)
-        _non_negative("estimator.min_excitation", self.min_excitation)
+        _non_negative("estimator.min_snr", self.min_snr)
+        _positive("estimator.noise_tau", self.noise_tau)
+        _positive("estimator.min_current", self.min_current)
+        _positive("estimator.min_voltage", self.min_voltage)
         _positive("estimator.variance_tau", self.variance_tau)
         _positive("estimator.forgetting_tau", self.forgetting_tau)
         _positive("estimator.rls_prior", self.rls_prior)

@@ -240,7 +240,7 @@ class EstimationSession:
             rest = self.process(
                 ns[j:], i_ab[j:], v_ab[j:], now_ns, None if bad is None else bad[j:]
             )
-            return rest or first
+            return _join(first, rest)
         return self._process(ns, i_ab, v_ab, now_ns, bad)
 
     def _process(self, ns, i_ab, v_ab, now_ns, bad) -> Output | None:
@@ -285,11 +285,9 @@ class EstimationSession:
             self._recent_len += acc_ns.shape[0]
             while self._recent_len - self._recent[0][0].shape[0] >= self._recent_cap:
                 self._recent_len -= self._recent.popleft()[0].shape[0]
-        if not acc_ns.shape[0]:
-            return None
         return Output(
-            stamp_ns=int(acc_ns[-1]),
-            omega_hat=float(w_acc[-1]),
+            stamp_ns=int(acc_ns[-1]) if acc_ns.shape[0] else None,
+            omega_hat=float(w_acc[-1]) if acc_ns.shape[0] else self.estimator.omega_hat,
             variance=self.estimator.variance,
             batch=r,
             ns=ns,
@@ -367,7 +365,7 @@ class EstimationSession:
         since_input_s: float | None,
         stale_timeout_s: float = 2.0,
         residual_warn: float = 0.05,
-        excitation_warn: float = 1e-6,
+        excitation_warn: float = 0.5,
     ) -> tuple[int, str, dict]:
         """(level, message, key values) for the last window; starts a new window.
 
@@ -388,7 +386,8 @@ class EstimationSession:
             "variance": est.variance,
             "psi": self.last_psi,
             "phi": self.last_phi,
-            "excitation": phi_rms**2,
+            # share of the window's samples above the method's noise floor
+            "excitation": w.excited / w.used if w.used else 0.0,
             "residual_rms": res_rms,
             "residual_relative": rel_res,
             "samples_in": self.samples_in,
@@ -446,8 +445,11 @@ class EstimationSession:
             problems.append(f"{unpaired} unpaired samples")
         if w.missing:
             problems.append(f"{w.missing} samples missing (gaps in the stamps)")
-        if w.used and (w.excited < 0.5 * w.used or phi_rms**2 < excitation_warn):
-            problems.append("low excitation (current near zero): estimate held")
+        if w.used and w.excited < excitation_warn * w.used:
+            problems.append(
+                f"low excitation: estimate held ({100 * w.excited / w.used:.0f} % of the "
+                "samples above the noise floor)"
+            )
         elif rel_res > residual_warn:
             problems.append(f"high residual ({100 * rel_res:.1f} % of the estimate)")
         if problems:
@@ -473,6 +475,11 @@ def _join(a: Output | None, b: Output | None) -> Output | None:
         n_nonfinite=ba.n_nonfinite + bb.n_nonfinite,
         n_bad_stamp=ba.n_bad_stamp + bb.n_bad_stamp,
         n_excited=ba.n_excited + bb.n_excited,
+        variance_series=(
+            None
+            if ba.variance_series is None or bb.variance_series is None
+            else cat((ba.variance_series, bb.variance_series))
+        ),
     )
     return Output(
         stamp_ns=b.stamp_ns if b.stamp_ns is not None else a.stamp_ns,

@@ -1,10 +1,11 @@
 """What every speed estimator shares: input checks, time steps, gradient law, output.
 
-An estimator is a regression psi = omega phi (one per method) plus a gradient
-law on it. Both are evaluated over arrays; the streaming use (one sample or
-one batch at a time) is the same code called on short arrays with the state
-carried over, so live, replayed and offline runs of the same samples agree to
-rounding.
+An estimator is a regression psi = omega phi (one per method), a mask of the
+samples that carry information (each method's physical excitation floor, see
+:mod:`sensorless_speed.excitation`), plus a gradient law on it. Both are
+evaluated over arrays; the streaming use (one sample or one batch at a time)
+is the same code called on short arrays with the state carried over, so live,
+replayed and offline runs of the same samples agree to rounding.
 
 Gradient law, paper equation (34), with an optional normalisation n(phi):
 
@@ -26,8 +27,9 @@ Input policy (counted, never raised, never NaN out):
 - a sample whose stamp is not later than every earlier accepted stamp is
   rejected (duplicates, reordering; a caller that wants a reset on a jump
   backwards calls :meth:`SpeedEstimator.reset`);
-- a sample whose |phi| <= min_excitation carries no information: it advances
-  time but the estimate is held ("unexcited").
+- a sample below the method's excitation floor (its signals within their own
+  noise) carries no information: it advances time but the estimate is held
+  ("unexcited").
 Rejected samples get the last estimate in the output arrays.
 """
 
@@ -73,11 +75,14 @@ class EstimateBatch:
     accepted : ndarray (n,) of bool
         Sample passed the input checks.
     excited : ndarray (n,) of bool
-        Sample accepted and |phi| > min_excitation.
+        Sample accepted and above the method's excitation floor.
     n_nonfinite, n_bad_stamp : int
         Rejections by cause.
     n_excited : int
-        Accepted samples with |phi| > min_excitation.
+        Accepted samples above the excitation floor.
+    variance_series : ndarray (n,) or None
+        The running variance after each sample, when the estimator's
+        ``track_variance`` is set (offline tools); None otherwise.
     """
 
     t: np.ndarray
@@ -91,6 +96,7 @@ class EstimateBatch:
     n_nonfinite: int
     n_bad_stamp: int
     n_excited: int
+    variance_series: np.ndarray | None = None
 
     @property
     def n_in(self) -> int:
@@ -134,6 +140,8 @@ class SpeedEstimator(ABC):
 
     #: Name of the method (the ``estimator.method`` parameter).
     method: str = ""
+    #: Also return the variance after every sample (EstimateBatch.variance_series).
+    track_variance: bool = False
 
     def __init__(self, motor: MotorParams, params: EstimatorParams):
         self.motor = motor
@@ -168,8 +176,11 @@ class SpeedEstimator(ABC):
         i2: np.ndarray,
         v1: np.ndarray,
         v2: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """psi, phi for accepted samples; dt[0] = 0 when there was no earlier sample."""
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """psi, phi and the excitation mask for accepted samples.
+
+        dt[0] = 0 when there was no earlier sample.
+        """
 
     def _normalisation(self, phi: np.ndarray) -> np.ndarray | float:
         """n(phi) of the gradient law; 1 is the paper's plain gradient (34)."""
@@ -215,6 +226,9 @@ class SpeedEstimator(ABC):
             n_nonfinite=sum(p.n_nonfinite for p in parts),
             n_bad_stamp=sum(p.n_bad_stamp for p in parts),
             n_excited=sum(p.n_excited for p in parts),
+            variance_series=(
+                np.concatenate([p.variance_series for p in parts]) if self.track_variance else None
+            ),
         )
 
     def _update_chunk(self, t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray) -> EstimateBatch:
@@ -259,8 +273,16 @@ class SpeedEstimator(ABC):
             with np.errstate(over="ignore"):  # extreme stamps: inf steps, clipped later
                 dt[0] = 0.0 if self.last_t is None else ta[0] - self.last_t
                 np.subtract(ta[1:], ta[:-1], out=dt[1:])
-        psi_a, phi_a = self._regress(ta, dt, *cols)
-        omega_a, excited_a = self._gradient_law(dt, psi_a, phi_a)
+        var_before = self.variance
+        psi_a, phi_a, floor_a = self._regress(ta, dt, *cols)
+        omega_a, excited_a = self._gradient_law(dt, psi_a, phi_a, floor_a)
+        var_series = None
+        if self.track_variance:
+            var_a = self._variance_series(dt, psi_a, phi_a, omega_a, excited_a, var_before)
+            if n_acc == n:
+                var_series = var_a
+            else:
+                var_series = np.full(n, var_before)
 
         if n_acc == n:
             omega_hat, psi, phi, excited = omega_a, psi_a, phi_a, excited_a
@@ -277,6 +299,8 @@ class SpeedEstimator(ABC):
             phi[idx] = phi_a
             excited = np.zeros(n, dtype=bool)
             excited[idx] = excited_a
+            if var_series is not None:
+                var_series[has] = var_a[pos[held[has]]]
 
         if n_acc:
             self.omega_hat = float(omega_a[-1])
@@ -294,6 +318,7 @@ class SpeedEstimator(ABC):
             n_nonfinite=n - n_finite,
             n_bad_stamp=n_finite - n_acc,
             n_excited=n_exc,
+            variance_series=var_series,
         )
         cnt = self.counters
         cnt.samples_in += n
@@ -302,6 +327,14 @@ class SpeedEstimator(ABC):
         cnt.bad_stamp += n_finite - n_acc
         cnt.unexcited += n_acc - n_exc
         return out
+
+    def _variance_series(self, dt, psi, phi, omega, excited, var0) -> np.ndarray:
+        """The running variance after each accepted sample (the recurrence form of
+        the final value computed in the gradient law)."""
+        with np.errstate(all="ignore"):
+            x = np.where(excited, np.minimum(dt, MAX_STEP) / self.params.variance_tau, 0.0)
+            e = np.where(excited, psi / np.where(excited, phi, 1.0) - omega, 0.0)
+            return linear_recurrence(np.exp(-x), -np.expm1(-x) * e * e, var0)
 
     def _law(
         self,
@@ -320,26 +353,24 @@ class SpeedEstimator(ABC):
         return linear_recurrence(1.0 - one_minus_decay, one_minus_decay * target, self.omega_hat)
 
     def _gradient_law(
-        self, dt: np.ndarray, psi: np.ndarray, phi: np.ndarray
+        self, dt: np.ndarray, psi: np.ndarray, phi: np.ndarray, floor: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """Input masks, the law of the method and the variance state, for accepted samples."""
         p = self.params
         with np.errstate(all="ignore"):
-            return self._gradient_law_unchecked(np.minimum(dt, MAX_STEP), psi, phi, p)
+            return self._gradient_law_unchecked(np.minimum(dt, MAX_STEP), psi, phi, floor, p)
 
-    def _gradient_law_unchecked(self, dt, psi, phi, p) -> tuple[np.ndarray, np.ndarray]:
+    def _gradient_law_unchecked(self, dt, psi, phi, floor, p) -> tuple[np.ndarray, np.ndarray]:
         target = psi / phi
         g = p.gain * self._normalisation(phi) * (phi * phi)
         n = phi.shape[0]
         # Reductions first: in the common case every sample is excited and sane.
         if n and (
-            float(np.abs(phi).min()) > p.min_excitation
-            and float(np.abs(target).max()) < MAX_SPEED
-            and np.isfinite(g.sum())
+            bool(floor.all()) and float(np.abs(target).max()) < MAX_SPEED and np.isfinite(g.sum())
         ):
             excited = np.ones(n, dtype=bool)
         else:
-            excited = np.abs(phi) > p.min_excitation
+            excited = floor & (phi != 0)
             excited &= np.abs(target) < MAX_SPEED  # False for NaN and inf too
             excited &= np.isfinite(g)
             target = np.where(excited, target, 0.0)

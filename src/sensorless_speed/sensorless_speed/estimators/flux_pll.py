@@ -16,6 +16,16 @@ PLL locks on the angle of eta,
 and omega_pll / n_p is the mechanical speed, smoothed by the same normalised
 first-order law as ``frequency`` (bandwidth ``gain``).
 
+Salient motors: with L = L_q, eta = x - L_q i is the active flux of Boldea,
+Paicu and Andreescu ("Active flux concept for motion-sensorless unified AC
+drives", IEEE Trans. Power Electron. 23(5), 2008): aligned with the rotor d
+axis like the magnet flux, of magnitude lambda_a = lambda_m + (L_d - L_q) i_d.
+The radial correction drives |eta| to that lambda_a, with i_d the current's
+projection on eta's own direction. For L_d = L_q, lambda_a = lambda_m: the
+observer of Ortega et al. as before. The voltage model needs no excitation
+floor (the flux comes from integrating v - R i, which holds at zero current);
+every sample after the first is used.
+
 Discretisation per sample step: the voltage model v - R i by the trapezoidal
 rule, then the radial correction by the exact solution of
 d(r^2)/dt = gamma r^2 (lambda_m^2 - r^2) (a logistic law, stable for any step),
@@ -48,7 +58,8 @@ class FluxPLLEstimator(SpeedEstimator):
     def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray]:
         m, p = self.motor, self.params
         L, R, lam = m.L, m.R, m.lambda_m
-        lam2 = lam * lam
+        dL = m.L_d - m.L_q  # 0 for a non-salient motor: lambda_a = lambda_m
+        lam_min = 0.1 * lam
         rate = p.observer_rate  # gamma lambda_m^2 [1/s]
         wn = p.pll_bandwidth
         kp, ki = 2.0 * wn, wn * wn
@@ -71,6 +82,9 @@ class FluxPLLEstimator(SpeedEstimator):
             eta = x - L * i
             r2 = eta.real * eta.real + eta.imag * eta.imag
             if r2 > 0.0:
+                i_d = (i.real * eta.real + i.imag * eta.imag) / math.sqrt(r2)
+                lam_a = max(lam + dL * i_d, lam_min)
+                lam2 = lam_a * lam_a
                 r2_new = lam2 * r2 / (r2 + (lam2 - r2) * math.exp(-rate * h))
                 eta *= math.sqrt(r2_new / r2)
                 x = L * i + eta
@@ -81,7 +95,4 @@ class FluxPLLEstimator(SpeedEstimator):
                 phi[k] = 1.0
             prev = (i, v)
         self._x, self._prev, self._theta, self._w_pll = x, prev, th, w
-        return psi, phi
-
-    def _normalisation(self, phi: np.ndarray) -> np.ndarray:
-        return 1.0 / (phi * phi + self.params.min_excitation**2)
+        return psi, phi, phi != 0.0

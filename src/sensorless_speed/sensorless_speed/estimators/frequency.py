@@ -1,48 +1,88 @@
-"""Rotation rate of the filtered current vector: unbiased, needs only n_p.
+"""Rotation rates of the filtered current and voltage vectors: unbiased, needs only n_p.
 
-The current is filtered by (11), x_f = 1/(T p + 1) i, and the regression
-psi_f = omega phi_f of :func:`~sensorless_speed.regression.frequency_regression`
-is driven by a normalised gradient law,
+In steady state every stator quantity rotates at omega_e: the current and the
+voltage (at no load almost the back-EMF). Each is filtered by (11),
+x_f = 1/(T p + 1) x, and its rotation rate is the phase increment between
+successive filtered samples, angle(x_f[k] conj(x_f[k-1])) / (n_p dt): exact for
+a rotating vector at any sample rate below Nyquist
+(:func:`~sensorless_speed.regression.frequency_regression`).
 
-    d omega_hat/dt = k phi_f (psi_f - omega_hat phi_f) / (phi_f^2 + eps^2),
+The two rates are fused by their signal-to-noise ratios (|x_f|^2 over the
+filtered noise power, :mod:`sensorless_speed.excitation`): the inverse
+variances of the angles they come from. A signal gets no weight when its
+filtered amplitude or the sample itself is within min_snr of its noise (the
+second test catches a signal that has just vanished while its filtered image
+still decays along a frozen direction); with neither above it the estimate is held. So the method
+works at no load (the current is noise, the voltage carries the speed), under
+load, and on the current alone when no voltage is measured.
 
-eps = min_excitation, so that k [1/s] is the bandwidth of the estimate
-whatever the current amplitude. In steady state (constant speed, rotating
-current vector) the regression is exact at any sample rate below Nyquist.
+The regression handed to the gradient law is normalised: psi = the fused rate
+[rad/s, mechanical], phi = 1 on excited samples (0 otherwise), so that
+
+    d omega_hat/dt = k (psi - omega_hat)
+
+has the bandwidth k [1/s] whatever the signal amplitudes.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..excitation import NoiseFloor
 from ..regression import frequency_regression, lowpass
 from .base import SpeedEstimator
 
 
 class FrequencyEstimator(SpeedEstimator):
-    """Phase increment of the filtered current vector, normalised gradient law."""
+    """SNR-weighted rotation rates of the filtered current and voltage, normalised law."""
 
     method = "frequency"
 
     def _reset_regression(self) -> None:
-        self._z_f: complex | None = None  # filtered current, latest sample
+        p = self.params
+        self._z_f: dict[str, complex | None] = {"i": None, "v": None}  # latest filtered
+        self._noise = {
+            "i": NoiseFloor(p.noise_tau, p.min_current),
+            "v": NoiseFloor(p.noise_tau, p.min_voltage),
+        }
 
-    def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray]:
+    def _channel(
+        self, key: str, dt: np.ndarray, safe_dt: np.ndarray, z: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Rotation rate [rad/s mechanical] and SNR of one filtered signal."""
+        fresh = self._z_f[key] is None
+        # A fresh filter starts at the first sample rather than at zero.
+        z0 = z[0] if fresh else self._z_f[key]
+        a = np.exp(-np.minimum(dt, 1e6) / self.params.filter_T)
+        z_f = lowpass(np.minimum(dt, 1e6), z, self.params.filter_T, z0)
+        psi, phi = frequency_regression(z_f, z0, safe_dt, self.motor)
+        noise = self._noise[key].update(dt, z)
+        # The sample itself must stand out of the noise: after the signal
+        # vanishes, the filtered vector decays along a frozen direction (a
+        # false rate 0) for several T while its amplitude is still high.
+        present = (z.real * z.real + z.imag * z.imag) > self.params.min_snr**2 * noise
+        # white noise of power N leaves N (1 - a) / (1 + a) after the filter
+        snr = np.where(present, phi / (noise * ((1.0 - a) / (1.0 + a))), 0.0)
+        rate = psi / np.where(phi > 0, phi, 1.0)
+        if fresh:
+            snr[0] = 0.0  # no earlier sample: no rate yet
+        self._z_f[key] = complex(z_f[-1])
+        return rate, snr
+
+    def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         n = t.shape[0]
         if n == 0:
-            return np.zeros(0), np.zeros(0)
-        z = i1 + 1j * i2
-        fresh = self._z_f is None
-        # A fresh filter starts at the first sample rather than at zero.
-        z0 = z[0] if fresh else self._z_f
+            return np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool)
         with np.errstate(all="ignore"):  # extreme stamps: masked by the gradient law
-            z_f = lowpass(np.minimum(dt, 1e6), z, self.params.filter_T, z0)
             safe_dt = np.where(dt > 0, dt, 1.0)
-            psi, phi = frequency_regression(z_f, z0, safe_dt, self.motor)
-        if fresh:
-            psi[0] = phi[0] = 0.0  # no earlier sample: no rate yet
-        self._z_f = complex(z_f[-1])
-        return psi, phi
-
-    def _normalisation(self, phi: np.ndarray) -> np.ndarray:
-        return 1.0 / (phi**2 + self.params.min_excitation**2)
+            rate_i, w_i = self._channel("i", dt, safe_dt, i1 + 1j * i2)
+            rate_v, w_v = self._channel("v", dt, safe_dt, v1 + 1j * v2)
+            thr = self.params.min_snr**2
+            w_i = np.where(w_i > thr, w_i, 0.0)
+            w_v = np.where(w_v > thr, w_v, 0.0)
+            total = w_i + w_v
+            excited = total > 0
+            psi = np.where(
+                excited, (w_i * rate_i + w_v * rate_v) / np.where(excited, total, 1.0), 0.0
+            )
+        return psi, excited.astype(float), excited

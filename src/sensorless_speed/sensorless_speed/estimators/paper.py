@@ -2,12 +2,17 @@
 
 Needs only L, lambda_m and n_p. Exact when the voltage is aligned with the
 back-EMF; otherwise biased (see :func:`~sensorless_speed.regression.paper_steady_state_estimate`).
+
+(33) divides by the current and voltage amplitudes, so a sample carries
+information only when both stand out of their noise by min_snr
+(:mod:`sensorless_speed.excitation`); otherwise the estimate is held.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from ..excitation import NoiseFloor
 from ..regression import paper_regression
 from .base import SpeedEstimator
 
@@ -18,7 +23,16 @@ class PaperEstimator(SpeedEstimator):
     method = "paper"
 
     def _reset_regression(self) -> None:
-        pass
+        p = self.params
+        self._noise_i = NoiseFloor(p.noise_tau, p.min_current)
+        self._noise_v = NoiseFloor(p.noise_tau, p.min_voltage)
 
-    def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray]:
-        return paper_regression(i1, i2, v1, v2, self.motor)
+    def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        psi, phi = paper_regression(i1, i2, v1, v2, self.motor)
+        thr = self.params.min_snr**2
+        with np.errstate(all="ignore"):
+            n_i = self._noise_i.update(dt, i1 + 1j * i2)
+            n_v = self._noise_v.update(dt, v1 + 1j * v2)
+            excited = (i1 * i1 + i2 * i2) > thr * n_i
+            excited &= (v1 * v1 + v2 * v2) > thr * n_v
+        return psi, phi, excited

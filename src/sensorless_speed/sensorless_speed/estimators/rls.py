@@ -4,8 +4,18 @@ For one unknown, RLS with forgetting is the recursive form of exponentially
 weighted least squares:
 
     omega_hat[k] = Num[k] / Den[k],
-    Num[k] = a[k] Num[k-1] + phi[k] psi[k],   Den[k] = a[k] Den[k-1] + phi[k]^2,
+    Num[k] = a[k] Num[k-1] + w[k] psi[k] / phi[k],   Den[k] = a[k] Den[k-1] + w[k],
     a[k]   = exp(-dt[k] / forgetting_tau)   for excited samples, 1 otherwise,
+
+with the least-squares weights w = phi^2 normalised by S, a running geometric
+mean of phi^2 with time constant forgetting_tau / 4. Within the memory the
+weights are phi^2 up to a slowly varying scale, so the fixed point is the
+least-squares one, sum(phi psi) / sum(phi^2): the gradient law's. But the
+memory is forgetting_tau seconds whatever the signal amplitudes: with raw
+phi^2 weights a high-current past would outweigh a low-current present for
+ln(ratio^2) forgetting times (9 tau after a 100:1 drop), while S (in the log
+domain) follows such a drop within about forgetting_tau. For ``frequency_rls``
+phi = 1 on excited samples: every one weighs 1.
 
 with the prior Den[-1] = rls_prior, Num[-1] = rls_prior omega0; P = 1/Den is
 the RLS "covariance". Forgetting only while excited is the anti-windup: when
@@ -14,10 +24,10 @@ towards zero, so P stays bounded and the estimate does not jump when the
 excitation returns. Both sums are linear recurrences with the same decay,
 evaluated together as one complex recurrence (Num + j Den).
 
-In steady state the estimate is the phi^2-weighted mean of psi/phi over the
-last forgetting_tau seconds: the same fixed point as the gradient law (so
-``paper_rls`` has the paper's bias and ``frequency_rls`` none), reached without
-a gain to tune against the regressor's amplitude.
+In steady state the estimate is psi/phi, the same fixed point as the
+gradient law (so ``paper_rls`` has the paper's bias and ``frequency_rls``
+none), reached without a gain to tune against the regressor's amplitude.
+Samples below the excitation floor are skipped: neither weight nor forgetting.
 """
 
 from __future__ import annotations
@@ -36,16 +46,36 @@ class RLSMixin:
         super().reset(omega0)
         d0 = self.params.rls_prior
         self._info = complex(d0 * self.omega_hat, d0)  # Num + j Den
+        self._log_s: float | None = None  # ln S, the running geometric mean of phi^2
 
     def _law(self, dt, target, g, excited, phi) -> np.ndarray:
         p = self.params
         a = np.exp(-dt / p.forgetting_tau)
         if not excited.all():
             a = np.where(excited, a, 1.0)
-        phi2 = np.where(excited, phi * phi, 0.0)
-        acc = linear_recurrence(a, phi2 * target + 1j * phi2, self._info)
+        w = self._weights(dt, phi, excited)
+        acc = linear_recurrence(a, w * target + 1j * w, self._info)
         self._info = complex(acc[-1]) if acc.shape[0] else self._info
         return acc.real / acc.imag
+
+    def _weights(self, dt: np.ndarray, phi: np.ndarray, excited: np.ndarray) -> np.ndarray:
+        """phi^2 / S on excited samples, 0 elsewhere (module docstring)."""
+        phi2 = np.where(excited, phi * phi, 1.0)
+        if bool(np.all(phi2 == 1.0)) and self._log_s in (None, 0.0):
+            self._log_s = 0.0 if excited.any() else self._log_s
+            return excited.astype(float)  # the normalised regressions: S = 1
+        log_p = np.log(phi2)
+        b = np.where(excited, np.exp(-dt / (0.25 * self.params.forgetting_tau)), 1.0)
+        start = self._log_s
+        if start is None:
+            first = np.flatnonzero(excited)
+            if first.size == 0:
+                return np.zeros(phi.shape[0])
+            b[first[0]] = 0.0  # a fresh S starts at its first value
+            start = 0.0
+        log_s = linear_recurrence(b, np.where(excited, (1.0 - b) * log_p, 0.0), start)
+        self._log_s = float(log_s[-1])
+        return np.where(excited, np.exp(log_p - log_s), 0.0)
 
     @property
     def covariance(self) -> float:

@@ -8,7 +8,8 @@ speed ramps, low speed (2 % of the paper's), and estimator parameter mismatch
 (R x0.5/x1.5, L x0.8/x1.2, lambda_m x0.9/x1.1; the motor keeps the true values).
 FOC cases (sensored field-oriented control at 4 kHz) come from their params files
 in config/ (``foc_*.yaml``: plant, drive, scenario and estimator settings), the
-salient motor's also with a ZOH converter instead of PWM.
+Table 1 motor's also with PWM and 2 us dead time, the salient motor's also with a
+ZOH converter instead of PWM.
 Writes compare.md and compare.json, a bar chart of the final errors and a map of the
 paper method's steady-state bias over operating points with its closed form, and
 replaces the block between ``<!-- compare:begin -->`` and ``<!-- compare:end -->``
@@ -44,6 +45,7 @@ TRUE = MotorParams()
 #: FOC cases: name -> (params file in config/, drive overrides)
 FOC_CASES = {
     "foc_idle_load_step": ("foc_idle_load_step", {}),
+    "foc_idle_load_step_pwm": ("foc_idle_load_step", {"converter": "pwm", "dead_time": 2e-6}),
     "foc_idle_load_step_ipm": ("foc_idle_load_step_ipm", {}),
     "foc_idle_load_step_ipm_zoh": (
         "foc_idle_load_step_ipm",
@@ -108,6 +110,20 @@ def cases(config_dir: Path = Path("config")) -> dict[str, tuple]:
     return out
 
 
+#: Windows of the FOC idle/load/speed-step cases: after start-up convergence,
+#: the idle period, and from 0.5 s after the load step (1 s) and the speed step (2 s).
+FOC_WINDOWS = (("idle", 0.5, 1.0), ("after load step", 1.5, 2.0), ("after speed step", 2.5, None))
+
+
+def _windows(t, w_hat, omega) -> dict:
+    """Largest |error| / omega over each FOC window."""
+    out = {}
+    for label, lo, hi in FOC_WINDOWS:
+        sel = (t >= lo) & (t <= (t[-1] if hi is None else hi))
+        out[label] = float(np.max(np.abs(w_hat[sel] - omega[sel]) / np.abs(omega[sel])))
+    return out
+
+
 def _row(case, method, t, w_hat, omega, phi, changes, cpu_s) -> dict:
     m = summarize(t, w_hat, omega, phi, changes)
     tail = t >= t[-1] - 2.0
@@ -153,6 +169,8 @@ def run_cases(
             rows.append(
                 _row(name, method, s.t, r.omega_hat, s.omega, r.phi, sc.change_times(), cpu)
             )
+            if sc.name == "foc_idle_load_step":
+                rows[-1]["windows"] = _windows(s.t, r.omega_hat, s.omega)
     return rows
 
 
@@ -187,8 +205,58 @@ def table(rows: list[dict]) -> str:
     return format_table(rows, first="case,method", columns=COLUMNS)
 
 
+def windows_table(rows: list[dict]) -> str:
+    """Largest relative error per FOC window, for the idle/load/speed-step cases."""
+    head = "| case | method | " + " | ".join(w[0] for w in FOC_WINDOWS) + " |"
+    out = [head, "|---|---|" + "---|" * len(FOC_WINDOWS)]
+    for r in rows:
+        if "windows" in r:
+            vals = " | ".join(f"{r['windows'][w[0]]:.1e}" for w in FOC_WINDOWS)
+            out.append(f"| {r['case']} | {r['method']} | {vals} |")
+    return "\n".join(out)
+
+
+def foc_bias_points() -> list[dict]:
+    """Steady-state bias of ``paper`` under FOC (Table 1 motor, i_d = 0) over speed and load.
+
+    The paper's gain is in regressor units; k = 20 / mean(phi^2) gives every
+    point the same 20/s bandwidth, so each converges within its 1.5 s.
+    """
+    from sensorless_speed.motors import TABLE_1_FOC
+    from sensorless_speed.regression import paper_regression
+
+    pts = []
+    for w in (10.0, 20.0, 30.0, 40.0):
+        for tau in (0.2, 0.5, 1.0, 2.0):
+            sc = constant(
+                duration=1.5,
+                drive="foc",
+                speed_times=(0.0,),
+                speed_values=(w,),
+                load_times=(0.0,),
+                load_values=(tau,),
+            )
+            s = simulate(sc, replace(TRUE, tau_l=0.0), TABLE_1_FOC, sample_rate=4000.0)
+            tail = s.t > 1.0
+            psi, phi = paper_regression(*s.i_ab[tail].T, *s.v_ab[tail].T, TRUE)
+            gain = 20.0 / float(np.mean(phi * phi))
+            r = estimate(s.t, s.i_ab, s.v_ab, TRUE, EstimatorParams(method="paper", gain=gain))
+            pts.append(
+                {
+                    "drive": "foc",
+                    "tau_l": tau,
+                    "omega_ref": w,
+                    "omega": float(np.mean(s.omega[tail])),
+                    "omega_hat": float(np.mean(r.omega_hat[s.t > 1.3])),
+                    "closed_form": float(np.sum(phi * psi) / np.sum(phi * phi)),
+                }
+            )
+    return pts
+
+
 def bias_map(path: Path) -> list[dict]:
-    """Steady-state bias of ``paper`` over A0, xi0 and load, with the closed form."""
+    """Steady-state bias of ``paper`` over A0, xi0 and load, with the closed form;
+    a second panel under FOC over speed and load torque."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -218,7 +286,8 @@ def bias_map(path: Path) -> list[dict]:
                         "closed_form": cf,
                     }
                 )
-    fig, ax = plt.subplots(figsize=(8, 4.2))
+    foc = foc_bias_points()
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw={"width_ratios": [3, 2]})
     for tau, marker in ((0.01, "o"), (0.5, "s")):
         for xi0 in (20.0, 40.0, 60.0, 80.0):
             sel = [p for p in pts if p["tau_l"] == tau and p["xi0"] == xi0]
@@ -239,10 +308,22 @@ def bias_map(path: Path) -> list[dict]:
     ax.set_title("paper method in steady state (lines: estimator; +: closed form)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
+    for w in sorted({p["omega_ref"] for p in foc}):
+        sel = [p for p in foc if p["omega_ref"] == w]
+        x = [p["tau_l"] for p in sel]
+        ax2.plot(
+            x, [100 * (p["omega_hat"] / p["omega"] - 1) for p in sel], "o-", label=f"{w:g} rad/s"
+        )
+        ax2.plot(x, [100 * (p["closed_form"] / p["omega"] - 1) for p in sel], "k+", ms=9)
+    ax2.axhline(0, color="k", lw=0.8)
+    ax2.set_xlabel("load torque [N m]")
+    ax2.set_title("under FOC (Table 1 motor, i_d = 0)")
+    ax2.grid(alpha=0.3)
+    ax2.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-    return pts
+    return pts + foc
 
 
 def bar_chart(rows: list[dict], path: Path) -> None:
@@ -295,6 +376,11 @@ def main(argv: list[str] | None = None) -> int:
     rows = run_bags(args.bags, args.config, methods) if args.bags.is_dir() else []
     rows += run_cases(methods, args.config, args.out)
     md = table(rows)
+    md += (
+        "\n\nLargest |omega_hat - omega| / omega in the windows of the FOC idle/load/speed"
+        " steps (idle 0.5-1 s, 1.5-2 s after the load step at 1 s, 2.5 s to the end after"
+        " the speed step at 2 s):\n\n" + windows_table(rows)
+    )
     (args.out / "compare.md").write_text(md + "\n")
     bar_chart(rows, args.out / "final_error.png")
     pts = bias_map(args.out / "bias.png")

@@ -1,13 +1,18 @@
 """speed_validate: replay a bag through the estimators offline and report metrics.
 
-    speed_validate BAG [--params FILE] [--method M ...] [--json OUT] [--plot OUT.png]
+    speed_validate BAG [--params FILE] [--method M [M ...]] [--json OUT] [--plot OUT.png]
+                       [--csv OUT.csv]
 
 Reads motor/current_ab + motor/voltage_ab (paired by exact stamp) or
 motor/samples_ab, and motor/joint_state (truth) when present; runs each method
 through the same EstimationSession as the live speed_estimator node (same
 stamps, same reset rule, vectorised core); prints a table (method, samples,
 final omega, final omega_hat, final error, RMS error, settling time) and
-optionally writes JSON and a PNG figure.
+optionally writes JSON, a PNG figure and a CSV with one row per sample: ``t``
+(s from the bag's first sample), ``omega`` (the truth interpolated at that
+stamp, empty outside the truth's time span or without truth), then per method
+``omega_hat_<method>`` and ``variance_<method>`` (the running variance
+reported with the estimate, (rad/s)^2).
 
 Metrics: "final" is the mean over the last second; error = omega - omega_hat
 with the truth interpolated onto the sample times; settling times are
@@ -58,8 +63,14 @@ def validate(
     params: EstimatorParams,
     methods: list[str],
     change_times: list[float] | None = None,
+    variances: dict[str, np.ndarray] | None = None,
 ) -> tuple[list[dict], dict[str, np.ndarray], np.ndarray, np.ndarray | None]:
-    """Run each method over the samples; rows of metrics, estimates, t and omega."""
+    """Run each method over the samples; rows of metrics, estimates, t and omega.
+
+    With ``variances`` (a dict to fill), the variance after every sample is
+    stored there per method. ``omega`` is the truth interpolated onto the
+    sample times (held beyond its first and last stamp).
+    """
     t0_ns = int(samples.ns[0])
     t = (samples.ns - t0_ns) / 1e9
     omega = None
@@ -71,11 +82,14 @@ def validate(
     rows, estimates = [], {}
     for method in methods:
         session = EstimationSession(motor, params.with_method(method))
+        session.estimator.track_variance = variances is not None
         c0 = time.perf_counter()
         out = session.process(samples.ns, samples.i_ab, samples.v_ab)
         cpu = time.perf_counter() - c0
         w_hat = out.batch.omega_hat
         estimates[method] = w_hat
+        if variances is not None:
+            variances[method] = out.batch.variance_series
         if omega is not None:
             m = summarize(
                 t[inside], w_hat[inside], omega[inside], out.batch.phi[inside], change_times
@@ -95,17 +109,41 @@ def validate(
     return rows, estimates, t, omega
 
 
+def write_csv(
+    path: Path,
+    t: np.ndarray,
+    omega: np.ndarray | None,
+    estimates: dict[str, np.ndarray],
+    variances: dict[str, np.ndarray],
+) -> None:
+    """One row per sample: t, omega (empty where unknown), omega_hat_<m>, variance_<m>."""
+    cols = {"t": t, "omega": np.full(t.shape, np.nan) if omega is None else omega}
+    for m, w in estimates.items():
+        cols[f"omega_hat_{m}"] = w
+        cols[f"variance_{m}"] = variances[m]
+    text = [np.char.mod("%.17g", np.asarray(c, dtype=float)) for c in cols.values()]
+    text = [
+        np.where(np.isnan(np.asarray(c, dtype=float)), "", s) for c, s in zip(cols.values(), text)
+    ]
+    lines = [",".join(cols)]
+    lines += [",".join(row) for row in zip(*(s.tolist() for s in text))]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="speed_validate", description=__doc__.split("\n")[0])
     ap.add_argument("bag", type=Path, help="rosbag2 directory (or .mcap/.db3 file)")
     ap.add_argument("--params", type=Path, help="params file (speed_estimator section)")
     ap.add_argument(
         "--method",
-        action="append",
-        help=f"method to run, repeatable, or 'all' ({', '.join(ESTIMATORS)})",
+        action="extend",
+        nargs="+",
+        help=f"methods to run (one or more, repeatable) or 'all' ({', '.join(ESTIMATORS)})",
     )
     ap.add_argument("--json", type=Path, help="write the results as JSON")
     ap.add_argument("--plot", type=Path, help="write a PNG figure")
+    ap.add_argument("--csv", type=Path, help="write one row per sample (t, omega, estimates)")
     args = ap.parse_args(argv)
     try:
         motor, params, changes = load_settings(args.params)
@@ -140,7 +178,8 @@ def main(argv: list[str] | None = None) -> int:
         print(
             "note: no truth (motor/joint_state) in the bag: error metrics are null", file=sys.stderr
         )
-    rows, estimates, t, omega = validate(samples, motor, params, methods, changes)
+    variances: dict[str, np.ndarray] | None = {} if args.csv else None
+    rows, estimates, t, omega = validate(samples, motor, params, methods, changes, variances)
     est_s = sum(r["estimate_s"] for r in rows)
     print(
         f"{args.bag}: {samples.ns.shape[0]} samples ({samples.source}), "
@@ -165,6 +204,12 @@ def main(argv: list[str] | None = None) -> int:
         )
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps([{k: r[k] for k in keep} for r in rows], indent=2) + "\n")
+    if args.csv:
+        if omega is not None:  # the truth is known only within its own time span
+            span = (samples.ns >= samples.truth_ns.min()) & (samples.ns <= samples.truth_ns.max())
+            omega = np.where(span, omega, np.nan)
+        write_csv(args.csv, t, omega, estimates, variances)
+        print(f"wrote {args.csv} ({t.shape[0]} rows)", file=sys.stderr)
     if args.plot:
         from sensorless_speed.plots import plot_estimates
 

@@ -42,7 +42,7 @@ DEFAULTS: dict[str, Any] = {
     "max_group": 256,
     "reset_jump": 0.5,
     "residual_warn": 0.05,
-    "excitation_warn": 1e-6,
+    "excitation_warn": 0.5,
 }
 
 _POSITIVE = ("diagnostics_period", "stale_timeout", "process_period", "reset_jump")

@@ -1,0 +1,233 @@
+"""Excitation with physical meaning, amplitude-independent bandwidths, FOC targets.
+
+Cases the estimators were not tuned on: pure noise at two scales 1e5 apart, a
+100:1 amplitude drop and rise, a regressor that drops 100:1 for the RLS, and
+field-oriented drives on two motors with published parameters (Table 1 and
+the 2.2-kW interior PMSM), ZOH and PWM, with current noise and ADC steps.
+"""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sensorless_speed.config import load_params_file
+from sensorless_speed.estimators import estimate, make_estimator
+from sensorless_speed.excitation import NoiseFloor
+from sensorless_speed.params import EstimatorParams, MotorParams
+from sensorless_speed.scenarios import scenario_from_mapping
+from sensorless_speed.simulate import simulate
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+FS = 4000.0
+
+
+@pytest.mark.parametrize("sigma", [1e-3, 100.0])
+def test_noise_floor_measures_white_noise_at_any_scale(sigma):
+    rng = np.random.default_rng(1)
+    n = 40000
+    dt = np.full(n, 1e-3)
+    z = sigma * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    z += 50 * sigma * np.exp(1j * 20.0 * np.arange(n) * 1e-3)  # a slow rotating signal
+    est = NoiseFloor(tau=0.1, floor=1e-9)
+    out = np.concatenate([est.update(dt[a : a + 777], z[a : a + 777]) for a in range(0, n, 777)])
+    p = 2 * sigma**2  # E|n|^2 of complex noise with variance sigma^2 per component
+    assert np.median(out[1000:]) == pytest.approx(p, rel=0.05)
+    whole = NoiseFloor(tau=0.1, floor=1e-9).update(dt, z)
+    np.testing.assert_allclose(out, whole, rtol=1e-12)  # streaming == array
+
+
+def test_a_burst_moves_the_noise_floor_by_a_bounded_factor():
+    rng = np.random.default_rng(2)
+    n = 5000
+    z = 1e-2 * (rng.standard_normal(n) + 1j * rng.standard_normal(n))
+    z[3000:] += 10.0  # a step 700 times the noise
+    out = NoiseFloor(tau=0.1, floor=1e-9).update(np.full(n, 1e-3), z)
+    before = out[2999]
+    assert out[3000:3010].max() < 1.5 * before  # an arithmetic mean would jump 1e5-fold
+    assert out[-1] == pytest.approx(before, rel=0.3)
+
+
+@pytest.mark.parametrize("method", ["paper", "frequency", "paper_rls", "frequency_rls"])
+def test_estimate_never_moves_on_signals_below_the_floor(method):
+    # Pure noise on both signals, at the scale of a small drive and of a large one.
+    m = MotorParams()
+    rng = np.random.default_rng(3)
+    n = 20000
+    t = np.arange(n) / FS
+    for scale in (1e-3, 1e2):
+        i = scale * rng.standard_normal((n, 2))
+        v = scale * rng.standard_normal((n, 2))
+        r = estimate(t, i, v, m, EstimatorParams(method=method, omega0=7.0))
+        assert r.n_excited < 5e-3 * n
+        assert np.abs(r.omega_hat - 7.0).max() < 0.05 * 7.0 * (r.n_excited > 0) + 1e-12
+
+
+def _rotating(t, omega, n_p=3, theta0=0.2):
+    phase = n_p * np.concatenate(([0.0], np.cumsum(np.diff(t) * omega[1:]))) + theta0
+    return np.column_stack((np.cos(phase), np.sin(phase)))
+
+
+def _slope(t, err, lo, hi):
+    sel = (t > lo) & (t < hi) & (np.abs(err) > 1e-9)
+    return np.polyfit(t[sel], np.log(np.abs(err[sel])), 1)[0]
+
+
+@pytest.mark.parametrize("method", ["frequency", "frequency_rls"])
+def test_bandwidth_is_the_same_after_a_100_to_1_amplitude_drop(method):
+    # Current only (a drive that publishes no voltage): 5 A, then 0.05 A, then 5 A;
+    # speed steps 20 -> 25 rad/s at 1 s (high amplitude), 25 -> 30 at 3 s (low).
+    t = np.arange(0, 6.0, 1 / FS)
+    omega = np.where(t < 1.0, 20.0, np.where(t < 3.0, 25.0, 30.0))
+    omega = np.where(t >= 5.0, 35.0, omega)
+    amp = np.where((t >= 2.0) & (t < 4.5), 0.05, 5.0)
+    i = amp[:, None] * _rotating(t, omega)
+    p = EstimatorParams(method=method, gain=20.0)
+    r = estimate(t, i, np.zeros_like(i), MotorParams(), p)
+    err = omega - r.omega_hat
+    high = _slope(t, err, 1.2, 1.6)
+    low = _slope(t, err, 3.2, 3.6)
+    rate = p.gain if method == "frequency" else 1.0 / p.forgetting_tau
+    assert high == pytest.approx(-rate, rel=0.1)
+    assert low == pytest.approx(high, rel=0.05)  # the same bandwidth at 1/100 the current
+    for at in (2.5, 4.0, 4.99, 5.99):  # drop, low, after the rise, after the last step
+        k = int(at * FS)
+        assert abs(err[k]) < 1e-3 * omega[k]
+
+
+def _paper_signals(motor, omega, phi, t):
+    """Rotating i, v whose regression (33) has the regressor phi and psi/phi = omega."""
+    s = 0.8  # sin of the angle between current and voltage
+    a_i = (motor.lambda_m * s - phi / motor.n_p) / motor.L
+    a_v = omega * phi / s
+    th = motor.n_p * omega * t
+    i = a_i * np.column_stack((np.cos(th), np.sin(th)))
+    dv = np.arcsin(s)  # S = i2 v1 - i1 v2 = a_i a_v sin(dv) = a_i a_v s
+    v = a_v * np.column_stack((np.cos(th - dv), np.sin(th - dv)))
+    return i, v
+
+
+def test_paper_rls_converges_within_5_tau_whatever_the_regressor_history():
+    m = MotorParams()
+    t = np.arange(0, 4.0, 1 / FS)
+    hist = t < 2.0
+    i1, v1 = _paper_signals(m, 20.0, 0.5, t)
+    i2, v2 = _paper_signals(m, 25.0, 0.005, t)  # a regressor 100 times smaller
+    i = np.where(hist[:, None], i1, i2)
+    v = np.where(hist[:, None], v1, v2)
+    p = EstimatorParams(method="paper_rls")
+    r = estimate(t, i, v, m, p)
+    assert r.omega_hat[int(1.99 * FS)] == pytest.approx(20.0, rel=1e-6)
+    k = int((2.0 + 5 * p.forgetting_tau) * FS)
+    assert abs(r.omega_hat[k] - 25.0) < 0.01 * 5.0  # within 1 % of the step after 5 tau
+
+
+# -- field-oriented drives ----------------------------------------------------------
+def _foc_case(cfg, **drive_overrides):
+    sim = load_params_file(CONFIG / f"{cfg}.yaml", "motor_sim")
+    est = load_params_file(CONFIG / f"{cfg}.yaml", "speed_estimator")
+    from sensorless_speed.params import DriveParams
+
+    drive = DriveParams.from_mapping({**sim["drive"], **drive_overrides})
+    s = simulate(
+        scenario_from_mapping(sim["scenario"]),
+        MotorParams.from_mapping(sim["motor"]),
+        drive,
+        sample_rate=sim["sample_rate"],
+        seed=sim.get("seed", 0),
+    )
+    return s, MotorParams.from_mapping(est["motor"])
+
+
+FOC_CASES = {
+    "table1_zoh": ("foc_idle_load_step", {}),
+    "table1_pwm": ("foc_idle_load_step", {"converter": "pwm", "dead_time": 2e-6}),
+    "ipm_pwm": ("foc_idle_load_step_ipm", {}),
+    "ipm_zoh": ("foc_idle_load_step_ipm", {"converter": "zoh", "dead_time": 0.0}),
+}
+
+
+@pytest.fixture(scope="module", params=list(FOC_CASES))
+def foc_run(request):
+    cfg, overrides = FOC_CASES[request.param]
+    return (request.param, *_foc_case(cfg, **overrides))
+
+
+@pytest.mark.parametrize("method", ["frequency", "frequency_rls"])
+def test_frequency_methods_hold_through_idle_load_and_speed_steps(foc_run, method):
+    name, s, motor = foc_run
+    r = estimate(s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method=method))
+    rel = np.abs(r.omega_hat - s.omega) / np.maximum(np.abs(s.omega), 1e-9)
+    # idle (after start-up), from 0.5 s after the load step and after the speed step
+    for lo, hi in ((0.5, 1.0), (1.5, 2.0), (2.5, 3.5)):
+        sel = (s.t >= lo) & (s.t <= hi)
+        assert rel[sel].max() < 0.01, (name, lo)
+    last = s.t >= s.t[-1] - 1.0
+    final = abs(np.mean(r.omega_hat[last]) - np.mean(s.omega[last])) / np.mean(s.omega[last])
+    assert final < 1e-3, name
+    # the idle current of the frictionless IPM is noise: only the voltage carries the speed
+    if name.startswith("ipm"):
+        idle = (s.t > 0.5) & (s.t < 1.0)
+        assert np.abs(s.i_ab_true[idle]).max() < 0.05  # 1 % of rated: noise the loop feeds back
+
+
+def _least_squares_fixed_point(i, v, m):
+    # Written out here: (33) and the fixed point sum(phi psi) / sum(phi^2) of (34).
+    a_i = np.hypot(i[:, 0], i[:, 1])
+    a_v = np.hypot(v[:, 0], v[:, 1])
+    S = i[:, 1] * v[:, 0] - i[:, 0] * v[:, 1]
+    psi = S / a_i
+    phi = m.n_p * (m.lambda_m * S / (a_i * a_v) - a_i * m.L)
+    return float(np.sum(phi * psi) / np.sum(phi * phi)), float(np.mean(phi * phi))
+
+
+def test_paper_and_paper_rls_reach_the_closed_form_fixed_point(foc_run):
+    name, s, motor = foc_run
+    last = s.t >= s.t[-1] - 1.0
+    fixed, phi2 = _least_squares_fixed_point(s.i_ab[last], s.v_ab[last], motor)
+    # the paper's gain is in regressor units: k = 20 / phi^2 is a 20/s bandwidth
+    for method, gain in (("paper", 20.0 / phi2), ("paper_rls", 20.0)):
+        r = estimate(s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method=method, gain=gain))
+        got = float(np.mean(r.omega_hat[last]))
+        assert got == pytest.approx(fixed, rel=5e-3), (name, method)
+    # and it is the paper's bias, not the speed (except where the voltage is along the EMF)
+    assert abs(fixed - np.mean(s.omega[last])) > 0.02 * np.mean(s.omega[last])
+
+
+def test_flux_pll_with_active_flux_on_the_salient_motor():
+    s, motor = _foc_case("foc_idle_load_step_ipm")
+    assert motor.salient and motor.L == motor.L_q
+    r = estimate(s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method="flux_pll"))
+    last = s.t >= s.t[-1] - 1.0
+    final = abs(np.mean(r.omega_hat[last]) - np.mean(s.omega[last])) / np.mean(s.omega[last])
+    assert final < 5e-3
+    # without saliency in the estimator's model (L_d = L_q = L_q) the active flux
+    # magnitude is wrong under load; the estimate still tracks but the flux norm is off
+    flat = replace(motor, L_d=motor.L_q)
+    r_flat = estimate(s.t, s.i_ab, s.v_ab, flat, EstimatorParams(method="flux_pll"))
+    assert np.isfinite(r_flat.omega_hat).all()
+
+
+@pytest.mark.parametrize("method", ["frequency", "frequency_rls"])
+def test_paper_step_stays_exact(motor, short_step, method):
+    _, s = short_step
+    r = estimate(s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method=method))
+    tail = s.t >= s.t[-1] - 1.0
+    final = abs(np.mean(r.omega_hat[tail]) - np.mean(s.omega[tail])) / np.mean(s.omega[tail])
+    assert final < 1e-6
+
+
+def test_streaming_equals_array_with_both_signals(foc_run):
+    _, s, motor = foc_run
+    n = 6000
+    for method in ("frequency", "frequency_rls", "paper_rls"):
+        p = EstimatorParams(method=method)
+        whole = estimate(s.t[:n], s.i_ab[:n], s.v_ab[:n], motor, p).omega_hat
+        est = make_estimator(motor, p)
+        parts = [
+            est.update(
+                s.t[a : min(a + 333, n)], s.i_ab[a : min(a + 333, n)], s.v_ab[a : min(a + 333, n)]
+            ).omega_hat
+            for a in range(0, n, 333)
+        ]
+        np.testing.assert_allclose(np.concatenate(parts), whole, rtol=1e-12, atol=1e-12)
