@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from sensorless_speed.estimators import make_estimator
+from sensorless_speed.estimators import ESTIMATORS, make_estimator
 from sensorless_speed.params import EstimatorParams, MotorParams
 from sensorless_speed.session import EstimationSession
 
@@ -28,7 +28,7 @@ def batches(draw, max_n=40):
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
-    method=st.sampled_from(["paper", "frequency"]),
+    method=st.sampled_from(list(ESTIMATORS)),
     calls=st.lists(batches(), min_size=1, max_size=5),
 )
 def test_core_streaming_never_raises_nor_returns_nan(method, calls):
@@ -60,11 +60,12 @@ def stamped(draw, max_n=40):
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
+    method=st.sampled_from(list(ESTIMATORS)),
     calls=st.lists(stamped(), min_size=1, max_size=5),
     halves=st.lists(st.tuples(st.sampled_from("iv"), st.integers(0, 50), WILD, WILD), max_size=60),
 )
-def test_session_counters_add_up(calls, halves):
-    s = EstimationSession(MotorParams(), EstimatorParams(), pair_capacity=8)
+def test_session_counters_add_up(method, calls, halves):
+    s = EstimationSession(MotorParams(), EstimatorParams(method=method), pair_capacity=8)
     for ns, iv in calls:
         out = s.process(ns, iv[:, :2], iv[:, 2:], now_ns=0)
         if out is not None:
@@ -73,6 +74,8 @@ def test_session_counters_add_up(calls, halves):
         s.add_half(stream, ns * 1_000_000, x, y)
         s.flush()
     assert s.samples_in == s.samples_used + s.samples_rejected
+    assert s.samples_rejected == s.samples_nonfinite + s.stamps_bad + s.stamps_outlier
+    assert min(s.samples_nonfinite, s.stamps_bad, s.stamps_outlier) >= 0
     assert s.pairer.pending <= 16
     level, text, values = s.snapshot(1.0, 0.0)
     assert level in (0, 1, 2, 3) and text and "\n" not in text
@@ -98,3 +101,48 @@ def test_session_counts_missing_samples_from_gaps():
             )
         assert s.samples_in + s.samples_missing == k.shape[0]
         assert s.samples_missing == int(np.count_nonzero(~keep))
+
+
+@st.composite
+def clean_stream_with_outliers(draw):
+    """A clean 1 kHz stream with isolated outlier stamps at drawn positions."""
+    n = draw(st.integers(50, 400))
+    pos = sorted(set(draw(st.lists(st.integers(10, n - 1), max_size=8))))
+    pos = [p for k, p in enumerate(pos) if k == 0 or p - pos[k - 1] >= 2]  # isolated
+    kinds = draw(
+        st.lists(
+            st.sampled_from(["zero", "max", "ahead", "back"]), min_size=len(pos), max_size=len(pos)
+        )
+    )
+    ns = np.arange(n, dtype=np.int64) * 1_000_000 + 10**12
+    for p, kind in zip(pos, kinds):
+        ns[p] = {
+            "zero": 0,
+            "max": (2**31 - 1) * 10**9,
+            "ahead": ns[p] + 7 * 10**9,
+            "back": ns[p] - 10**10,
+        }[kind]
+    cuts = sorted(set(draw(st.lists(st.integers(1, n - 1), max_size=6))))
+    return ns, pos, cuts
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(method=st.sampled_from(list(ESTIMATORS)), case=clean_stream_with_outliers())
+def test_isolated_outlier_stamps_are_counted_exactly_and_never_reset(method, case):
+    ns, pos, cuts = case
+    t = np.arange(ns.shape[0]) * 1e-3
+    i = np.column_stack((np.cos(60 * t), np.sin(60 * t))) * 5.0
+    v = np.column_stack((-np.sin(60 * t), np.cos(60 * t))) * 24.0
+    s = EstimationSession(MotorParams(), EstimatorParams(method=method))
+    outs = []
+    for a, b in zip([0, *cuts], [*cuts, ns.shape[0]]):
+        out = s.process(ns[a:b], i[a:b], v[a:b], now_ns=0)
+        outs.append(out.batch.omega_hat)
+        assert np.all(np.isfinite(out.batch.omega_hat)) and out.batch.n_in == b - a
+    assert s.stamps_outlier == len(pos) and s.resets == 0
+    assert s.samples_used == ns.shape[0] - len(pos)
+    # the same stream in one call gives the same estimates (live == offline)
+    whole = EstimationSession(MotorParams(), EstimatorParams(method=method))
+    np.testing.assert_allclose(
+        np.concatenate(outs), whole.process(ns, i, v).batch.omega_hat, rtol=1e-12, atol=1e-12
+    )

@@ -2,20 +2,23 @@
 
 It takes samples as they come (halves of a pair, or batches), stamps in
 integer nanoseconds, and an optional truth stream; runs the estimator with
-the samples' own stamps; resets on a jump of the stamps backwards (bag loop,
-simulation restart); matches truth to estimates by exact stamp; and keeps the
-counters and windowed statistics the diagnostics report. The offline
+the samples' own stamps; rejects outlier stamps and resets once on a confirmed
+jump of the time base (bag loop, simulation restart; :mod:`.stamps`); matches
+truth to estimates by exact stamp; and keeps the counters and windowed
+statistics the diagnostics report. The offline
 validator replays recorded samples through the same class, so live, replayed
 and offline runs give the same omega_hat.
 
 Counters (cumulative since start):
 
 - ``samples_in``: samples handed to the estimator (pairs completed + batch rows);
-  ``samples_in = samples_used + samples_rejected``;
+  ``samples_in = samples_used + samples_rejected``, and the rejected are
+  ``samples_nonfinite + stamps_bad + stamps_outlier`` (unreadable or out-of-range
+  values, stamps out of order or duplicated, stamps that jump);
 - ``samples_unpaired``: half-samples dropped from the pairing buffer without a
   partner; ``samples_pending`` wait in it;
 - ``batches_malformed``: batch messages refused whole (counted by the caller);
-- ``resets``: estimator resets after a stamp jump backwards;
+- ``resets``: estimator resets after a confirmed jump of the time base;
 - ``samples_missing``: samples that never arrived, estimated from gaps in the
   accepted stamps (a step longer than 1.5 nominal sample periods, the nominal
   period being the 10th percentile of the last 256 steps, which losses cannot
@@ -33,6 +36,7 @@ import numpy as np
 from .estimators import EstimateBatch, make_estimator
 from .pairing import StampPairer
 from .params import EstimatorParams, MotorParams
+from .stamps import StampGuard
 
 
 class StampEpoch:
@@ -65,6 +69,7 @@ class Window:
     rejected: int = 0
     nonfinite: int = 0
     bad_stamp: int = 0
+    outlier: int = 0
     excited: int = 0
     phi2_sum: float = 0.0
     res2_sum: float = 0.0
@@ -101,8 +106,12 @@ class EstimationSession:
     pair_capacity : int
         Bound of the pairing buffer per stream.
     reset_jump_s : float
-        A stamp earlier than the newest accepted one by more than this resets
-        the estimator; smaller steps back are rejected as out of order.
+        Stamps that jump by more than this (either way) are outliers until
+        ``stamp_confirm`` consecutive samples confirm the new time base; then
+        the estimator resets once. Smaller steps back are rejected as out of
+        order.
+    stamp_confirm : int
+        Consecutive consistent samples that confirm a new time base.
     """
 
     def __init__(
@@ -111,6 +120,7 @@ class EstimationSession:
         params: EstimatorParams,
         pair_capacity: int = 1000,
         reset_jump_s: float = 0.5,
+        stamp_confirm: int = 3,
     ):
         self.motor = motor
         self.params = params
@@ -118,6 +128,10 @@ class EstimationSession:
         self.epoch = StampEpoch()
         self.pairer = StampPairer(pair_capacity)
         self.reset_jump_ns = int(reset_jump_s * 1e9)
+        self.guard = StampGuard(self.reset_jump_ns, stamp_confirm)
+        self.stamps_outlier = 0
+        self.samples_nonfinite = 0
+        self.stamps_bad = 0
         self.last_ns: int | None = None
         self.pending: list[tuple[int, float, float, float, float]] = []
         self.samples_in = 0
@@ -125,6 +139,8 @@ class EstimationSession:
         self.samples_rejected = 0
         self.batches_malformed = 0
         self.resets = 0
+        #: samples_in at each reset: the sample indices where a new run starts
+        self.reset_at: list[int] = []
         self.samples_missing = 0
         self._steps: deque[int] = deque(maxlen=256)
         self._dt_nominal: float | None = None
@@ -213,41 +229,42 @@ class EstimationSession:
             return None
         i_ab = np.asarray(i_ab, dtype=np.float64).reshape(-1, 2)
         v_ab = np.asarray(v_ab, dtype=np.float64).reshape(-1, 2)
-        if bad is not None and bad.any():
+        ok = None if bad is None or not bad.any() else ~bad
+        outlier, events = self.guard.classify(ns, ok, self._dt_nominal)
+        if ok is not None or outlier.any():
             i_ab = i_ab.copy()
-            i_ab[bad] = np.nan
-        # First sample that jumps back beyond the threshold (against the
-        # newest stamp before it, including earlier batches).
-        ref = np.maximum.accumulate(
-            np.where(bad if bad is not None else False, np.iinfo(np.int64).min, ns)
-        )
-        prev = np.empty_like(ref)
-        prev[0] = self.last_ns if self.last_ns is not None else np.iinfo(np.int64).min
-        np.maximum(ref[:-1], prev[0], out=prev[1:])
-        ok_ns = bad is None or ~bad
-        jumps = np.flatnonzero(
-            ok_ns & (prev != np.iinfo(np.int64).min) & (ns < prev - self.reset_jump_ns)
-        )
-        if jumps.shape[0]:
-            j = int(jumps[0])
-            first = (
-                self._process(ns[:j], i_ab[:j], v_ab[:j], now_ns, None if bad is None else bad[:j])
-                if j
-                else None
+            if ok is not None:
+                i_ab[~ok] = np.nan
+            i_ab[outlier] = np.nan
+        out: Output | None = None
+        start = 0
+        for ev in events:
+            if not ev.reset:
+                self.last_event = f"stamps jumped forward by {ev.jump_s:.3f} s: a gap, no reset"
+                continue
+            sl = slice(start, ev.index)
+            part = self._process(ns[sl], i_ab[sl], v_ab[sl], now_ns, outlier[sl])
+            out = _join(out, part)
+            way = "back" if ev.jump_s < 0 else "forward"
+            self.reset(
+                f"stamps jumped {way} by {abs(ev.jump_s):.3f} s (confirmed by "
+                f"{self.guard.confirm} samples): estimator reset"
             )
-            back = (int(prev[j]) - int(ns[j])) / 1e9
-            self.reset(f"stamps jumped back by {back:.3f} s: estimator reset")
-            rest = self.process(
-                ns[j:], i_ab[j:], v_ab[j:], now_ns, None if bad is None else bad[j:]
-            )
-            return _join(first, rest)
-        return self._process(ns, i_ab, v_ab, now_ns, bad)
+            self.reset_at.append(self.samples_in)
+            start = ev.index
+        part = self._process(ns[start:], i_ab[start:], v_ab[start:], now_ns, outlier[start:])
+        return _join(out, part)
 
-    def _process(self, ns, i_ab, v_ab, now_ns, bad) -> Output | None:
+    def _process(self, ns, i_ab, v_ab, now_ns, outlier) -> Output | None:
         if ns.shape[0] == 0:
             return None
         t = self.epoch.seconds(ns)
         r = self.estimator.update(t, i_ab, v_ab)
+        # the estimator sees outliers as non-finite samples (their current is NaN)
+        n_out = int(np.count_nonzero(outlier))
+        self.stamps_outlier += n_out
+        self.samples_nonfinite += r.n_nonfinite - n_out
+        self.stamps_bad += r.n_bad_stamp
         acc_ns = ns[r.accepted]
         if acc_ns.shape[0]:
             self._count_gaps(acc_ns)
@@ -262,8 +279,9 @@ class EstimationSession:
         w.samples += n
         w.used += r.n_accepted
         w.rejected += r.n_rejected
-        w.nonfinite += r.n_nonfinite
+        w.nonfinite += r.n_nonfinite - n_out
         w.bad_stamp += r.n_bad_stamp
+        w.outlier += n_out
         w.excited += r.n_excited
         if r.n_excited:
             w.phi2_sum += float(np.dot(r.phi[r.excited], r.phi[r.excited]))
@@ -342,7 +360,7 @@ class EstimationSession:
         self._err_n_total += e.shape[0]
 
     def reset(self, why: str) -> None:
-        """Forget the estimate and the timeline (after a jump back of the stamps)."""
+        """Forget the estimate and the timeline (after a confirmed jump of the stamps)."""
         self.estimator.reset()
         self.epoch.reset()
         self.last_ns = None
@@ -393,6 +411,9 @@ class EstimationSession:
             "samples_in": self.samples_in,
             "samples_used": self.samples_used,
             "samples_rejected": self.samples_rejected,
+            "samples_nonfinite": self.samples_nonfinite,
+            "stamps_bad": self.stamps_bad,
+            "stamps_outlier": self.stamps_outlier,
             "samples_unpaired": self.pairer.dropped,
             "samples_pending": self.pairer.pending,
             "samples_unexcited": est.counters.unexcited,
@@ -426,7 +447,7 @@ class EstimationSession:
                 2,
                 (
                     f"most samples rejected ({w.nonfinite} non-finite, {w.bad_stamp} bad "
-                    f"stamps of {w.samples})"
+                    f"stamps, {w.outlier} outlier stamps of {w.samples})"
                 ),
                 values,
             )
@@ -437,7 +458,7 @@ class EstimationSession:
         if w.rejected:
             problems.append(
                 f"{w.rejected} samples rejected ({w.nonfinite} non-finite, "
-                f"{w.bad_stamp} bad stamps)"
+                f"{w.bad_stamp} bad stamps, {w.outlier} outlier stamps)"
             )
         if w.malformed:
             problems.append(f"{w.malformed} malformed batches")

@@ -203,6 +203,36 @@ def _match_topic(name: str, wanted: dict[str, str]) -> str | None:
     return None
 
 
+def _occurrence(ns: np.ndarray) -> np.ndarray:
+    """For each stamp, how many times the same stamp came before it (0, 1, ...)."""
+    order = np.argsort(ns, kind="stable")
+    s = ns[order]
+    new = np.ones(s.shape[0], dtype=bool)
+    new[1:] = s[1:] != s[:-1]
+    starts = np.flatnonzero(new)
+    group = np.cumsum(new) - 1
+    occ = np.empty(ns.shape[0], dtype=np.int64)
+    occ[order] = np.arange(s.shape[0]) - starts[group]
+    return occ
+
+
+def pair_in_order(i_ns: np.ndarray, v_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Indices (into current, voltage) of the exact-stamp pairs, in recording order.
+
+    The k-th current with a stamp pairs with the k-th voltage with that stamp,
+    so a recording whose stamps restart (a simulation restart, a looped
+    playback) keeps both runs, each in the order it was recorded.
+    """
+    key = np.dtype([("ns", "i8"), ("k", "i8")])
+    a = np.empty(i_ns.shape[0], key)
+    b = np.empty(v_ns.shape[0], key)
+    a["ns"], a["k"] = i_ns, _occurrence(i_ns)
+    b["ns"], b["k"] = v_ns, _occurrence(v_ns)
+    _, ii, vi = np.intersect1d(a, b, assume_unique=True, return_indices=True)
+    order = np.argsort(ii, kind="stable")
+    return ii[order], vi[order]
+
+
 def _decode(by_topic: dict[str, list], path: Path) -> BagSamples:
     des = TYPESTORE.deserialize_cdr
     malformed = 0
@@ -212,8 +242,9 @@ def _decode(by_topic: dict[str, list], path: Path) -> BagSamples:
     if by_topic.get(cv.TOPIC_CURRENT) or by_topic.get(cv.TOPIC_VOLTAGE):
         i_ns, i_xy = _vectors(by_topic.get(cv.TOPIC_CURRENT, []))
         v_ns, v_xy = _vectors(by_topic.get(cv.TOPIC_VOLTAGE, []))
-        # Exact-stamp pairing, as the live node does.
-        common, ii, vi = np.intersect1d(i_ns, v_ns, assume_unique=False, return_indices=True)
+        # Exact-stamp pairing, as the live node does, in recording order.
+        ii, vi = pair_in_order(i_ns, v_ns)
+        common = i_ns[ii]
         unpaired = (i_ns.shape[0] - ii.shape[0]) + (v_ns.shape[0] - vi.shape[0])
         if not by_topic.get(cv.TOPIC_SAMPLES) and (i_ns.shape[0] == 0 or v_ns.shape[0] == 0):
             have, miss = (

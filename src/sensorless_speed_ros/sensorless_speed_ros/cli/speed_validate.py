@@ -57,6 +57,38 @@ def load_settings(path: Path | None) -> tuple[MotorParams, EstimatorParams, list
     return motor, params, changes
 
 
+def _runs(ns: np.ndarray, jump_ns: int) -> list[int]:
+    """Start indices of the runs of a stamp sequence in recording order (jumps back)."""
+    if ns.shape[0] < 2:
+        return [0]
+    back = np.flatnonzero(np.diff(ns) < -jump_ns) + 1
+    return [0, *back.tolist()]
+
+
+def _truth_on(samples: BagSamples, t0_ns: int, starts: list[int], jump_ns: int):
+    """The truth interpolated onto the samples, run by run; (omega, inside) or (None, None)."""
+    if samples.truth_ns.shape[0] < 2:
+        return None, None
+    ns = samples.ns
+    t = (ns - t0_ns) / 1e9
+    truth_starts = _runs(samples.truth_ns, jump_ns)
+    if len(truth_starts) != len(starts):  # runs do not match: one timeline
+        truth_starts, starts = [0], [0]
+    omega = np.empty(ns.shape[0])
+    inside = np.zeros(ns.shape[0], dtype=bool)
+    bounds = [*starts, ns.shape[0]]
+    tbounds = [*truth_starts, samples.truth_ns.shape[0]]
+    for k in range(len(starts)):
+        sl = slice(bounds[k], bounds[k + 1])
+        tn = samples.truth_ns[tbounds[k] : tbounds[k + 1]]
+        tw = samples.truth_omega[tbounds[k] : tbounds[k + 1]]
+        tt = (tn - t0_ns) / 1e9
+        order = np.argsort(tt, kind="stable")
+        omega[sl] = np.interp(t[sl], tt[order], tw[order])
+        inside[sl] = (t[sl] >= tt.min()) & (t[sl] <= tt.max())
+    return omega, inside
+
+
 def validate(
     samples: BagSamples,
     motor: MotorParams,
@@ -64,24 +96,26 @@ def validate(
     methods: list[str],
     change_times: list[float] | None = None,
     variances: dict[str, np.ndarray] | None = None,
+    reset_jump_s: float = 0.5,
 ) -> tuple[list[dict], dict[str, np.ndarray], np.ndarray, np.ndarray | None]:
     """Run each method over the samples; rows of metrics, estimates, t and omega.
 
-    With ``variances`` (a dict to fill), the variance after every sample is
-    stored there per method. ``omega`` is the truth interpolated onto the
-    sample times (held beyond its first and last stamp).
+    The samples go through the live node's EstimationSession in recording
+    order: outlier stamps are rejected and a confirmed jump of the stamps (a
+    restart, a loop) resets the estimator, as live. Metrics are computed on
+    the last run (after the last reset), with its own time origin; ``resets``
+    and ``runs`` in each row say how many there were. The truth is matched run
+    by run when it has as many runs as the samples. With ``variances`` (a dict
+    to fill), the variance after every sample is stored there per method.
+    ``omega`` is the truth interpolated onto the sample times (held beyond its
+    first and last stamp); ``t`` is seconds from the bag's first sample.
     """
     t0_ns = int(samples.ns[0])
     t = (samples.ns - t0_ns) / 1e9
-    omega = None
-    if samples.truth_ns.shape[0] >= 2:
-        tt = (samples.truth_ns - t0_ns) / 1e9
-        order = np.argsort(tt, kind="stable")
-        omega = np.interp(t, tt[order], samples.truth_omega[order])
-        inside = (t >= tt.min()) & (t <= tt.max())
     rows, estimates = [], {}
+    omega = inside = None
     for method in methods:
-        session = EstimationSession(motor, params.with_method(method))
+        session = EstimationSession(motor, params.with_method(method), reset_jump_s=reset_jump_s)
         session.estimator.track_variance = variances is not None
         c0 = time.perf_counter()
         out = session.process(samples.ns, samples.i_ab, samples.v_ab)
@@ -90,18 +124,30 @@ def validate(
         estimates[method] = w_hat
         if variances is not None:
             variances[method] = out.batch.variance_series
+        starts = [0, *session.reset_at]
+        if omega is None:
+            omega, inside = _truth_on(samples, t0_ns, starts, int(reset_jump_s * 1e9))
+        seg = slice(starts[-1], None)
+        t_seg = (samples.ns[seg] - samples.ns[starts[-1]]) / 1e9
         if omega is not None:
+            keep = inside[seg]
             m = summarize(
-                t[inside], w_hat[inside], omega[inside], out.batch.phi[inside], change_times
+                t_seg[keep],
+                w_hat[seg][keep],
+                omega[seg][keep],
+                out.batch.phi[seg][keep],
+                change_times,
             )
         else:
-            m = summarize(t, w_hat, None, out.batch.phi, change_times)
+            m = summarize(t_seg, w_hat[seg], None, out.batch.phi[seg], change_times)
         row = {"method": method, **m.as_dict()}
         row.update(
             {
                 "samples": int(t.shape[0]),
                 "samples_rejected": session.samples_rejected,
+                "stamps_outlier": session.stamps_outlier,
                 "resets": session.resets,
+                "runs": len(starts),
                 "estimate_s": cpu,
             }
         )
@@ -200,7 +246,9 @@ def main(argv: list[str] | None = None) -> int:
             "settling_times_s",
             "excitation",
             "samples_rejected",
+            "stamps_outlier",
             "resets",
+            "runs",
         )
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps([{k: r[k] for k in keep} for r in rows], indent=2) + "\n")

@@ -41,12 +41,13 @@ DEFAULTS: dict[str, Any] = {
     "process_period": 0.02,
     "max_group": 256,
     "reset_jump": 0.5,
+    "stamp_confirm": 3,
     "residual_warn": 0.05,
     "excitation_warn": 0.5,
 }
 
 _POSITIVE = ("diagnostics_period", "stale_timeout", "process_period", "reset_jump")
-_COUNTS = ("pair_buffer", "qos_depth", "max_group")
+_COUNTS = ("pair_buffer", "qos_depth", "max_group", "stamp_confirm")
 
 
 def build(tree: dict[str, Any]) -> dict[str, Any]:
@@ -73,7 +74,11 @@ class SpeedEstimatorNode(SuiteNode):
         cfg = build(self.param_tree())
         self.cfg = cfg
         self.session = EstimationSession(
-            cfg["motor"], cfg["estimator"], cfg["pair_buffer"], cfg["reset_jump"]
+            cfg["motor"],
+            cfg["estimator"],
+            cfg["pair_buffer"],
+            cfg["reset_jump"],
+            cfg["stamp_confirm"],
         )
         qos = data_qos(cfg["qos_depth"])
         self.pub_speed = self.create_publisher(TwistWithCovarianceStamped, cv.TOPIC_SPEED, qos)
