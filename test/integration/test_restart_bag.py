@@ -24,7 +24,7 @@ def restart_bag(tmp_path_factory):
     """Per-sample pairs of two runs (xi0 60 then 45 rad/s), stamps from 0 in each."""
     path = tmp_path_factory.mktemp("restart") / "bag"
     runs = [
-        simulate(constant(xi0=xi0, duration=3.0), MotorParams(), DriveParams(A0=a0), FS)
+        simulate(constant(xi0=xi0, duration=8.0), MotorParams(), DriveParams(A0=a0), FS)
         for xi0, a0 in ((60.0, 60.0), (45.0, 45.0))
     ]
     w = bg.open_writer(path)
@@ -87,7 +87,7 @@ def test_player_into_estimator_equals_validate_across_the_restart(restart_bag, p
             ["-p", f"bag:={path}", "-p", "rate:=0.0", "-p", "wait_for_subscribers:=1"],
         )
         assert ctx.spin_until(lambda: not player.alive(), 60.0), player.output()
-        last = cv.sec_to_ns(3.0)
+        last = cv.sec_to_ns(8.0)
         assert ctx.spin_until(
             lambda: (
                 len(probe.speed) > 1
