@@ -37,7 +37,7 @@ demo: $(STAMP_BUILD)
 	$(ENV) ROS_DOMAIN_ID=41 sensorless_demo
 
 reproduce: $(STAMP_BUILD)
-	$(ENV) sensorless_reproduce --out docs/figures
+	$(ENV) sensorless_reproduce --out docs/figures --readme README.md
 
 test: $(STAMP_BUILD)
 	$(ENV) ROS_DOMAIN_ID=42 python -m pytest test -q -p no:cacheprovider

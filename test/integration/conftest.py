@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import pytest
 from helpers import SHORT_STEP, Proc, RosContext, new_domain_id, params, ros_env
 
@@ -57,16 +55,19 @@ def procs(tmp_path, env):
 @pytest.fixture(scope="session")
 def recorded_bag(tmp_path_factory):
     """A 3 s paper_step bag (batches of 50, truth every 10th sample) recorded live."""
-    from helpers import Proc, new_domain_id, ros_env
+    from helpers import DiagProbe, Proc, new_domain_id, ros_env, wait_recorded
 
     d = tmp_path_factory.mktemp("recorded")
-    env = ros_env(new_domain_id())
+    domain = new_domain_id()
+    env = ros_env(domain)
     bag = d / "bag"
     rec = Proc.module(
         "sensorless_speed_ros.nodes.bag_recorder", ["-p", f"output:={bag}"], env, d / "rec.log"
     )
     sim = None
+    ctx = RosContext(domain)
     try:  # the recorder is stopped by its PID whatever fails after its start
+        probe = DiagProbe(ctx)
         sim = Proc.module(
             "sensorless_speed_ros.nodes.motor_sim",
             params(
@@ -81,8 +82,11 @@ def recorded_bag(tmp_path_factory):
             d / "sim.log",
         )
         assert sim.wait(60) == 0, sim.output()
-        time.sleep(0.5)
+        # 3001 samples in 61 batches, truth every 10th: all in before the stop
+        counts = {"motor/samples_ab": 61, "motor/joint_state": 301}
+        assert wait_recorded(ctx, probe, counts, 30.0), probe.last
     finally:
+        ctx.close()
         if sim is not None:
             sim.stop()
         code = rec.stop()

@@ -133,3 +133,49 @@ SHORT_STEP = {
     "scenario.step_time": "2.0",
     "batch_size": "50",
 }
+
+
+class DiagProbe:
+    """The newest diagnostics values of every node, by status name (``node: name``)."""
+
+    def __init__(self, ctx: RosContext):
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.node = ctx.add(rclpy.create_node("diag_probe", context=ctx.context))
+        self.last: dict[str, dict[str, str]] = {}
+        self.node.create_subscription(DiagnosticArray, "diagnostics", self._cb, 100)
+
+    def _cb(self, msg) -> None:
+        for st in msg.status:
+            self.last[st.name] = {kv.key: kv.value for kv in st.values}
+
+    def value(self, node: str, key: str, default: float = -1.0) -> float:
+        for name, values in self.last.items():
+            if name.startswith(node) and key in values:
+                try:
+                    return float(values[key])
+                except ValueError:
+                    return default
+        return default
+
+
+def wait_for_output(proc: Proc, text: str, timeout: float) -> bool:
+    """Poll a child's output until ``text`` appears (a readiness line) or it exits."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if text in proc.output():
+            return True
+        if not proc.alive():
+            return text in proc.output()
+        time.sleep(0.05)
+    return False
+
+
+def wait_recorded(
+    ctx: RosContext, probe: DiagProbe, counts: dict[str, int], timeout: float
+) -> bool:
+    """Spin until the recorder's diagnostics report at least ``counts`` per topic."""
+    return ctx.spin_until(
+        lambda: all(probe.value("bag_recorder", f"messages {t}") >= n for t, n in counts.items()),
+        timeout,
+    )

@@ -5,11 +5,10 @@ from __future__ import annotations
 import json
 import shutil
 import signal
-import time
 
 import numpy as np
 import pytest
-from helpers import RosContext, params
+from helpers import DiagProbe, RosContext, params, wait_recorded
 from rosbags.rosbag2 import Reader
 from sensorless_speed_ros.cli import speed_validate
 from test_nodes_inprocess import Probe, offline
@@ -99,8 +98,10 @@ def test_player_into_estimator_equals_validate(recorded_bag, procs, domain, caps
     assert est.stop() == 0
 
 
-def test_per_sample_recording_round_trip(procs, tmp_path, capsys):
+def test_per_sample_recording_round_trip(procs, tmp_path, capsys, domain):
     bag = tmp_path / "pairs"
+    ctx = RosContext(domain)
+    probe = DiagProbe(ctx)
     rec = procs.start(
         "sensorless_speed_ros.nodes.bag_recorder",
         ["-p", f"output:={bag}", "-p", "storage:=sqlite3"],
@@ -118,7 +119,11 @@ def test_per_sample_recording_round_trip(procs, tmp_path, capsys):
         ),
     )
     assert sim.wait(60) == 0, sim.output()
-    time.sleep(0.5)
+    counts = {"motor/current_ab": 401, "motor/voltage_ab": 401, "motor/joint_state": 41}
+    try:
+        assert wait_recorded(ctx, probe, counts, 30.0), probe.last
+    finally:
+        ctx.close()
     assert rec.stop() == 0, rec.output()
     assert list(bag.glob("*.db3"))
     code, _, _ = _validate([bag, "--json", tmp_path / "p.json"], capsys)
@@ -129,8 +134,10 @@ def test_per_sample_recording_round_trip(procs, tmp_path, capsys):
     assert row["omega_hat_final"] == pytest.approx(np.mean(r.omega_hat[-201:]), abs=1e-9)
 
 
-def test_sigterm_mid_run_leaves_a_readable_bag(procs, tmp_path, capsys):
+def test_sigterm_mid_run_leaves_a_readable_bag(procs, tmp_path, capsys, domain):
     bag = tmp_path / "cut"
+    ctx = RosContext(domain)
+    probe = DiagProbe(ctx)
     rec = procs.start("sensorless_speed_ros.nodes.bag_recorder", ["-p", f"output:={bag}"])
     sim = procs.start(
         "sensorless_speed_ros.nodes.motor_sim",
@@ -143,7 +150,10 @@ def test_sigterm_mid_run_leaves_a_readable_bag(procs, tmp_path, capsys):
             }
         ),
     )
-    time.sleep(4.0)
+    try:  # SIGTERM once the recorder has written real data, however slow the machine
+        assert wait_recorded(ctx, probe, {"motor/samples_ab": 20}, 60.0), probe.last
+    finally:
+        ctx.close()
     rec.signal(signal.SIGTERM)
     assert rec.wait(15) == 0, rec.output()
     sim.stop()
@@ -151,8 +161,10 @@ def test_sigterm_mid_run_leaves_a_readable_bag(procs, tmp_path, capsys):
     assert code == 0 and "| paper |" in table, err + rec.output() + sim.output()
 
 
-def test_recording_twice_gives_identical_data(procs, tmp_path):
+def test_recording_twice_gives_identical_data(procs, tmp_path, domain):
     bags = []
+    ctx = RosContext(domain)
+    probe = DiagProbe(ctx)
     for k in range(2):
         bag = tmp_path / f"det{k}"
         rec = procs.start(
@@ -175,9 +187,12 @@ def test_recording_twice_gives_identical_data(procs, tmp_path):
             name=f"sim{k}",
         )
         assert sim.wait(60) == 0
-        time.sleep(0.5)
+        counts = {"motor/samples_ab": 11, "motor/joint_state": 101}
+        assert wait_recorded(ctx, probe, counts, 30.0), probe.last
+        probe.last.clear()  # the next recorder reports afresh
         assert rec.stop() == 0
         bags.append(bag)
+    ctx.close()
 
     def content(bag):
         with Reader(bag) as r:
@@ -228,7 +243,7 @@ def test_bad_bags_exit_2_with_one_line(case, tmp_path, recorded_bag, capsys):
     expect = {
         "missing": "no such file",
         "empty_dir": "not a rosbag2 bag",
-        "truncated": "bag",
+        "truncated": "corrupt or truncated bag",
         "chatter": "no usable topics",
         "current_only": "without motor/voltage_ab",
         "garbage_file": "cannot open",

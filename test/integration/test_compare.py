@@ -1,5 +1,5 @@
 """Acceptance of the comparison cases: every method converges on the matched voltage,
-the frequency methods stay within 1e-4 relative whatever the parameter mismatch."""
+the frequency methods stay within 1e-7 relative whatever the parameter mismatch."""
 
 from __future__ import annotations
 
@@ -30,7 +30,11 @@ def _final_rel(s, motor, method):
 @pytest.mark.parametrize("case", [c for c in CASES if "_x" in c])
 @pytest.mark.parametrize("method", ["frequency", "frequency_rls"])
 def test_frequency_methods_ignore_parameter_mismatch(base_run, case, method):
-    assert _final_rel(base_run, CASES[case][2], method) < 1e-4
+    # 9e-9 measured (the start-up's tail); and the mismatch changes nothing at all
+    assert _final_rel(base_run, CASES[case][2], method) < 1e-7
+    s, p = base_run, EstimatorParams(method=method)
+    wrong = estimate(s.t, s.i_ab, s.v_ab, CASES[case][2], p).omega_hat
+    np.testing.assert_array_equal(wrong, estimate(s.t, s.i_ab, s.v_ab, TRUE, p).omega_hat)
 
 
 def test_every_method_converges_on_matched_voltage():

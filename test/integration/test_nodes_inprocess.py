@@ -113,7 +113,6 @@ def test_batched_pipeline_matches_core_offline(ros_ctx):
         ),
         5.0,
     )
-    ros_ctx.spin_for(0.6)  # two more diagnostics periods: every truth message is in
     s, r = offline()
     assert est.session.samples_in == len(s.t) == 3001
     assert est.session.samples_rejected == 0 and est.session.pairer.dropped == 0
@@ -213,7 +212,10 @@ def test_good_input_is_ok_then_bad_inputs_are_counted_and_reported(injected):
         inj.pair(k * 1_000_000, *_good(k))
     ok, seen = _wait_status(ctx, probe, lambda d: d[0] == 1 and "malformed" in d[1])
     assert ok, seen
-    ctx.spin_for(0.3)
+    assert ctx.spin_until(lambda: est.session.samples_in == 400 + 3 + 16, 5.0), (
+        est.session.samples_in,
+        est.session.pairer.pending,
+    )
     s = est.session
     assert s.samples_rejected == 2  # NaN and out of order
     assert s.batches_malformed == 1
@@ -222,10 +224,13 @@ def test_good_input_is_ok_then_bad_inputs_are_counted_and_reported(injected):
     assert all(math.isfinite(w) for _, w, _ in probe.speed)
     text = " ".join(d[1] for d in seen)
     assert "rejected" in text
-    # Still alive: new samples keep producing estimates.
+    # Still alive: new samples keep producing estimates. After a gap of 80
+    # periods the third sample confirms the time base (the first two are outliers).
     n = len(probe.speed)
-    inj.pair(500 * 1_000_000, *_good(500))
+    for k in (500, 501, 502):
+        inj.pair(k * 1_000_000, *_good(k))
     assert ctx.spin_until(lambda: len(probe.speed) > n, 3.0)
+    assert probe.speed[-1][0] == 502 * 1_000_000 and est.session.resets == 0
 
 
 def test_unpaired_samples_are_bounded_and_counted(ros_single):
@@ -267,7 +272,8 @@ def test_stamp_jump_back_resets_once(injected):
     ok, seen = _wait_status(ctx, probe, lambda d: "reset" in d[1])
     assert ok, seen
     assert est.session.resets == 1
-    assert est.session.samples_rejected == 0
+    # the first two samples of the new run confirm it (counted as outlier stamps)
+    assert est.session.samples_rejected == est.session.stamps_outlier == 2
 
 
 def test_stale_without_input(ros_single):

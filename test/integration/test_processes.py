@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import os
 import signal
-import time
 
 import numpy as np
 import pytest
-from helpers import INSTALL_LIB, SHORT_STEP, RosContext, params
+from helpers import INSTALL_LIB, SHORT_STEP, RosContext, params, wait_for_output
 from test_nodes_inprocess import REQUIRED_KEYS, Probe, offline
 
 EXECUTABLES = [
@@ -66,7 +65,8 @@ def test_each_node_starts_and_stops_on_sigint(procs, tmp_path, name):
         "bag_recorder": ["-p", f"output:={tmp_path / 'bag'}"],
     }[name]
     p = procs.run([str(INSTALL_LIB / name), "--ros-args", *extra], name)
-    time.sleep(3.0)
+    ready = {"motor_sim": "scenario ", "speed_estimator": "method ", "bag_recorder": "recording "}
+    assert wait_for_output(p, ready[name], 30.0), p.output()  # its start-up log line
     assert p.alive(), p.output()
     p.signal(signal.SIGINT)
     assert p.wait(15) == 0, p.output()
@@ -88,7 +88,7 @@ def test_player_starts_and_stops(procs, tmp_path, recorded_bag):
         ],
         "bag_player",
     )
-    time.sleep(3.0)
+    assert wait_for_output(p, "playing", 30.0), p.output()
     assert p.alive(), p.output()
     p.signal(signal.SIGTERM)
     assert p.wait(15) == 0, p.output()

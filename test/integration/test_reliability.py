@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 from helpers import RosContext, params
+from rosbags.rosbag2 import Reader
 from sensorless_speed_ros.cli import speed_validate
 from test_nodes_inprocess import Injector, Probe, _good
 
@@ -63,6 +64,14 @@ def test_estimator_killed_and_restarted_recorder_keeps_recording(procs, domain, 
     # No gap in what the recorder wrote, across the estimator's restart.
     steps = np.diff(s.ns)
     assert s.ns.shape[0] > 5000 and steps.min() == steps.max() == 1_000_000
+    # and the estimates it recorded come from both estimators: before the kill,
+    # and from the restarted one, which converged again on later samples
+    with Reader(bag) as r:
+        conns = [c for c in r.connections if c.topic.endswith("estimator/speed")]
+        speeds = [bg.TYPESTORE.deserialize_cdr(raw, c.msgtype) for c, _, raw in r.messages(conns)]
+    stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in speeds])
+    assert (stamps <= killed_at).any() and (stamps > killed_at + 3e9).any()
+    assert abs(speeds[-1].twist.twist.angular.z - 23.976) < 0.01
 
 
 def _checkpointed(bag) -> int:
@@ -95,7 +104,9 @@ def test_recorder_sigkill_sqlite3_bag_is_readable(procs, tmp_path, capsys):
     deadline = time.monotonic() + 60
     while _checkpointed(bag) < 40 and time.monotonic() < deadline:  # 40 batches = 2000 samples
         time.sleep(0.1)
-    time.sleep(0.7)  # at least one more checkpoint
+    first = _checkpointed(bag)
+    while _checkpointed(bag) == first and time.monotonic() < deadline:  # one more checkpoint
+        time.sleep(0.05)
     declared = _checkpointed(bag)
     rec.signal(signal.SIGKILL)
     rec.wait(5)
@@ -117,8 +128,18 @@ def test_burst_at_ten_times_the_rate_is_processed_or_counted(procs, domain):
         inj = Injector(ctx)
         probe = Probe(ctx)
         assert ctx.spin_until(lambda: inj.i.get_subscription_count() > 0, 20.0)
-        ctx.spin_for(1.0)
+        # pairs until the first shows in the estimator's diagnostics: both sides
+        # matched (a lost warm-up pair shows as missing, which the count includes)
         k = 0
+
+        def arrived():
+            return probe.diag and int(probe.diag[-1][2]["samples_in"]) >= 1
+
+        while not arrived() and k < 100:
+            inj.pair(k * 1_000_000, *_good(k))
+            k += 1
+            ctx.spin_until(arrived, 0.3)
+        assert arrived()
 
         def send(n, rate):
             nonlocal k
@@ -180,12 +201,14 @@ def test_bag_loop_resets_once_per_jump(procs, domain, recorded_bag):
             ),
         )
         assert ctx.spin_until(lambda: "loop 2" in player.output(), 30.0), player.output()
-        ctx.spin_for(0.3)
         player.stop()
-        ctx.spin_for(0.6)
+        loops = player.output().count("end of bag: loop")
+        # each loop's first batch confirms the new time base: one reset per loop
+        assert ctx.spin_until(
+            lambda: probe.diag and int(probe.diag[-1][2]["resets"]) == loops, 10.0
+        ), (loops, probe.diag[-1] if probe.diag else None)
     finally:
         ctx.close()
-    loops = player.output().count("end of bag: loop")
     resets = int(probe.diag[-1][2]["resets"])
     assert loops >= 2 and resets == loops, (loops, resets)
     assert any("reset" in d[1] for d in probe.diag)

@@ -219,7 +219,16 @@ def test_runtime_gain_change_keeps_estimate(motor, steady_60):
     w = est.omega_hat
     est.set_params(EstimatorParams(method="paper", gain=200.0))
     r = est.update(s.t[5000:5001], s.i_ab[5000:5001], s.v_ab[5000:5001])
-    assert abs(r.omega_hat[0] - w) < 1.0
+    # one exact step of (34) with the new gain, from the kept estimate
+    i1, i2 = s.i_ab[5000]
+    v1, v2 = s.v_ab[5000]
+    a_i, a_v = np.hypot(i1, i2), np.hypot(v1, v2)
+    psi = (i2 * v1 - i1 * v2) / a_i
+    phi = motor.n_p * (motor.lambda_m * psi / a_v - motor.L * a_i)
+    dt = s.t[5000] - s.t[4999]
+    expected = w + (1 - np.exp(-200.0 * phi * phi * dt)) * (psi / phi - w)
+    assert r.omega_hat[0] == pytest.approx(expected, rel=1e-12)
+    assert abs(r.omega_hat[0] - w) < 1e-3  # the estimate is kept: a small step
 
 
 def test_linear_recurrence_matches_loop():

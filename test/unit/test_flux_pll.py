@@ -31,7 +31,23 @@ def test_flux_pll_is_sensitive_to_r(motor, steady_60):
     # Steady-state speed stays right (the observed vector still turns at omega_e),
     # but the rotor angle estimate degrades with a wrong resistance.
     _, _, err_true = _run(motor, steady_60)
-    for factor in (0.5, 1.5):
+    assert err_true < 0.005  # rad
+    # the README quotes 0.10 and 1.35 rad for R x0.5 and x1.5
+    for factor, quoted in ((0.5, 0.10), (1.5, 1.35)):
         r, _, err = _run(MotorParams(R=motor.R * factor), steady_60)
-        assert err > 10 * err_true
+        assert err == pytest.approx(quoted, abs=0.006), factor
         assert abs(r.omega_hat[-1] / steady_60.omega[-1] - 1) < 1e-3
+
+
+def test_flux_pll_streaming_equals_array(motor, short_step):
+    _, s = short_step
+    p = EstimatorParams(method="flux_pll")
+    whole = make_estimator(motor, p).update(s.t, s.i_ab, s.v_ab).omega_hat
+    est = make_estimator(motor, p)
+    rng = np.random.default_rng(1)
+    cuts = np.unique(np.concatenate(([0], rng.integers(0, len(s.t), 200), [len(s.t)])))
+    parts = [
+        est.update(s.t[a:b], s.i_ab[a:b], s.v_ab[a:b]).omega_hat
+        for a, b in zip(cuts[:-1], cuts[1:])
+    ]
+    np.testing.assert_allclose(np.concatenate(parts), whole, rtol=1e-12, atol=1e-12)

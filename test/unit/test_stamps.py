@@ -115,3 +115,18 @@ def test_two_percent_corrupted_stamps_leave_the_estimate_as_clean(method):
     assert sess.samples_in == ns.shape[0] == sess.samples_used + sess.samples_rejected
     assert np.all(np.isfinite(got))
     assert got[-1] == pytest.approx(clean[-1], rel=5e-3)
+
+
+@pytest.mark.parametrize("size", [1, 7, 1000])
+def test_a_confirmed_gap_counts_exactly_the_samples_that_never_came(size):
+    # 60 samples lost in a 1 kHz stream: whatever the grouping, in + missing = sent
+    ns = np.concatenate((np.arange(500), np.arange(560, 1000))).astype(np.int64) * MS
+    t = ns / 1e9
+    i = 5.0 * np.column_stack((np.cos(60 * t), np.sin(60 * t)))
+    v = 24.0 * np.column_stack((-np.sin(60 * t), np.cos(60 * t)))
+    s = EstimationSession(MotorParams(), EstimatorParams(method="frequency"))
+    for a in range(0, ns.shape[0], size):
+        s.process(ns[a : a + size], i[a : a + size], v[a : a + size])
+    assert s.samples_in == 940 and s.samples_missing == 60 and s.resets == 0
+    # grouped as a live node sees it, the gap is confirmed by 3 samples (2 outliers)
+    assert s.stamps_outlier == (2 if size < 1000 else 0)

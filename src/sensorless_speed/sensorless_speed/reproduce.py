@@ -1,11 +1,12 @@
 """Offline reproduction of the paper's three experiments with every method.
 
-    sensorless_reproduce [--out DIR] [--sample-rate HZ] [--scenario NAME ...]
+    sensorless_reproduce [--out DIR] [--sample-rate HZ] [--scenario NAME ...] [--readme FILE]
 
 Simulates each scenario, runs each estimator with the scenario's gain k over
 the same samples, prints one Markdown table and writes one PNG per scenario
 (speed, estimates, error: the layout of the paper's Figs. 1-3) and
-``results.json`` into DIR.
+``results.json`` into DIR. With ``--readme`` the table replaces the block
+between ``<!-- reproduce:begin -->`` and ``<!-- reproduce:end -->`` of that file.
 """
 
 from __future__ import annotations
@@ -69,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         choices=list(ESTIMATORS),
         help="method to run (repeatable; default all)",
     )
+    ap.add_argument("--readme", type=Path, default=None, help="README whose table to replace")
     args = ap.parse_args(argv)
     rows = run(
         list(args.scenario or PAPER_SCENARIOS),
@@ -76,7 +78,15 @@ def main(argv: list[str] | None = None) -> int:
         args.sample_rate,
         args.out,
     )
-    print(format_table(rows, first="scenario,method"))
+    table = format_table(rows, first="scenario,method")
+    print(table)
+    if args.readme is not None and args.readme.is_file():
+        text = args.readme.read_text()
+        begin, end = "<!-- reproduce:begin -->", "<!-- reproduce:end -->"
+        if begin in text and end in text:
+            a, b = text.index(begin) + len(begin), text.index(end)
+            args.readme.write_text(text[:a] + "\n" + table + "\n" + text[b:])
+            print(f"README table updated: {args.readme}", file=sys.stderr)
     if args.out is not None:
         (args.out / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
         print(f"figures and results.json written to {args.out}", file=sys.stderr)

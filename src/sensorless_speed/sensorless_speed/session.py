@@ -238,9 +238,12 @@ class EstimationSession:
             i_ab[outlier] = np.nan
         out: Output | None = None
         start = 0
+        gap_credit = 0
         for ev in events:
             if not ev.reset:
                 self.last_event = f"stamps jumped forward by {ev.jump_s:.3f} s: a gap, no reset"
+                # the confirming samples arrived: the gap counter must not count them
+                gap_credit += self.guard.confirm - 1
                 continue
             sl = slice(start, ev.index)
             part = self._process(ns[sl], i_ab[sl], v_ab[sl], now_ns, outlier[sl])
@@ -253,6 +256,10 @@ class EstimationSession:
             self.reset_at.append(self.samples_in)
             start = ev.index
         part = self._process(ns[start:], i_ab[start:], v_ab[start:], now_ns, outlier[start:])
+        if gap_credit:
+            credit = min(gap_credit, self.samples_missing)
+            self.samples_missing -= credit
+            self.window.missing -= min(credit, self.window.missing)
         return _join(out, part)
 
     def _process(self, ns, i_ab, v_ab, now_ns, outlier) -> Output | None:

@@ -60,6 +60,8 @@ class RLSMixin:
 
     def _weights(self, dt: np.ndarray, phi: np.ndarray, excited: np.ndarray) -> np.ndarray:
         """phi^2 / S on excited samples, 0 elsewhere (module docstring)."""
+        if phi.shape[0] == 0:
+            return np.zeros(0)
         phi2 = np.where(excited, phi * phi, 1.0)
         if bool(np.all(phi2 == 1.0)) and self._log_s in (None, 0.0):
             self._log_s = 0.0 if excited.any() else self._log_s

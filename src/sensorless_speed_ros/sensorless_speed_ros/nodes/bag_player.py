@@ -33,7 +33,7 @@ DEFAULTS: dict[str, Any] = {
     "start_offset": 0.0,
     "topics": [cv.TOPIC_CURRENT, cv.TOPIC_VOLTAGE, cv.TOPIC_SAMPLES, cv.TOPIC_TRUTH],
     "publish_clock": False,
-    "wait_for_subscribers": 0,
+    "wait_for_subscribers": -1,
     "qos_depth": 1000,
 }
 
@@ -56,7 +56,11 @@ class BagPlayerNode(SuiteNode):
         self.rate = float(rate)
         self.loop = bool(tree.get("loop"))
         self.publish_clock = bool(tree.get("publish_clock"))
-        self.wait_for = int(tree.get("wait_for_subscribers") or 0)
+        wait = tree.get("wait_for_subscribers")
+        if isinstance(wait, bool) or not isinstance(wait, int) or wait < -1:
+            raise ParameterError(f"wait_for_subscribers must be an integer >= -1, got {wait!r}")
+        # -1 (auto): at rate 0 wait for one subscriber, so nothing plays into the void
+        self.wait_for = (1 if self.rate == 0 else 0) if wait < 0 else wait
         # Default: the measurements and the truth, not the recorded estimator
         # outputs (which would clash with a live estimator); ["all"] plays all.
         wanted = [t for t in (tree.get("topics") or []) if t]
@@ -101,6 +105,10 @@ class BagPlayerNode(SuiteNode):
         self._pending = None
         self._waiting = self.wait_for > 0
         self._gate = SubscriberGate(self.wait_for)
+        if self._waiting:
+            self.get_logger().info(
+                f"waiting for {self.wait_for} subscriber(s) before playing (wait_for_subscribers)"
+            )
         self._next_report = 0.1
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.002, self._tick, clock=steady)
@@ -120,7 +128,18 @@ class BagPlayerNode(SuiteNode):
         if self._waiting:
             if not self._gate.ready(max(p.get_subscription_count() for p in self.pubs.values())):
                 return
+            # the first message, then its acknowledgement: the readers know us
+            self._restart()
+            self._pending = next(self._it, None)
+            if self._pending is not None:
+                conn, _ts, raw = self._pending
+                self.pubs[conn.topic].publish(raw)
+                self._pending = None
+                self.played += 1
+            self._gate.confirm(list(self.pubs.values()), self.get_logger())
             self._waiting = False
+            self.wall0 = time.monotonic()
+            self.get_logger().info("subscribers matched and acknowledged: playing")
         if self._it is None:
             self._restart()
         t_start = time.monotonic()

@@ -103,6 +103,7 @@ class BagRecorderNode(SuiteNode):
         self.writer = bg.open_writer(self.path, storage, bool(tree.get("compress")))
         self.closed = False
         self.count = 0
+        self.per_topic: dict[str, int] = {}
         self.done = False
         self.exit_code = 0
         self._last_msg = time.monotonic()
@@ -115,9 +116,10 @@ class BagRecorderNode(SuiteNode):
             conn = bg.add_topic(self.writer, self.resolve_topic_name(key), msgtype, depth)
             stamp = _stamp_of(key, msgtype)
             qos = data_qos(depth) if key != cv.TOPIC_DIAGNOSTICS else 50
+            self.per_topic[key] = 0
             self._subs.append(
                 self.create_subscription(
-                    _type_class(msgtype), key, self._make_cb(conn, stamp), qos, raw=True
+                    _type_class(msgtype), key, self._make_cb(conn, stamp, key), qos, raw=True
                 )
             )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -131,7 +133,7 @@ class BagRecorderNode(SuiteNode):
         self.pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, 10)
         self.get_logger().info(f"recording {len(topics)} topics into {self.path} ({storage})")
 
-    def _make_cb(self, conn, stamp):
+    def _make_cb(self, conn, stamp, key):
         def cb(raw: bytes) -> None:
             if self.closed:
                 return
@@ -143,6 +145,7 @@ class BagRecorderNode(SuiteNode):
                 ts = time.time_ns()
             self.writer.write(conn, ts, raw)
             self.count += 1
+            self.per_topic[key] += 1
             self._last_msg = time.monotonic()
 
         return cb
@@ -155,7 +158,15 @@ class BagRecorderNode(SuiteNode):
         )
         self.pub_diag.publish(
             diagnostic_array(
-                self, "recorder", level, text, {"messages": self.count, "bag": str(self.path)}
+                self,
+                "recorder",
+                level,
+                text,
+                {
+                    "messages": self.count,
+                    "bag": str(self.path),
+                    **{f"messages {k}": v for k, v in self.per_topic.items()},
+                },
             )
         )
 

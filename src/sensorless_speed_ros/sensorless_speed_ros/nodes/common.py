@@ -85,29 +85,33 @@ class SuiteNode(Node):
 
 
 class SubscriberGate:
-    """Opens once ``needed`` subscribers have been matched for ``settle`` seconds.
+    """Opens once ``needed`` subscribers are matched and have acknowledged a first message.
 
     The publisher side sees a match before the reader side has matched the
-    writer; volatile samples published in between are lost, so wait a moment.
+    writer, so a match alone does not prove delivery. The node publishes its
+    first message once :meth:`ready` says the match is there, then calls
+    :meth:`confirm`: reliable delivery retransmits that message until the
+    readers acknowledge it, which they can only do once they know the writer.
+    No fixed settle time is guessed.
     """
 
-    def __init__(self, needed: int, settle: float = 0.5):
+    def __init__(self, needed: int):
         self.needed = needed
-        self.settle = settle
-        self._since: float | None = None
         self.open = needed <= 0
 
     def ready(self, matched: int) -> bool:
-        if self.open:
-            return True
-        if matched < self.needed:
-            self._since = None
-            return False
-        now = time.monotonic()
-        if self._since is None:
-            self._since = now
-        self.open = now - self._since >= self.settle
-        return self.open
+        """True when the subscribers are matched (publish the first message then)."""
+        return self.open or matched >= self.needed
+
+    def confirm(self, publishers, logger, timeout_s: float = 10.0) -> bool:
+        """Wait until every matched reader acknowledged what was published; opens the gate."""
+        from rclpy.duration import Duration
+
+        ok = all(p.wait_for_all_acked(Duration(seconds=timeout_s)) for p in publishers)
+        if not ok:
+            logger.warning(f"subscribers did not acknowledge within {timeout_s:g} s; going on")
+        self.open = True
+        return ok
 
 
 def number(

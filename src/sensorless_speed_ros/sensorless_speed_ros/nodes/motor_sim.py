@@ -61,7 +61,7 @@ DEFAULTS: dict[str, Any] = {
     "max_step": 2.5e-4,
     "qos_depth": 1000,
     "truth_every": 10,
-    "wait_for_subscribers": 0,
+    "wait_for_subscribers": -1,
 }
 
 
@@ -85,7 +85,7 @@ def build(tree: dict[str, Any]) -> dict[str, Any]:
         ("qos_depth", int, 1, False),
         ("truth_every", int, 1, False),
         ("seed", int, 0, False),
-        ("wait_for_subscribers", int, 0, False),
+        ("wait_for_subscribers", int, -1, False),
     ):
         out[key] = number(tree, key, kind, minimum, strict)
     if drive_mode(drive, scenario) == "foc":
@@ -95,6 +95,8 @@ def build(tree: dict[str, Any]) -> dict[str, Any]:
         raise ParameterError(
             f"scenario {scenario.name} is written for drive.mode foc, not {drive.mode}"
         )
+    if out["wait_for_subscribers"] < 0:  # auto: as fast as possible must not run into the void
+        out["wait_for_subscribers"] = 1 if out["real_time_factor"] == 0 else 0
     out["publish_clock"] = flag(tree, "publish_clock")
     if tree.get("time_origin") not in ("zero", "now"):
         raise ParameterError(
@@ -144,6 +146,11 @@ class MotorSimNode(SuiteNode):
         self._behind = False
         self._waiting = cfg["wait_for_subscribers"] > 0
         self._gate = SubscriberGate(cfg["wait_for_subscribers"])
+        if self._waiting:
+            self.get_logger().info(
+                f"waiting for {cfg['wait_for_subscribers']} subscriber(s) of the data topics "
+                "before publishing (wait_for_subscribers)"
+            )
         self._timer = self.create_timer(0.005, self._tick, clock=steady)
         self._diag_timer = self.create_timer(1.0, self._diagnostics, clock=steady)
         sc = cfg["scenario"]
@@ -172,14 +179,18 @@ class MotorSimNode(SuiteNode):
         if self.done:
             return
         if self._waiting:
-            # Start the clock only when the expected subscribers are matched,
-            # so that no sample is published into the void.
+            # Start the clock only when the expected subscribers are matched and
+            # have acknowledged the first sample: nothing is published into the void.
             matched = min(p.get_subscription_count() for p in self._data_publishers())
             if not self._gate.ready(matched):
                 return
+            self._publish(self.sim.run(1 if not self.batched else min(self.cfg["batch_size"], self.total)))
+            self._gate.confirm(self._data_publishers(), self.get_logger())
             self._waiting = False
             self.wall0 = time.monotonic()
-            self.get_logger().info(f"{matched} subscribers matched: starting")
+            self.get_logger().info(
+                f"{matched} subscribers matched and acknowledged the first sample: starting"
+            )
         due = self._due()
         t_start = time.monotonic()
         bs = self.cfg["batch_size"]
