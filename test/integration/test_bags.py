@@ -245,7 +245,7 @@ def test_bad_bags_exit_2_with_one_line(case, tmp_path, recorded_bag, capsys):
         "empty_dir": "not a rosbag2 bag",
         "truncated": "corrupt or truncated bag",
         "chatter": "no usable topics",
-        "current_only": "without motor/voltage_ab",
+        "current_only": "method paper needs the voltage",
         "garbage_file": "cannot open",
     }[case]
     if case == "empty_dir":

@@ -112,6 +112,11 @@ class BagSamples:
     ignored_topics: list[str] = field(default_factory=list)
     read_s: float = 0.0
     messages: int = 0
+    #: "current+voltage", or "current" for a recording without voltage (v = 0)
+    inputs: str = "current+voltage"
+    #: largest |zero-sequence| of phase (``*abc``) current and voltage, None if none
+    zero_current: float | None = None
+    zero_voltage: float | None = None
 
 
 def _progress(done: int, total: int, t0: float) -> None:
@@ -127,8 +132,26 @@ def _progress(done: int, total: int, t0: float) -> None:
     sys.stderr.flush()
 
 
-def read_samples(path: str | Path) -> BagSamples:
-    """Read measurements (pairs or batches) and truth from a bag; raises BagError."""
+#: Roles of ``--topic ROLE=TOPIC`` and the suite's topic for each.
+ROLES = {
+    "current": cv.TOPIC_CURRENT,
+    "voltage": cv.TOPIC_VOLTAGE,
+    "samples": cv.TOPIC_SAMPLES,
+    "truth": cv.TOPIC_TRUTH,
+}
+
+
+def read_samples(
+    path: str | Path, topics: dict[str, str] | None = None, joint: str | None = None
+) -> BagSamples:
+    """Read measurements (pairs or batches) and truth from a bag; raises BagError.
+
+    ``topics`` maps roles (``current``, ``voltage``, ``samples``, ``truth``) to
+    the bag's own topic names (a foreign stack's); unmapped roles keep the
+    suite's names. ``joint`` names the JointState entry that holds the rotor
+    when the truth message carries several. A Vector3Stamped whose frame_id
+    ends in ``abc`` holds phase values (Clarke-transformed here, as live).
+    """
     path = Path(path)
     if not path.exists():
         raise BagError(f"{path}: no such file or directory")
@@ -141,7 +164,7 @@ def read_samples(path: str | Path) -> BagSamples:
     except Exception as exc:
         raise BagError(f"{path}: cannot open bag: {_one_line(exc)}") from None
     try:
-        return _read(reader, path, t0)
+        return _read(reader, path, t0, topics or {}, joint)
     except BagError:
         raise
     except Exception as exc:
@@ -155,40 +178,51 @@ def _one_line(exc: BaseException) -> str:
     return (text[0] if text else type(exc).__name__)[:200]
 
 
-def _read(reader: Reader, path: Path, t0: float) -> BagSamples:
+def _read(
+    reader: Reader, path: Path, t0: float, roles: dict[str, str], joint: str | None
+) -> BagSamples:
     by_topic: dict[str, list] = {}
+    remapped = {bag_name(roles[r]): ROLES[r] for r in roles}
     wanted = {
         bag_name(t): t
         for t in (cv.TOPIC_CURRENT, cv.TOPIC_VOLTAGE, cv.TOPIC_SAMPLES, cv.TOPIC_TRUTH)
+        if not any(ROLES[r] == t for r in roles)
     }
     conns = []
     ignored = []
     for c in reader.connections:
-        short = _match_topic(c.topic, wanted)
+        short = remapped.get(bag_name(c.topic)) or _match_topic(c.topic, wanted)
         if short is not None and c.msgtype == SUITE_TOPICS[short]:
             conns.append(c)
             by_topic.setdefault(short, [])
         else:
             ignored.append(f"{c.topic} ({c.msgtype})")
+    for role, topic in roles.items():
+        if ROLES[role] not in by_topic:
+            found = ", ".join(f"{c.topic} ({c.msgtype})" for c in reader.connections)
+            raise BagError(
+                f"{path}: --topic {role}={topic}: no such topic of type "
+                f"{SUITE_TOPICS[ROLES[role]]} (the bag has {found or 'none'})"
+            )
     has_pair = cv.TOPIC_CURRENT in by_topic and cv.TOPIC_VOLTAGE in by_topic
     if not has_pair and cv.TOPIC_SAMPLES not in by_topic:
-        if cv.TOPIC_CURRENT in by_topic:
-            raise BagError(f"{path}: motor/current_ab without motor/voltage_ab; no usable samples")
-        if cv.TOPIC_VOLTAGE in by_topic:
+        if cv.TOPIC_VOLTAGE in by_topic and cv.TOPIC_CURRENT not in by_topic:
             raise BagError(f"{path}: motor/voltage_ab without motor/current_ab; no usable samples")
-        raise BagError(
-            f"{path}: no usable topics (needs motor/current_ab + motor/voltage_ab or "
-            f"motor/samples_ab); found {', '.join(ignored) or 'none'}"
-        )
+        if cv.TOPIC_CURRENT not in by_topic:
+            raise BagError(
+                f"{path}: no usable topics (needs motor/current_ab + motor/voltage_ab, "
+                f"motor/current_ab alone, or motor/samples_ab; name a foreign stack's with "
+                f"--topic ROLE=TOPIC); found {', '.join(ignored) or 'none'}"
+            )
     total = sum(c.msgcount for c in conns)
     done = 0
     for conn, _ts, raw in reader.messages(connections=conns):
-        by_topic[_match_topic(conn.topic, wanted)].append(raw)
+        by_topic[remapped.get(bag_name(conn.topic)) or _match_topic(conn.topic, wanted)].append(raw)
         done += 1
         if done % 20000 == 0:
             _progress(done, total, t0)
     _progress(total, total, t0)
-    out = _decode(by_topic, path)
+    out = _decode(by_topic, path, joint)
     out.ignored_topics = ignored
     out.messages = done
     out.read_s = time.perf_counter() - t0
@@ -233,15 +267,29 @@ def pair_in_order(i_ns: np.ndarray, v_ns: np.ndarray) -> tuple[np.ndarray, np.nd
     return ii[order], vi[order]
 
 
-def _decode(by_topic: dict[str, list], path: Path) -> BagSamples:
+def _decode(by_topic: dict[str, list], path: Path, joint: str | None = None) -> BagSamples:
     des = TYPESTORE.deserialize_cdr
     malformed = 0
     parts_ns, parts_i, parts_v = [], [], []
     source = []
     unpaired = 0
-    if by_topic.get(cv.TOPIC_CURRENT) or by_topic.get(cv.TOPIC_VOLTAGE):
-        i_ns, i_xy = _vectors(by_topic.get(cv.TOPIC_CURRENT, []))
-        v_ns, v_xy = _vectors(by_topic.get(cv.TOPIC_VOLTAGE, []))
+    inputs = "current+voltage"
+    zero_i = zero_v = None
+    if (
+        by_topic.get(cv.TOPIC_CURRENT)
+        and not by_topic.get(cv.TOPIC_VOLTAGE)
+        and not by_topic.get(cv.TOPIC_SAMPLES)
+    ):
+        # a drive that publishes no voltage: the current alone (v = 0), in order
+        i_ns, i_xy, zero_i = _vectors(by_topic[cv.TOPIC_CURRENT])
+        parts_ns.append(i_ns)
+        parts_i.append(i_xy)
+        parts_v.append(np.zeros_like(i_xy))
+        source.append("current only")
+        inputs = "current"
+    elif by_topic.get(cv.TOPIC_CURRENT) or by_topic.get(cv.TOPIC_VOLTAGE):
+        i_ns, i_xy, zero_i = _vectors(by_topic.get(cv.TOPIC_CURRENT, []))
+        v_ns, v_xy, zero_v = _vectors(by_topic.get(cv.TOPIC_VOLTAGE, []))
         # Exact-stamp pairing, as the live node does, in recording order.
         ii, vi = pair_in_order(i_ns, v_ns)
         common = i_ns[ii]
@@ -281,11 +329,14 @@ def _decode(by_topic: dict[str, list], path: Path) -> BagSamples:
     if ns.shape[0] == 0:
         raise BagError(f"{path}: the measurement topics hold no usable samples")
     t_ns, t_w = [], []
+    index = None
     for raw in by_topic.get(cv.TOPIC_TRUTH, []):
-        msg = des(raw, SUITE_TOPICS[cv.TOPIC_TRUTH])
-        if len(msg.velocity) and math.isfinite(msg.velocity[0]):
+        msg = _deserialize_lenient(raw, SUITE_TOPICS[cv.TOPIC_TRUTH])
+        if index is None:
+            index = _joint_index(list(msg.name), joint, path)
+        if len(msg.velocity) > index and math.isfinite(msg.velocity[index]):
             t_ns.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-            t_w.append(float(msg.velocity[0]))
+            t_w.append(float(msg.velocity[index]))
     return BagSamples(
         ns=ns,
         i_ab=i_ab,
@@ -295,6 +346,43 @@ def _decode(by_topic: dict[str, list], path: Path) -> BagSamples:
         source="+".join(source),
         unpaired=unpaired,
         malformed=malformed,
+        inputs=inputs,
+        zero_current=zero_i,
+        zero_voltage=zero_v,
+    )
+
+
+def _deserialize_lenient(raw, msgtype: str):
+    """CDR -> message; tolerates the end padding some writers add after the last field.
+
+    (rclpy pads a JointState with an empty ``effort`` to 8 bytes; rosbags then
+    reports a size mismatch although every field is there.)
+    """
+    try:
+        return TYPESTORE.deserialize_cdr(raw, msgtype)
+    except Exception:
+        data = bytes(raw)
+        for cut in range(1, 8):
+            try:
+                return TYPESTORE.deserialize_cdr(data[:-cut], msgtype)
+            except Exception:
+                continue
+        raise
+
+
+def _joint_index(names: list[str], joint: str | None, path: Path) -> int:
+    """Which JointState entry is the rotor: ``joint``, the only one, or "rotor"."""
+    if joint is not None:
+        if joint not in names:
+            raise BagError(f"{path}: --joint {joint}: the JointState holds {', '.join(names)}")
+        return names.index(joint)
+    if len(names) <= 1:
+        return 0
+    if "rotor" in names:
+        return names.index("rotor")
+    raise BagError(
+        f"{path}: the JointState holds several joints ({', '.join(names)}); "
+        "name the rotor's with --joint NAME"
     )
 
 
@@ -313,16 +401,18 @@ def _table(msg) -> np.ndarray:
     return data[off : off + n * c].reshape(n, c)
 
 
-def _vectors(raws: list) -> tuple[np.ndarray, np.ndarray]:
-    """Stamps and (x, y) of serialized Vector3Stamped messages, vectorised when possible.
+def _vectors(raws: list) -> tuple[np.ndarray, np.ndarray, float | None]:
+    """Stamps, (alpha, beta) and the largest |zero sequence| of Vector3Stamped messages.
 
     CDR layout: 4-byte encapsulation, int32 sec, uint32 nanosec, uint32 length
     of frame_id + its bytes (NUL included), padding to 8, then x, y, z float64.
-    Messages of one length share one layout and are decoded in one numpy view.
+    Messages of one length share one layout and are decoded in one numpy view;
+    a frame_id ending in ``abc`` marks phase values, Clarke-transformed.
     """
     n = len(raws)
     ns = np.empty(n, dtype=np.int64)
-    xy = np.empty((n, 2))
+    xyz = np.empty((n, 3))
+    phase = np.zeros(n, dtype=bool)
     lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=n)
     for length in np.unique(lengths):
         idx = np.flatnonzero(lengths == length)
@@ -334,15 +424,26 @@ def _vectors(raws: list) -> tuple[np.ndarray, np.ndarray]:
             for k in idx:  # unusual encoding: decode one by one
                 m = TYPESTORE.deserialize_cdr(raws[k], "geometry_msgs/msg/Vector3Stamped")
                 ns[k] = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-                xy[k] = (m.vector.x, m.vector.y)
+                xyz[k] = (m.vector.x, m.vector.y, m.vector.z)
+                phase[k] = m.header.frame_id.endswith("abc")
             continue
         buf = np.frombuffer(b"".join(bytes(raws[k]) for k in idx), dtype=np.uint8)
         buf = buf.reshape(idx.shape[0], int(length))
         sec = buf[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64)
         nsec = buf[:, 8:12].copy().view("<u4")[:, 0].astype(np.int64)
         ns[idx] = sec * 1_000_000_000 + nsec
-        xy[idx] = buf[:, off : off + 16].copy().view("<f8")
-    return ns, xy
+        xyz[idx] = buf[:, off : off + 24].copy().view("<f8")
+        if flen >= 4:  # the last three characters before the NUL
+            tail = buf[:, 16 + flen - 4 : 16 + flen - 1]
+            phase[idx] = np.all(tail == np.frombuffer(b"abc", dtype=np.uint8), axis=1)
+    xy = xyz[:, :2].copy()
+    zero_max = None
+    if phase.any():
+        a, b, z = cv.clarke(xyz[phase, 0], xyz[phase, 1], xyz[phase, 2])
+        xy[phase, 0], xy[phase, 1] = a, b
+        with np.errstate(invalid="ignore"):
+            zero_max = float(np.nanmax(np.abs(z))) if np.isfinite(z).any() else None
+    return ns, xy, zero_max
 
 
 def checkpoint(writer: Writer) -> bool:

@@ -14,6 +14,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import TwistWithCovarianceStamped, Vector3Stamped
 from sensor_msgs.msg import JointState
+from sensorless_speed.frames import clarke
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 #: Relative topic names (namespaces and remaps apply).
@@ -54,6 +55,19 @@ def time_msg(ns: int) -> Time:
     """Integer nanoseconds -> builtin_interfaces/Time (sec may be negative)."""
     sec, nsec = divmod(int(ns), 1_000_000_000)
     return Time(sec=sec, nanosec=nsec)
+
+
+def vector_to_ab(frame: str, x: float, y: float, z: float) -> tuple[float, float, float | None]:
+    """(alpha, beta, zero-sequence or None) of a Vector3Stamped's x, y, z.
+
+    A frame_id ending in ``abc`` (``stator_abc``) carries phase values a, b, c,
+    converted by the amplitude-invariant Clarke transform
+    (:func:`sensorless_speed.frames.clarke`); any other (``stator_ab``, empty)
+    carries alpha, beta.
+    """
+    if frame.endswith("abc"):
+        return clarke(x, y, z)
+    return x, y, None
 
 
 def vector3_stamped(ns: int, x: float, y: float, frame: str = FRAME_AB) -> Vector3Stamped:

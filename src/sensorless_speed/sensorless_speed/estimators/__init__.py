@@ -28,6 +28,11 @@ ESTIMATORS: dict[str, type[SpeedEstimator]] = {
 }
 
 
+def needs_voltage(method: str) -> bool:
+    """Whether ``method`` needs the voltage (False: it runs on the current alone)."""
+    return ESTIMATORS[method].needs_voltage
+
+
 def make_estimator(motor: MotorParams, params: EstimatorParams) -> SpeedEstimator:
     """The estimator named by ``params.method``."""
     try:
@@ -62,4 +67,5 @@ __all__ = [
     "SpeedEstimator",
     "estimate",
     "make_estimator",
+    "needs_voltage",
 ]

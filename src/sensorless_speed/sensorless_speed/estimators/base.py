@@ -140,6 +140,8 @@ class SpeedEstimator(ABC):
 
     #: Name of the method (the ``estimator.method`` parameter).
     method: str = ""
+    #: False for the methods that run on the current alone (no voltage measured).
+    needs_voltage: bool = True
     #: Also return the variance after every sample (EstimateBatch.variance_series).
     track_variance: bool = False
 

@@ -48,6 +48,7 @@ class FluxPLLEstimator(SpeedEstimator):
     """Ortega flux observer + PLL; psi = omega_pll / n_p, phi = 1."""
 
     method = "flux_pll"
+    needs_voltage = True
 
     def _reset_regression(self) -> None:
         self._x: complex | None = None  # stator flux estimate

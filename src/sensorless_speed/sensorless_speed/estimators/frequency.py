@@ -37,6 +37,7 @@ class FrequencyEstimator(SpeedEstimator):
     """SNR-weighted rotation rates of the filtered current and voltage, normalised law."""
 
     method = "frequency"
+    needs_voltage = False
 
     def _reset_regression(self) -> None:
         p = self.params

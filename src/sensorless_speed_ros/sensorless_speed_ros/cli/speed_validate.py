@@ -1,7 +1,7 @@
 """speed_validate: replay a bag through the estimators offline and report metrics.
 
     speed_validate BAG [--params FILE] [--method M [M ...]] [--json OUT] [--plot OUT.png]
-                       [--csv OUT.csv]
+                       [--csv OUT.csv] [--topic ROLE=TOPIC ...] [--joint NAME]
 
 Reads motor/current_ab + motor/voltage_ab (paired by exact stamp) or
 motor/samples_ab, and motor/joint_state (truth) when present; runs each method
@@ -13,6 +13,13 @@ optionally writes JSON, a PNG figure and a CSV with one row per sample: ``t``
 stamp, empty outside the truth's time span or without truth), then per method
 ``omega_hat_<method>`` and ``variance_<method>`` (the running variance
 reported with the estimate, (rad/s)^2).
+
+Bags of another stack: ``--topic current=/drive/i_abc --topic voltage=/drive/u_ref
+--topic truth=/joint_states`` names its topics by role (current, voltage,
+samples, truth), ``--joint NAME`` the JointState entry of the rotor. Phase
+values (frame_id ending in ``abc``) are Clarke-transformed as live. A bag with
+current but no voltage runs the methods that need only the current
+(``frequency``, ``frequency_rls``); the others end with exit code 2.
 
 Metrics: "final" is the mean over the last second; error = omega - omega_hat
 with the truth interpolated onto the sample times; settling times are
@@ -31,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 from sensorless_speed.config import load_params_file
-from sensorless_speed.estimators import ESTIMATORS
+from sensorless_speed.estimators import ESTIMATORS, needs_voltage
 from sensorless_speed.metrics import format_table, summarize
 from sensorless_speed.params import EstimatorParams, MotorParams, ParameterError
 from sensorless_speed.scenarios import scenario_from_mapping
@@ -190,7 +197,26 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="write the results as JSON")
     ap.add_argument("--plot", type=Path, help="write a PNG figure")
     ap.add_argument("--csv", type=Path, help="write one row per sample (t, omega, estimates)")
+    ap.add_argument(
+        "--topic",
+        action="append",
+        default=[],
+        metavar="ROLE=TOPIC",
+        help="the bag's topic for a role: current, voltage, samples, truth (repeatable)",
+    )
+    ap.add_argument("--joint", help="JointState entry of the rotor when the truth has several")
     args = ap.parse_args(argv)
+    roles: dict[str, str] = {}
+    for item in args.topic:
+        role, sep, topic = item.partition("=")
+        if not sep or not topic or role not in ("current", "voltage", "samples", "truth"):
+            print(
+                f"speed_validate: --topic {item!r}: use ROLE=TOPIC with ROLE one of current, "
+                "voltage, samples, truth",
+                file=sys.stderr,
+            )
+            return 2
+        roles[role] = topic
     try:
         motor, params, changes = load_settings(args.params)
     except ParameterError as exc:
@@ -207,10 +233,28 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     try:
-        samples = read_samples(args.bag)
+        samples = read_samples(args.bag, roles, args.joint)
     except BagError as exc:
         print(f"speed_validate: {exc}", file=sys.stderr)
         return 2
+    if samples.inputs == "current":
+        need = [m for m in methods if needs_voltage(m)]
+        if need and len(need) == len(methods):
+            print(
+                f"speed_validate: {args.bag}: current without voltage; method {need[0]} needs "
+                "the voltage (frequency and frequency_rls run on the current alone)",
+                file=sys.stderr,
+            )
+            return 2
+        if need:
+            print(f"note: no voltage in the bag: skipping {', '.join(need)}", file=sys.stderr)
+            methods = [m for m in methods if not needs_voltage(m)]
+        print("note: inputs: current only (no voltage in the bag)", file=sys.stderr)
+    for label, z in (("current", samples.zero_current), ("voltage", samples.zero_voltage)):
+        if z is not None:
+            print(
+                f"note: phase {label}s (abc): largest zero-sequence part {z:.3g}", file=sys.stderr
+            )
     for note in samples.ignored_topics:
         print(f"note: ignoring topic {note}", file=sys.stderr)
     if samples.unpaired:

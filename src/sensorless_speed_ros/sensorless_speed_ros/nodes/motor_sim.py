@@ -184,7 +184,9 @@ class MotorSimNode(SuiteNode):
             matched = min(p.get_subscription_count() for p in self._data_publishers())
             if not self._gate.ready(matched):
                 return
-            self._publish(self.sim.run(1 if not self.batched else min(self.cfg["batch_size"], self.total)))
+            self._publish(
+                self.sim.run(1 if not self.batched else min(self.cfg["batch_size"], self.total))
+            )
             self._gate.confirm(self._data_publishers(), self.get_logger())
             self._waiting = False
             self.wall0 = time.monotonic()
