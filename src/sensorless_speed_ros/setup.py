@@ -28,6 +28,7 @@ setup(
         "console_scripts": [
             "motor_sim = sensorless_speed_ros.nodes.motor_sim:main",
             "speed_estimator = sensorless_speed_ros.nodes.speed_estimator:main",
+            "speed_estimator_managed = sensorless_speed_ros.nodes.speed_estimator_managed:main",
             "bag_recorder = sensorless_speed_ros.nodes.bag_recorder:main",
             "bag_player = sensorless_speed_ros.nodes.bag_player:main",
             "speed_validate = sensorless_speed_ros.cli.speed_validate:main",

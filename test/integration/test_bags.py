@@ -243,7 +243,7 @@ def test_bad_bags_exit_2_with_one_line(case, tmp_path, recorded_bag, capsys):
     expect = {
         "missing": "no such file",
         "empty_dir": "not a rosbag2 bag",
-        "truncated": "corrupt or truncated bag",
+        "truncated": "cannot open bag: File end magic is invalid",
         "chatter": "no usable topics",
         "current_only": "method paper needs the voltage",
         "garbage_file": "cannot open",

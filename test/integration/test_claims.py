@@ -136,7 +136,7 @@ def test_recorder_compress_and_stop_after_idle(procs, tmp_path):
             {
                 "output": bag,
                 "compress": "true",
-                "stop_after_idle": "1.0",
+                "stop_after_idle": "5.0",
                 "topics": "[motor/samples_ab]",
             }
         ),
@@ -153,7 +153,8 @@ def test_recorder_compress_and_stop_after_idle(procs, tmp_path):
         ),
     )
     assert sim.wait(60) == 0, sim.output()
-    # nothing stops the recorder but its own idle timer
+    # nothing stops the recorder but its own idle timer (5 s: longer than the
+    # simulator's start-up handshake, which waits for the first acknowledgement)
     assert rec.wait(30) == 0, rec.output()
     assert "bag closed: 11 messages" in rec.output()
     with Reader(bag) as r:

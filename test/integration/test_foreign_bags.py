@@ -135,7 +135,7 @@ def test_current_only_bag_runs_the_methods_that_need_no_voltage(run, tmp_path, c
         "--joint",
         "rotor_joint",
     ]
-    code, out, err = _validate(
+    code, _, err = _validate(
         [*args, "--method", "frequency", "paper", "--json", tmp_path / "o.json"], capsys
     )
     assert code == 0, err

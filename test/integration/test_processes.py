@@ -13,6 +13,7 @@ from test_nodes_inprocess import REQUIRED_KEYS, Probe, offline
 EXECUTABLES = [
     "motor_sim",
     "speed_estimator",
+    "speed_estimator_managed",
     "bag_recorder",
     "bag_player",
     "speed_validate",

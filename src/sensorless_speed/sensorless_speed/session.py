@@ -82,6 +82,7 @@ class Window:
     malformed: int = 0
     unpaired: int = 0
     missing: int = 0
+    zero: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -158,6 +159,8 @@ class EstimationSession:
         self._err2_total = 0.0
         self._err_n_total = 0
         self._unpaired_seen = 0
+        #: the inputs in use, as the caller knows them: current+voltage or current
+        self.inputs = "current+voltage"
         self.last_psi: float | str = "n/a"
         self.last_phi: float | str = "n/a"
 
@@ -183,6 +186,16 @@ class EstimationSession:
         stamp, (i1, i2), (v1, v2) = pair
         self.pending.append((stamp, i1, i2, v1, v2))
         return True
+
+    def add_current_only(self, ns: int, x: float, y: float) -> None:
+        """A current sample of a drive that publishes no voltage (processed with v = 0)."""
+        self.pending.append((ns, x, y, 0.0, 0.0))
+
+    def note_zero_sequence(self, stream: str, zero: float) -> None:
+        """The zero-sequence part of a phase (abc) sample, reported, not used."""
+        key = "zero_sequence_current" if stream == "i" else "zero_sequence_voltage"
+        z = abs(zero) if math.isfinite(zero) else math.inf
+        self.window.zero[key] = max(self.window.zero.get(key, 0.0), z)
 
     def flush(self, now_ns: int | None = None) -> Output | None:
         """Process the completed pairs waiting in :attr:`pending`."""
@@ -430,6 +443,8 @@ class EstimationSession:
             "input_rate_hz": w.samples / period_s if period_s > 0 else 0.0,
             "latency_ms": w.latency_sum / w.latency_n if w.latency_n else "n/a",
             "latency_max_ms": w.latency_max if w.latency_n else "n/a",
+            "inputs": self.inputs,
+            **w.zero,
         }
         if self.truth_seen:
             values["error"] = self.error_last if self.error_last is not None else "n/a"

@@ -35,17 +35,16 @@ def data_qos(depth: int) -> QoSProfile:
     )
 
 
-class SuiteNode(Node):
-    """A node whose parameters come from a flat default table and are validated.
+class SuiteParams:
+    """Parameters from a flat default table, validated (a mixin for Node and LifecycleNode).
 
     Parameters given in a params file or with ``-p`` are declared from the
     overrides first, so that unknown names are caught instead of ignored.
     """
 
-    def __init__(
-        self, name: str, defaults: Mapping[str, Any], open_prefixes: tuple = (), **kwargs: Any
-    ):
-        super().__init__(name, automatically_declare_parameters_from_overrides=True, **kwargs)
+    def _declare_suite_parameters(
+        self, name: str, defaults: Mapping[str, Any], open_prefixes: tuple = ()
+    ) -> None:
         dyn = ParameterDescriptor(dynamic_typing=True)
         for key, value in defaults.items():
             if not self.has_parameter(key):
@@ -81,6 +80,16 @@ class SuiteNode(Node):
             return SetParametersResult(successful=True)
 
         self.add_on_set_parameters_callback(callback)
+
+
+class SuiteNode(SuiteParams, Node):
+    """A node whose parameters come from a flat default table and are validated."""
+
+    def __init__(
+        self, name: str, defaults: Mapping[str, Any], open_prefixes: tuple = (), **kwargs: Any
+    ):
+        Node.__init__(self, name, automatically_declare_parameters_from_overrides=True, **kwargs)
+        self._declare_suite_parameters(name, defaults, open_prefixes)
 
 
 class SubscriberGate:

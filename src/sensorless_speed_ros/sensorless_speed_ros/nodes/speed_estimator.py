@@ -1,7 +1,13 @@
 """speed_estimator: omega_hat from the stator currents and voltages.
 
 Subscribes to motor/current_ab + motor/voltage_ab (paired by exact stamp) and
-to motor/samples_ab (batches), optionally motor/joint_state (truth). Runs the
+to motor/samples_ab (batches), optionally motor/joint_state (truth). A
+Vector3Stamped whose frame_id ends in ``abc`` holds phase values a, b, c
+(amplitude-invariant Clarke transform; the zero sequence is reported in the
+diagnostics, not used). With a method that needs only the current
+(``frequency``, ``frequency_rls``) and no publisher of motor/voltage_ab, the
+currents are estimated alone, without waiting for pairs (diagnostics key
+``inputs``: ``current``; else ``current+voltage``). Runs the
 core estimator named by estimator.method with the samples' own stamps and
 publishes estimator/speed, optionally estimator/regression, and diagnostics
 at about 1 Hz. All the logic lives in
@@ -23,6 +29,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistWithCovarianceStamped, Vector3Stamped
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
+from sensorless_speed.estimators import needs_voltage
 from sensorless_speed.params import EstimatorParams, MotorParams, field_defaults
 from sensorless_speed.session import EstimationSession
 from std_msgs.msg import Float64MultiArray
@@ -66,12 +73,17 @@ def build(tree: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-class SpeedEstimatorNode(SuiteNode):
-    """See the module docstring."""
+class EstimatorBody:
+    """What speed_estimator does, for the plain node and the managed one alike.
 
-    def __init__(self, **kwargs: Any):
-        super().__init__("speed_estimator", DEFAULTS, **kwargs)
-        cfg = build(self.param_tree())
+    :meth:`_start_estimating` creates the session, the subscriptions, the
+    publishers (with the node's publisher factory: plain or lifecycle) and the
+    timers; :meth:`_stop_estimating` destroys them again.
+    """
+
+    session: EstimationSession | None = None
+
+    def _start_estimating(self, cfg: dict[str, Any], make_publisher) -> None:
         self.cfg = cfg
         self.session = EstimationSession(
             cfg["motor"],
@@ -81,8 +93,9 @@ class SpeedEstimatorNode(SuiteNode):
             cfg["stamp_confirm"],
         )
         qos = data_qos(cfg["qos_depth"])
-        self.pub_speed = self.create_publisher(TwistWithCovarianceStamped, cv.TOPIC_SPEED, qos)
-        self.pub_reg = self.create_publisher(Float64MultiArray, cv.TOPIC_REGRESSION, qos)
+        self.pub_speed = make_publisher(TwistWithCovarianceStamped, cv.TOPIC_SPEED, qos)
+        self.pub_reg = make_publisher(Float64MultiArray, cv.TOPIC_REGRESSION, qos)
+        # diagnostics stay a plain publisher: an inactive managed node still reports
         self.pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, 10)
         self._sub_i = self.create_subscription(
             Vector3Stamped, cv.TOPIC_CURRENT, self._on_current, qos
@@ -90,26 +103,53 @@ class SpeedEstimatorNode(SuiteNode):
         self._sub_v = self.create_subscription(
             Vector3Stamped, cv.TOPIC_VOLTAGE, self._on_voltage, qos
         )
-        self.create_subscription(Float64MultiArray, cv.TOPIC_SAMPLES, self._on_batch, qos)
-        self.create_subscription(JointState, cv.TOPIC_TRUTH, self._on_truth, qos)
+        self._subs = [
+            self._sub_i,
+            self._sub_v,
+            self.create_subscription(Float64MultiArray, cv.TOPIC_SAMPLES, self._on_batch, qos),
+            self.create_subscription(JointState, cv.TOPIC_TRUTH, self._on_truth, qos),
+        ]
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_input: float | None = None
         self._resets_logged = 0
         self._last_diag = time.monotonic()
         self.last_level: int | None = None
         self.last_status: tuple[int, str, dict] | None = None
-        self.create_timer(cfg["process_period"], self._flush, clock=steady)
-        self.create_timer(cfg["diagnostics_period"], self._diagnostics, clock=steady)
-        self.validate_on_set(self._apply)
+        self._voltage_seen = False
+        self._voltage_publishers = 0
+        self._topic_v = self.resolve_topic_name(cv.TOPIC_VOLTAGE)
+        self._timers_made = [
+            self.create_timer(0.25, self._count_voltage_publishers, clock=steady),
+            self.create_timer(cfg["process_period"], self._flush, clock=steady),
+            self.create_timer(cfg["diagnostics_period"], self._diagnostics, clock=steady),
+        ]
         m, e = cfg["motor"], cfg["estimator"]
         self.get_logger().info(
             f"method {e.method}, gain {e.gain:g}, L {m.L:g} H, lambda_m {m.lambda_m:g} Wb, "
             f"n_p {m.n_p}"
         )
 
+    def _stop_estimating(self) -> None:
+        """Destroy what :meth:`_start_estimating` made (the session with it)."""
+        if self.session is None:
+            return
+        for sub in self._subs:
+            self.destroy_subscription(sub)
+        for timer in self._timers_made:
+            self.destroy_timer(timer)
+        for pub in (self.pub_speed, self.pub_reg):
+            if hasattr(self, "destroy_lifecycle_publisher") and hasattr(pub, "on_activate"):
+                self.destroy_lifecycle_publisher(pub)
+            else:
+                self.destroy_publisher(pub)
+        self.destroy_publisher(self.pub_diag)
+        self.session = None
+
     # -- parameters ---------------------------------------------------------------
     def _apply(self, tree: dict[str, Any]) -> None:
         cfg = build(tree)  # raises with the reason: the change is refused
+        if self.session is None:  # a managed node before configure: checked only
+            return
         self.session.configure(cfg["motor"], cfg["estimator"])
         if cfg["estimator"].method != self.cfg["estimator"].method:
             self.get_logger().info(f"method changed to {cfg['estimator'].method}")
@@ -139,9 +179,31 @@ class SpeedEstimatorNode(SuiteNode):
         self._half("v", msg)
         self._drain()
 
+    def _count_voltage_publishers(self) -> None:
+        self._voltage_publishers = self.count_publishers(self._topic_v)
+
+    def _current_only(self) -> bool:
+        """No voltage exists on the bus and the method can do without it."""
+        return (
+            not self._voltage_seen
+            and self._voltage_publishers == 0
+            and not needs_voltage(self.cfg["estimator"].method)
+        )
+
     def _half(self, stream: str, msg: Vector3Stamped) -> None:
         ns = cv.stamp_ns(msg.header.stamp)
-        self.session.add_half(stream, ns, msg.vector.x, msg.vector.y)
+        v = msg.vector
+        x, y, zero = cv.vector_to_ab(msg.header.frame_id, v.x, v.y, v.z)
+        if zero is not None:
+            self.session.note_zero_sequence(stream, zero)
+        if stream == "v":
+            self._voltage_seen = True
+        if stream == "i" and self._current_only():
+            self.session.add_current_only(ns, x, y)
+            self.session.inputs = "current"
+            return
+        self.session.inputs = "current+voltage"
+        self.session.add_half(stream, ns, x, y)
 
     def _drain(self) -> None:
         """Take the messages already waiting, then estimate once for all completed pairs.
@@ -179,6 +241,7 @@ class SpeedEstimatorNode(SuiteNode):
             )
             return
         self._flush()  # keep time order with any per-sample input
+        self.session.inputs = "current+voltage"
         ns, bad = cv.rows_to_ns(rows[:, 0])
         self._publish(self.session.process(ns, rows[:, 1:3], rows[:, 3:5], self._now_ns(), bad))
 
@@ -219,6 +282,18 @@ class SpeedEstimatorNode(SuiteNode):
             self.cfg["residual_warn"],
             self.cfg["excitation_warn"],
         )
+        method = self.cfg["estimator"].method
+        if (
+            needs_voltage(method)
+            and not self._voltage_seen
+            and self._voltage_publishers == 0
+            and self.session.pairer.pending
+        ):
+            level = max(level, 1) if level != 3 else level
+            text = (
+                f"waiting for {cv.TOPIC_VOLTAGE}: method {method} needs the voltage "
+                "(frequency and frequency_rls run on the current alone)"
+            )
         if level != self.last_level:
             line = f"diagnostics {LEVEL_NAMES[level]}: {text}"
             if level == 0:  # rclpy wants one severity per call site
@@ -231,6 +306,8 @@ class SpeedEstimatorNode(SuiteNode):
 
     def finish(self) -> None:
         """Process what is waiting and log a summary (on shutdown)."""
+        if self.session is None:
+            return
         self._flush()
         s = self.session
         self.get_logger().info(
@@ -238,6 +315,15 @@ class SpeedEstimatorNode(SuiteNode):
             f"rejected, {s.pairer.dropped} unpaired, {s.resets} resets; "
             f"omega_hat {s.estimator.omega_hat:.6f} rad/s"
         )
+
+
+class SpeedEstimatorNode(EstimatorBody, SuiteNode):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs: Any):
+        SuiteNode.__init__(self, "speed_estimator", DEFAULTS, **kwargs)
+        self._start_estimating(build(self.param_tree()), self.create_publisher)
+        self.validate_on_set(self._apply)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,0 +1,106 @@
+"""A drive that publishes phase currents and no voltage: the frequency methods run on the
+current alone, in-process and as separate processes; the others say what they miss."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Vector3Stamped
+from helpers import RosContext
+from rclpy.parameter import Parameter
+from sensorless_speed.estimators import estimate
+from sensorless_speed.frames import inverse_clarke
+from sensorless_speed.params import EstimatorParams, MotorParams
+from sensorless_speed_ros.nodes.common import data_qos
+from sensorless_speed_ros.nodes.speed_estimator import SpeedEstimatorNode
+from test_nodes_inprocess import Probe
+
+from sensorless_speed_ros import convert as cv
+
+HERE = Path(__file__).resolve().parent
+N = 2000
+
+
+def _phase_currents():
+    t = np.arange(N) * 1e-3
+    i_ab = 5.0 * np.column_stack((np.cos(60 * t), np.sin(60 * t)))
+    return t, i_ab
+
+
+def _run(ctx, method):
+    import rclpy
+
+    est = ctx.add(
+        SpeedEstimatorNode(
+            context=ctx.context,
+            parameter_overrides=[
+                Parameter("estimator.method", value=method),
+                Parameter("diagnostics_period", value=0.2),
+            ],
+        )
+    )
+    pub_node = ctx.add(rclpy.create_node("drive", context=ctx.context))
+    pub = pub_node.create_publisher(Vector3Stamped, cv.TOPIC_CURRENT, data_qos(1000))
+    probe = Probe(ctx)
+    assert ctx.spin_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    t, i_ab = _phase_currents()
+    for k in range(N):
+        a, b, c = inverse_clarke(i_ab[k, 0], i_ab[k, 1], 0.05)
+        m = cv.vector3_stamped(10**12 + k * 1_000_000, a, b, "stator_abc")
+        m.vector.z = float(c)
+        pub.publish(m)
+        if k % 50 == 0:
+            ctx.spin_until(lambda: False, 0.001)
+    return est, probe, t, i_ab
+
+
+def test_frequency_runs_on_phase_currents_alone(ros_single):
+    est, probe, t, i_ab = _run(ros_single, "frequency")
+    ctx = ros_single
+    assert ctx.spin_until(lambda: est.session.samples_in == N, 10.0), est.session.samples_in
+    assert ctx.spin_until(lambda: probe.diag and probe.diag[-1][2]["samples_in"] == str(N), 5.0)
+    values = probe.diag[-1][2]
+    assert values["inputs"] == "current"
+    assert values["samples_unpaired"] == "0" and values["samples_pending"] == "0"
+    assert float(values["zero_sequence_current"]) == pytest.approx(0.05, rel=1e-9)
+    # the same as the core on the Clarke-transformed current with no voltage
+    r = estimate(t, i_ab, np.zeros_like(i_ab), MotorParams(), EstimatorParams(method="frequency"))
+    assert est.session.estimator.omega_hat == pytest.approx(r.omega_hat[-1], abs=1e-9)
+    assert probe.speed[-1][1] == pytest.approx(20.0, rel=1e-6)
+
+
+def test_paper_says_it_waits_for_the_voltage(ros_single):
+    _, probe, _, _ = _run(ros_single, "paper")
+    ctx = ros_single
+    assert ctx.spin_until(
+        lambda: probe.diag and "waiting for motor/voltage_ab" in probe.diag[-1][1], 10.0
+    ), probe.diag[-1:]
+    assert probe.diag[-1][0] >= 1 and not probe.speed
+    assert "needs the voltage" in probe.diag[-1][1]
+
+
+def test_current_only_as_separate_processes(procs, domain):
+    est = procs.start(
+        "sensorless_speed_ros.nodes.speed_estimator",
+        ["-p", "estimator.method:=frequency_rls", "-p", "diagnostics_period:=0.25"],
+    )
+    ctx = RosContext(domain)
+    try:
+        probe = Probe(ctx)
+        pub = procs.run([sys.executable, str(HERE / "current_pub.py"), "3.0"], "current_pub")
+        assert ctx.spin_until(lambda: not pub.alive(), 60.0), pub.output()
+        assert pub.wait(1) == 0 and "sent 3000" in pub.output()
+        assert ctx.spin_until(
+            lambda: probe.diag and probe.diag[-1][2]["samples_in"] == "3000", 15.0
+        ), probe.diag[-1:]
+    finally:
+        ctx.close()
+    values = probe.diag[-1][2]
+    assert values["inputs"] == "current" and values["samples_unpaired"] == "0"
+    assert math.isclose(float(values["zero_sequence_current"]), 0.05, rel_tol=1e-9)
+    assert probe.speed[-1][1] == pytest.approx(20.0, rel=1e-6)
+    assert est.stop() == 0
