@@ -294,6 +294,7 @@ class EstimatorBody:
                 f"waiting for {cv.TOPIC_VOLTAGE}: method {method} needs the voltage "
                 "(frequency and frequency_rls run on the current alone)"
             )
+        values["level"] = level  # numeric too, for plotting tools (PlotJuggler, Foxglove)
         if level != self.last_level:
             line = f"diagnostics {LEVEL_NAMES[level]}: {text}"
             if level == 0:  # rclpy wants one severity per call site
