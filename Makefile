@@ -37,7 +37,7 @@ demo: $(STAMP_BUILD)
 	$(ENV) ROS_DOMAIN_ID=41 sensorless_demo
 
 reproduce: $(STAMP_BUILD)
-	$(ENV) sensorless_reproduce --out docs/figures --readme README.md
+	$(ENV) sensorless_reproduce --out docs/figures --readme docs/results.md
 
 test: $(STAMP_BUILD)
 	$(ENV) ROS_DOMAIN_ID=42 python -m pytest test -q -p no:cacheprovider
@@ -62,4 +62,4 @@ soak: $(STAMP_BUILD)
 	$(ENV) ROS_DOMAIN_ID=49 python test/bench/soak.py
 
 compare: $(STAMP_BUILD)
-	$(ENV) speed_compare --out docs/compare --readme README.md
+	$(ENV) speed_compare --out docs/compare --readme docs/results.md

@@ -30,7 +30,11 @@ def test_hostile_stream_with_corrupted_stamps(procs, domain, env, tmp_path):
         n = sent["pairs"]
 
         def settled(d):  # every half has paired, or has been counted as unpaired
-            return 2 * int(d["samples_in"]) + int(d["samples_unpaired"]) + int(d["samples_pending"])
+            halves = int(d["samples_unpaired"]) + int(d["samples_pending"])
+            # until the node has discovered the voltage publisher, frequency runs on
+            # the current alone; those voltages then come late
+            alone, late = int(d["samples_current_only"]), int(d["samples_voltage_late"])
+            return 2 * int(d["samples_in"]) - alone + late + halves
 
         def counted():
             return probe.diag and settled(probe.diag[-1][2]) >= 2 * n
@@ -43,7 +47,9 @@ def test_hostile_stream_with_corrupted_stamps(procs, domain, env, tmp_path):
     v = probe.diag[-1][2]
     # every half arrived; halves whose stamp repeats (the corrupted ones: sec = 0 twice,
     # duplicates) can meet the wrong partner in the pairing buffer and be counted unpaired
-    assert settled(v) == 2 * n
+    assert settled(v) == 2 * n, " ".join(
+        f"{k}={x}" for k, x in v.items() if k.startswith(("samples", "stamps"))
+    )
     lost = n - int(v["samples_in"])
     repeated = sent["stamp_jump"] + sent["stamp_duplicate"] + sent["stamp_duplicate_of_rejected"]
     assert lost <= repeated

@@ -18,7 +18,8 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 from sensorless_speed.params import MotorParams
 
-README = (ROOT / "README.md").read_text()
+# the README and the results page it links to
+README = (ROOT / "README.md").read_text() + "\n" + (ROOT / "docs" / "results.md").read_text()
 UNBIASED = ("frequency", "frequency_rls", "flux_pll")
 TYPES = get_typestore(Stores.ROS2_JAZZY)
 

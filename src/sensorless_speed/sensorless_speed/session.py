@@ -161,6 +161,11 @@ class EstimationSession:
         self._unpaired_seen = 0
         #: the inputs in use, as the caller knows them: current+voltage or current
         self.inputs = "current+voltage"
+        #: voltage samples whose current had already been estimated alone (a voltage
+        #: publisher discovered after the first currents)
+        self.voltage_late = 0
+        #: samples estimated on the current alone (no voltage on the bus)
+        self.current_only = 0
         self.last_psi: float | str = "n/a"
         self.last_phi: float | str = "n/a"
 
@@ -190,6 +195,7 @@ class EstimationSession:
     def add_current_only(self, ns: int, x: float, y: float) -> None:
         """A current sample of a drive that publishes no voltage (processed with v = 0)."""
         self.pending.append((ns, x, y, 0.0, 0.0))
+        self.current_only += 1
 
     def note_zero_sequence(self, stream: str, zero: float) -> None:
         """The zero-sequence part of a phase (abc) sample, reported, not used."""
@@ -262,6 +268,12 @@ class EstimationSession:
             part = self._process(ns[sl], i_ab[sl], v_ab[sl], now_ns, outlier[sl])
             out = _join(out, part)
             way = "back" if ev.jump_s < 0 else "forward"
+            nom = self._dt_nominal
+            if ev.jump_s > 0 and nom:
+                # a forward jump may be a long dropout: count what it skipped
+                skipped = max(int(round(ev.jump_s * 1e9 / nom)) - 1, 0)
+                self.samples_missing += skipped
+                self.window.missing += skipped
             self.reset(
                 f"stamps jumped {way} by {abs(ev.jump_s):.3f} s (confirmed by "
                 f"{self.guard.confirm} samples): estimator reset"
@@ -444,6 +456,8 @@ class EstimationSession:
             "latency_ms": w.latency_sum / w.latency_n if w.latency_n else "n/a",
             "latency_max_ms": w.latency_max if w.latency_n else "n/a",
             "inputs": self.inputs,
+            "samples_current_only": self.current_only,
+            "samples_voltage_late": self.voltage_late,
             **w.zero,
         }
         if self.truth_seen:

@@ -77,6 +77,39 @@ class Samples:
         return Samples(**{name: cat(name) for name in Samples.__dataclass_fields__})
 
 
+def rk4_step(rhs, t: float, x: list[float], h: float) -> list[float]:
+    """One classical fourth-order Runge-Kutta step of dx/dt = rhs(t, x) over h [s]."""
+    k1 = rhs(t, x)
+    k2 = rhs(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k1)])
+    k3 = rhs(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k2)])
+    k4 = rhs(t + h, [a + h * b for a, b in zip(x, k3)])
+    h6 = h / 6.0
+    return [a + h6 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
+
+
+class _SimulatorBase:
+    """What both simulators share: settings, the sample counter, the true speed."""
+
+    def __init__(self, motor, drive, scenario, sample_rate, max_step, seed, state_size):
+        if not (sample_rate > 0 and math.isfinite(sample_rate)):
+            raise ValueError(f"sample_rate must be positive, got {sample_rate!r}")
+        if not max_step > 0:
+            raise ValueError(f"max_step must be positive, got {max_step!r}")
+        self.motor = motor
+        self.drive = drive
+        self.scenario = scenario
+        self.sample_rate = float(sample_rate)
+        self.substeps = max(1, math.ceil(1.0 / (self.sample_rate * max_step)))
+        self.noise = ShapedNoise(scenario.noise_power, 1.0 / self.sample_rate, 2, seed)
+        self.k = 0  # index of the next sample to emit
+        self.x = [0.0] * state_size  # i1, i2, omega, theta first
+
+    @property
+    def omega(self) -> float:
+        """True mechanical speed at the next sample [rad/s]."""
+        return self.x[2]
+
+
 def sample_time(k: int, sample_rate: float) -> float:
     """Time of sample k [s], rounded to whole nanoseconds as a ROS stamp holds it.
 
@@ -85,7 +118,7 @@ def sample_time(k: int, sample_rate: float) -> float:
     return round(k * 1e9 / sample_rate) / 1e9
 
 
-class Simulator:
+class Simulator(_SimulatorBase):
     """Streaming simulation of motor, drive and current noise.
 
     Parameters
@@ -109,24 +142,8 @@ class Simulator:
         max_step: float = 2.5e-4,
         seed: int = 0,
     ):
-        if not (sample_rate > 0 and math.isfinite(sample_rate)):
-            raise ValueError(f"sample_rate must be positive, got {sample_rate!r}")
-        if not max_step > 0:
-            raise ValueError(f"max_step must be positive, got {max_step!r}")
-        self.motor = motor
-        self.drive = drive
-        self.scenario = scenario
-        self.sample_rate = float(sample_rate)
-        self.substeps = max(1, math.ceil(1.0 / (self.sample_rate * max_step)))
-        self.noise = ShapedNoise(scenario.noise_power, 1.0 / self.sample_rate, 2, seed)
-        self.k = 0  # index of the next sample to emit
         # state: i1, i2, omega, theta, A1, A, xi1, xi, phase
-        self.x = [0.0] * 9
-
-    @property
-    def omega(self) -> float:
-        """True mechanical speed at the next sample [rad/s]."""
-        return self.x[2]
+        super().__init__(motor, drive, scenario, sample_rate, max_step, seed, 9)
 
     @property
     def t(self) -> float:
@@ -146,13 +163,7 @@ class Simulator:
         return [di1, di2, domega, dtheta, dA1, dA, dxi1, dxi, dphase]
 
     def _step(self, t: float, x: list[float], h: float) -> list[float]:
-        rhs = self._rhs
-        k1 = rhs(t, x)
-        k2 = rhs(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k1)])
-        k3 = rhs(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k2)])
-        k4 = rhs(t + h, [a + h * b for a, b in zip(x, k3)])
-        h6 = h / 6.0
-        return [a + h6 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
+        return rk4_step(self._rhs, t, x, h)
 
     def run(self, n: int) -> Samples:
         """Emit the next ``n`` samples (the first call starts with t = 0)."""
@@ -186,7 +197,7 @@ class Simulator:
         )
 
 
-class FocSimulator:
+class FocSimulator(_SimulatorBase):
     """Streaming simulation of the motor under sensored FOC (:mod:`.foc`, :mod:`.inverter`).
 
     Sample k at t_k = k T_s: the current is sampled (measurement chain of
@@ -208,45 +219,23 @@ class FocSimulator:
         max_step: float = 2.5e-4,
         seed: int = 0,
     ):
-        if not (sample_rate > 0 and math.isfinite(sample_rate)):
-            raise ValueError(f"sample_rate must be positive, got {sample_rate!r}")
-        if not max_step > 0:
-            raise ValueError(f"max_step must be positive, got {max_step!r}")
         if not scenario.speed_times:
             raise ParameterError(
                 f"scenario {scenario.name} has no speed reference (scenario.speed_times) "
                 "for drive.mode foc"
             )
-        self.motor = motor
-        self.drive = drive
-        self.scenario = scenario
-        self.sample_rate = float(sample_rate)
+        super().__init__(motor, drive, scenario, sample_rate, max_step, seed, 4)
         self.Ts = 1.0 / self.sample_rate
-        self.substeps = max(1, math.ceil(self.Ts / max_step))
         self.controller = FocController(motor, drive, self.Ts)
-        self.noise = ShapedNoise(scenario.noise_power, self.Ts, 2, seed)
         self._rng = np.random.default_rng(seed + 1_000_003)
-        self.k = 0
-        self.x = [0.0] * 4  # i1, i2, omega, theta
         self.u_next = (0.0, 0.0)  # voltage of the coming period
-
-    @property
-    def omega(self) -> float:
-        """True mechanical speed at the next sample [rad/s]."""
-        return self.x[2]
 
     def _rhs(self, t: float, x: list[float], u1: float, u2: float) -> list[float]:
         tau_l = self.scenario.tau_l_at(t, self.motor.tau_l)
         return list(motor_derivatives(x[0], x[1], x[2], x[3], u1, u2, tau_l, self.motor))
 
     def _rk4(self, t: float, x: list[float], h: float, u1: float, u2: float) -> list[float]:
-        rhs = self._rhs
-        k1 = rhs(t, x, u1, u2)
-        k2 = rhs(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k1)], u1, u2)
-        k3 = rhs(t + 0.5 * h, [a + 0.5 * h * b for a, b in zip(x, k2)], u1, u2)
-        k4 = rhs(t + h, [a + h * b for a, b in zip(x, k3)], u1, u2)
-        h6 = h / 6.0
-        return [a + h6 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
+        return rk4_step(lambda tt, xx: self._rhs(tt, xx, u1, u2), t, x, h)
 
     def run(self, n: int) -> Samples:
         """Emit the next ``n`` samples (the first call starts with t = 0)."""

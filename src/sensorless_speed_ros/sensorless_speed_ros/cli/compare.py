@@ -1,6 +1,6 @@
 """speed_compare: every method on every shipped bag and on generated cases, side by side.
 
-    speed_compare [--out docs/compare] [--readme README.md] [--bags bags]
+    speed_compare [--out docs/compare] [--readme docs/results.md] [--bags bags]
 
 Cases beyond the paper's three (simulated at 1 kHz, Table 1 motor, open-loop drive):
 matched voltage (A0 = 24.5 V at xi0 = 60 rad/s), a load-torque step, slow and fast
@@ -367,7 +367,7 @@ def update_readme(readme: Path, text: str) -> bool:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="speed_compare", description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, default=Path("docs/compare"))
-    ap.add_argument("--readme", type=Path, default=Path("README.md"))
+    ap.add_argument("--readme", type=Path, default=Path("docs/results.md"))
     ap.add_argument("--bags", type=Path, default=Path("bags"))
     ap.add_argument("--config", type=Path, default=Path("config"))
     args = ap.parse_args(argv)
@@ -386,9 +386,12 @@ def main(argv: list[str] | None = None) -> int:
     pts = bias_map(args.out / "bias.png")
     (args.out / "compare.json").write_text(json.dumps({"rows": rows, "bias": pts}, indent=1))
     print(md)
+    import os
+
+    rel = os.path.relpath(args.out, args.readme.parent) if args.readme else str(args.out)
     block = (
-        f"{md}\n\n![final errors]({args.out}/final_error.png)\n"
-        f"![bias of the paper method]({args.out}/bias.png)"
+        f"{md}\n\n![final errors]({rel}/final_error.png)\n"
+        f"![bias of the paper method]({rel}/bias.png)"
     )
     if args.readme.is_file() and update_readme(args.readme, block):
         print(f"README table updated: {args.readme}", file=sys.stderr)

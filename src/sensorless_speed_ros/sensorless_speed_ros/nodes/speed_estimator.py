@@ -22,6 +22,7 @@ newest sample). A timer every ``process_period`` catches stragglers.
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -117,6 +118,9 @@ class EstimatorBody:
         self.last_status: tuple[int, str, dict] | None = None
         self._voltage_seen = False
         self._voltage_publishers = 0
+        # stamps estimated on the current alone (bounded): their voltage, if one comes
+        # after the voltage publisher is discovered, is counted late, not unpaired
+        self._alone: OrderedDict[int, None] = OrderedDict()
         self._topic_v = self.resolve_topic_name(cv.TOPIC_VOLTAGE)
         self._timers_made = [
             self.create_timer(0.25, self._count_voltage_publishers, clock=steady),
@@ -198,8 +202,16 @@ class EstimatorBody:
             self.session.note_zero_sequence(stream, zero)
         if stream == "v":
             self._voltage_seen = True
+            if self._alone and ns in self._alone:
+                # its current was estimated alone before this publisher was discovered
+                del self._alone[ns]
+                self.session.voltage_late += 1
+                return
         if stream == "i" and self._current_only():
             self.session.add_current_only(ns, x, y)
+            self._alone[ns] = None
+            if len(self._alone) > 4 * self.cfg["pair_buffer"]:
+                self._alone.popitem(last=False)
             self.session.inputs = "current"
             return
         self.session.inputs = "current+voltage"
