@@ -3,12 +3,22 @@
 from __future__ import annotations
 
 import pytest
-from helpers import SHORT_STEP, Proc, RosContext, new_domain_id, params, ros_env
+from helpers import (
+    SHORT_STEP,
+    Proc,
+    RosContext,
+    new_domain_id,
+    params,
+    release_domain_id,
+    ros_env,
+)
 
 
 @pytest.fixture
-def domain() -> int:
-    return new_domain_id()
+def domain():
+    d = new_domain_id()
+    yield d
+    release_domain_id(d)
 
 
 @pytest.fixture

@@ -21,11 +21,43 @@ from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 ROOT = Path(__file__).resolve().parents[2]
 INSTALL_LIB = ROOT / "install" / "sensorless_speed_ros" / "lib" / "sensorless_speed_ros"
 _ids = itertools.count(1)
+#: ROS domain ids the tests may use: Fast DDS allows 0-232; 41-49 are the Makefile's.
+_DOMAINS = [d for d in range(1, 231) if not 41 <= d <= 49]
+_LOCK_DIR = Path(os.environ.get("TMPDIR", "/tmp")) / "sensorless_speed_domains"
+_held: dict[int, object] = {}
 
 
 def new_domain_id() -> int:
-    """A domain id for one test: distinct within the run, spread by pid across runs."""
-    return 1 + (os.getpid() * 7 + next(_ids)) % 100
+    """A domain id no other test holds, in this run or any concurrent one.
+
+    Each id is claimed with an exclusive lock file (fcntl) held until
+    :func:`release_domain_id` or the end of the process, so two test runs side
+    by side (the flake check, two developers' CI) never share a domain.
+    """
+    import fcntl
+
+    _LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    start = (os.getpid() * 7 + next(_ids)) % len(_DOMAINS)
+    for k in range(len(_DOMAINS)):
+        d = _DOMAINS[(start + k) % len(_DOMAINS)]
+        if d in _held:
+            continue
+        f = open(_LOCK_DIR / f"{d}.lock", "w")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        _held[d] = f
+        return d
+    raise RuntimeError("every ROS domain id is held by a test")
+
+
+def release_domain_id(domain: int) -> None:
+    """Give a domain id back (closing its lock file releases the lock)."""
+    f = _held.pop(domain, None)
+    if f is not None:
+        f.close()
 
 
 def ros_env(domain: int) -> dict:

@@ -47,6 +47,6 @@ def test_every_method_converges_on_matched_voltage():
 def test_foc_cases_come_from_their_params_files():
     sc, drive, est_motor, plant, rate, _ = CASES["foc_idle_load_step_ipm"]
     assert (drive.mode, drive.converter, rate) == ("foc", "pwm", 4000.0)
-    assert (plant.L_d, plant.L_q, plant.scaling) == (0.036, 0.051, "amplitude_invariant")
-    assert est_motor.L_q == 0.051 and sc.load_values[-1] == 7.0
+    assert (plant.Ld, plant.Lq, plant.scaling) == (0.036, 0.051, "amplitude_invariant")
+    assert est_motor.Lq == 0.051 and sc.load_values[-1] == 7.0
     assert CASES["foc_idle_load_step_ipm_zoh"][1].converter == "zoh"

@@ -185,3 +185,28 @@ def test_bad_params_file_exits_2_with_one_line(procs, tmp_path, text, fragment):
     assert p.wait(20) == 2
     lines = [ln for ln in p.output().splitlines() if ln.strip()]
     assert len(lines) == 1 and fragment in lines[0] and "Traceback" not in p.output(), lines
+
+
+def test_fast_sim_started_first_waits_for_the_estimator(procs, domain):
+    # real_time_factor 0 with the default wait_for_subscribers (auto): nothing is
+    # published before the estimator is there, whatever the start order
+    sim = procs.start(
+        "sensorless_speed_ros.nodes.motor_sim",
+        params({**SHORT_STEP, "real_time_factor": "0.0"}),
+    )
+    assert wait_for_output(sim, "waiting for 1 subscriber", 30.0), sim.output()
+    assert sim.alive()
+    est = procs.start(
+        "sensorless_speed_ros.nodes.speed_estimator", ["-p", "diagnostics_period:=0.25"]
+    )
+    ctx = RosContext(domain)
+    try:
+        probe = Probe(ctx)
+        assert sim.wait(60) == 0, sim.output()
+        assert ctx.spin_until(
+            lambda: probe.diag and probe.diag[-1][2]["samples_in"] == "3001", 20.0
+        ), probe.diag[-1:] if probe.diag else None
+    finally:
+        ctx.close()
+    assert "acknowledged the first sample: starting" in sim.output()
+    assert est.stop() == 0

@@ -195,7 +195,7 @@ def test_paper_and_paper_rls_reach_the_closed_form_fixed_point(foc_run):
 
 def test_flux_pll_with_active_flux_on_the_salient_motor():
     s, motor = _foc_case("foc_idle_load_step_ipm")
-    assert motor.salient and motor.L == motor.L_q
+    assert motor.salient and motor.L == motor.Lq
     r = estimate(s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method="flux_pll"))
     last = s.t >= s.t[-1] - 1.0
     final = abs(np.mean(r.omega_hat[last]) - np.mean(s.omega[last])) / np.mean(s.omega[last])

@@ -85,7 +85,7 @@ def test_salient_motor_runs_on_the_mtpa_closed_form(ipm_run):
     assert i_d == pytest.approx(mtpa_d_current_of_magnitude(i_s, m), abs=1e-5)
     assert i_d < -0.1  # the reluctance torque is used
     # the torque is the 7 N m load, with the 3/2 of amplitude-invariant scaling
-    tau = 1.5 * m.n_p * (m.lambda_m * i_q + (m.L_d - m.L_q) * i_d * i_q)
+    tau = 1.5 * m.n_p * (m.lambda_m * i_q + (m.Ld - m.Lq) * i_d * i_q)
     # (the current at the sampling instants differs from its period mean by
     # 4e-4 relative at 4 kHz: the dq current moves within a ZOH period)
     assert tau == pytest.approx(7.0, rel=1e-3)
@@ -231,7 +231,7 @@ def test_energy_balance_covers_the_reluctance_torque():
     s = simulate(sc, m, DriveParams(A0=60.0, lambda1=5.0, lambda2=10.0), sample_rate=20000.0)
     e = power_balance(s.t, s.i_ab_true, s.v_ab, s.omega, s.theta, m)
     i_dq = to_dq(s.i_ab_true, m.n_p * s.theta)
-    reluctance = 1.5 * m.n_p * (m.L_d - m.L_q) * i_dq[:, 0] * i_dq[:, 1]
+    reluctance = 1.5 * m.n_p * (m.Ld - m.Lq) * i_dq[:, 0] * i_dq[:, 1]
     assert np.trapezoid(np.abs(reluctance * s.omega), s.t) > 0.01 * e["input"]
     assert e["input"] > 10.0
     assert abs(e["residual"]) < 1e-5 * e["input"]
@@ -273,4 +273,5 @@ def test_invalid_drive_settings_name_the_parameter():
         simulate(foc_reversal(), TABLE_1, DriveParams(mode="open_loop"))
     m = MotorParams(L_d=0.036, L_q=0.051)
     assert (m.L, m.salient) == (0.051, True)
-    assert MotorParams(L=0.002).L_d == MotorParams(L=0.002).L_q == 0.002
+    assert MotorParams(L=0.002).Ld == MotorParams(L=0.002).Lq == 0.002
+    assert replace(MotorParams(), L=0.005).Lq == 0.005  # L changes a non-salient motor

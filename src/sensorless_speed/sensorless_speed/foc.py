@@ -32,7 +32,7 @@ from .params import DriveParams, MotorParams, ParameterError
 
 def mtpa_d_current(i_q: float, motor: MotorParams) -> float:
     """MTPA d-axis current [A] for a q-axis current i_q [A]; 0 for a non-salient motor."""
-    dL = motor.L_q - motor.L_d
+    dL = motor.Lq - motor.Ld
     if dL == 0:
         return 0.0
     lam = motor.lambda_m
@@ -42,7 +42,7 @@ def mtpa_d_current(i_q: float, motor: MotorParams) -> float:
 
 def mtpa_d_current_of_magnitude(i_s: float, motor: MotorParams) -> float:
     """Closed-form MTPA d current for the current magnitude i_s [A] (used by the tests)."""
-    dL = motor.L_q - motor.L_d
+    dL = motor.Lq - motor.Ld
     if dL == 0:
         return 0.0
     lam = motor.lambda_m
@@ -51,16 +51,16 @@ def mtpa_d_current_of_magnitude(i_s: float, motor: MotorParams) -> float:
 
 def torque(i_d: float, i_q: float, motor: MotorParams) -> float:
     """Electrical torque [N m] of rotor-frame currents."""
-    return motor.torque_factor * motor.n_p * i_q * (motor.lambda_m + (motor.L_d - motor.L_q) * i_d)
+    return motor.torque_factor * motor.n_p * i_q * (motor.lambda_m + (motor.Ld - motor.Lq) * i_d)
 
 
 def mtpa_currents(tau: float, motor: MotorParams) -> tuple[float, float]:
     """(i_d, i_q) on the MTPA curve that give the torque tau [N m] (Newton's method)."""
     kt = motor.torque_factor * motor.n_p
     i_q = tau / (kt * motor.lambda_m)
-    if motor.L_d == motor.L_q or tau == 0.0:
+    if motor.Ld == motor.Lq or tau == 0.0:
         return 0.0, i_q
-    dL = motor.L_q - motor.L_d
+    dL = motor.Lq - motor.Ld
     lam = motor.lambda_m
     for _ in range(30):
         root = math.sqrt(lam * lam + 4.0 * dL * dL * i_q * i_q)
@@ -102,8 +102,8 @@ class FocController:
         self.motor = motor
         self.drive = drive
         self.Ts = sample_time
-        self.kp_d = a_c * motor.L_d
-        self.kp_q = a_c * motor.L_q
+        self.kp_d = a_c * motor.Ld
+        self.kp_q = a_c * motor.Lq
         self.ki = a_c * motor.R
         a_s = drive.speed_bandwidth
         self.kp_w = 2.0 * a_s * motor.j
@@ -142,8 +142,8 @@ class FocController:
         w_e = m.n_p * omega
         e_d = id_ref - i_d
         e_q = iq_ref - i_q
-        u_d = self.kp_d * e_d + self.int_d - w_e * m.L_q * i_q
-        u_q = self.kp_q * e_q + self.int_q + w_e * (m.L_d * i_d + m.lambda_m)
+        u_d = self.kp_d * e_d + self.int_d - w_e * m.Lq * i_q
+        u_q = self.kp_q * e_q + self.int_q + w_e * (m.Ld * i_d + m.lambda_m)
         mag = math.hypot(u_d, u_q)
         scale = 1.0 if mag <= self.u_max else self.u_max / mag
         self.int_d += self.Ts * self.ki * e_d + (scale - 1.0) * u_d

@@ -69,11 +69,11 @@ def _salient_derivatives(
     u_d = c * v1 + s * v2
     u_q = -s * v1 + c * v2
     w_e = n_p * omega
-    did = (u_d - motor.R * i_d + w_e * motor.L_q * i_q) / motor.L_d
-    diq = (u_q - motor.R * i_q - w_e * (motor.L_d * i_d + motor.lambda_m)) / motor.L_q
+    did = (u_d - motor.R * i_d + w_e * motor.Lq * i_q) / motor.Ld
+    diq = (u_q - motor.R * i_q - w_e * (motor.Ld * i_d + motor.lambda_m)) / motor.Lq
     di1 = c * did - s * diq - w_e * (s * i_d + c * i_q)
     di2 = s * did + c * diq + w_e * (c * i_d - s * i_q)
-    tau_e = motor.torque_factor * n_p * i_q * (motor.lambda_m + (motor.L_d - motor.L_q) * i_d)
+    tau_e = motor.torque_factor * n_p * i_q * (motor.lambda_m + (motor.Ld - motor.Lq) * i_d)
     domega = (-motor.f * omega + tau_e - tau_l) / motor.j
     return di1, di2, domega, omega
 
@@ -89,7 +89,7 @@ def electrical_torque(i_ab: np.ndarray, theta: np.ndarray, motor: MotorParams) -
     if not motor.salient:
         return motor.torque_factor * motor.lambda_m * motor.n_p * i_q
     i_d = i_ab[:, 0] * c + i_ab[:, 1] * s
-    return motor.torque_factor * motor.n_p * i_q * (motor.lambda_m + (motor.L_d - motor.L_q) * i_d)
+    return motor.torque_factor * motor.n_p * i_q * (motor.lambda_m + (motor.Ld - motor.Lq) * i_d)
 
 
 def power_balance(
@@ -120,7 +120,7 @@ def power_balance(
     ang = motor.n_p * np.asarray(theta, dtype=float)[[0, -1]]
     i_d = i_ab[[0, -1], 0] * np.cos(ang) + i_ab[[0, -1], 1] * np.sin(ang)
     i_q = i_ab[[0, -1], 1] * np.cos(ang) - i_ab[[0, -1], 0] * np.sin(ang)
-    w_mag = 0.5 * K * (motor.L_d * i_d**2 + motor.L_q * i_q**2)
+    w_mag = 0.5 * K * (motor.Ld * i_d**2 + motor.Lq * i_q**2)
     e_mag = w_mag[1] - w_mag[0]
     e_kin = 0.5 * motor.j * (omega[-1] ** 2 - omega[0] ** 2)
     e_fric = np.trapezoid(motor.f * omega**2, t)

@@ -104,7 +104,8 @@ class MotorParams:
         the torque current; L_q also defines the active flux, see flux_pll).
     L_d, L_q : float
         Direct- and quadrature-axis inductances [H]; 0 (the default) means L.
-        Give both or neither.
+        Give both or neither. The inductances in use are the properties
+        :attr:`Ld` and :attr:`Lq` (L when these are unset).
     R : float
         Stator resistance [ohm].
     j : float
@@ -144,9 +145,9 @@ class MotorParams:
                 "motor.L_d and motor.L_q must be given together (or neither, for L_d = L_q = L)"
             )
         if self.L_d == 0:
+            # non-salient: L is the inductance of both axes (L_d, L_q stay unset,
+            # so that replace(motor, L=...) changes it)
             _positive("motor.L", self.L)
-            object.__setattr__(self, "L_d", float(self.L))
-            object.__setattr__(self, "L_q", float(self.L))
         else:
             object.__setattr__(self, "L", float(self.L_q))
         _positive("motor.R", self.R)
@@ -167,9 +168,19 @@ class MotorParams:
             )
 
     @property
+    def Ld(self) -> float:
+        """d-axis inductance in use [H]: L_d, or L for a non-salient motor."""
+        return self.L_d if self.L_d else self.L
+
+    @property
+    def Lq(self) -> float:
+        """q-axis inductance in use [H]: L_q, or L for a non-salient motor."""
+        return self.L_q if self.L_q else self.L
+
+    @property
     def salient(self) -> bool:
-        """True when L_d != L_q."""
-        return self.L_d != self.L_q
+        """True when the two inductances differ."""
+        return self.Ld != self.Lq
 
     @property
     def torque_factor(self) -> float:

@@ -82,7 +82,6 @@ class Window:
     malformed: int = 0
     unpaired: int = 0
     missing: int = 0
-    zero: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -164,6 +163,8 @@ class EstimationSession:
         #: voltage samples whose current had already been estimated alone (a voltage
         #: publisher discovered after the first currents)
         self.voltage_late = 0
+        #: largest |zero sequence| of phase (abc) input since start, per signal
+        self.zero: dict[str, float] = {}
         #: samples estimated on the current alone (no voltage on the bus)
         self.current_only = 0
         self.last_psi: float | str = "n/a"
@@ -198,10 +199,10 @@ class EstimationSession:
         self.current_only += 1
 
     def note_zero_sequence(self, stream: str, zero: float) -> None:
-        """The zero-sequence part of a phase (abc) sample, reported, not used."""
+        """The zero sequence of a phase (abc) sample: reported (largest since start), not used."""
         key = "zero_sequence_current" if stream == "i" else "zero_sequence_voltage"
-        z = abs(zero) if math.isfinite(zero) else math.inf
-        self.window.zero[key] = max(self.window.zero.get(key, 0.0), z)
+        if math.isfinite(zero):
+            self.zero[key] = max(self.zero.get(key, 0.0), abs(zero))
 
     def flush(self, now_ns: int | None = None) -> Output | None:
         """Process the completed pairs waiting in :attr:`pending`."""
@@ -458,7 +459,7 @@ class EstimationSession:
             "inputs": self.inputs,
             "samples_current_only": self.current_only,
             "samples_voltage_late": self.voltage_late,
-            **w.zero,
+            **self.zero,
         }
         if self.truth_seen:
             values["error"] = self.error_last if self.error_last is not None else "n/a"

@@ -59,7 +59,7 @@ class FluxPLLEstimator(SpeedEstimator):
     def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray]:
         m, p = self.motor, self.params
         L, R, lam = m.L, m.R, m.lambda_m
-        dL = m.L_d - m.L_q  # 0 for a non-salient motor: lambda_a = lambda_m
+        dL = m.Ld - m.Lq  # 0 for a non-salient motor: lambda_a = lambda_m
         lam_min = 0.1 * lam
         rate = p.observer_rate  # gamma lambda_m^2 [1/s]
         wn = p.pll_bandwidth
