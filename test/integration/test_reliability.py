@@ -156,18 +156,29 @@ def test_burst_at_ten_times_the_rate_is_processed_or_counted(procs, domain):
         rss0 = _rss_kib(est.pid)
         send(10000, 10000.0)  # 1 s at ten times the nominal rate (as fast as we can)
         send(1000, 1000.0)
-        assert ctx.spin_until(
-            lambda: (
-                probe.diag
-                and int(probe.diag[-1][2]["samples_in"]) + int(probe.diag[-1][2]["samples_missing"])
-                == k
-            ),
-            30.0,
-        ), (
+
+        def accounted():
+            # every sent pair is processed or counted missing; a pair that arrives
+            # after a later one (its halves reordered under load) is counted in both:
+            # as missing when the gap was seen, then as rejected (out of order)
+            if not probe.diag:
+                return False
+            d = probe.diag[-1][2]
+            total = int(d["samples_in"]) + int(d["samples_missing"])
+            return k <= total <= k + int(d["stamps_bad"]) + int(d["stamps_outlier"])
+
+        assert ctx.spin_until(accounted, 30.0), (
             k,
             {
                 key: probe.diag[-1][2][key]
-                for key in ("samples_in", "samples_missing", "samples_unpaired", "samples_pending")
+                for key in (
+                    "samples_in",
+                    "samples_missing",
+                    "samples_unpaired",
+                    "samples_pending",
+                    "stamps_bad",
+                    "stamps_outlier",
+                )
             },
         )
         rss1 = _rss_kib(est.pid)
