@@ -99,6 +99,8 @@ class Monitor:
         self.speed_ns: deque = deque(maxlen=10)
         self.truth: deque = deque(maxlen=200000)
         self.diag = ("", "")
+        self.seen: set[str] = set()
+        self.topic_speed = "/" + TOPIC_SPEED
         self._stamp = stamp_ns
         qos = data_qos(1000)
         self.node.create_subscription(TwistWithCovarianceStamped, TOPIC_SPEED, self._on_speed, qos)
@@ -123,8 +125,23 @@ class Monitor:
         if msg.velocity:
             self.truth.append((self._stamp(msg.header.stamp) / 1e9, msg.velocity[0]))
 
+    def ready(self, nodes: list[str], timeout: float = 60.0) -> bool:
+        """Wait until every node's diagnostics arrived and estimator/speed is discovered.
+
+        Data from a node proves the two participants found each other; only
+        then does the simulator start, so no estimate is published unseen.
+        """
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            seen = all(any(n in name for name in self.seen) for n in nodes)
+            if seen and self.node.count_publishers(self.topic_speed) >= 1:
+                return True
+            time.sleep(0.05)
+        return False
+
     def _on_diag(self, msg):
         for st in msg.status:
+            self.seen.add(st.name)
             if "speed_estimator" in st.name:
                 self.diag = (
                     {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}.get(st.level[0], "?"),
@@ -228,6 +245,10 @@ def main(argv: list[str] | None = None) -> int:
                     out / "logs",
                 )
             )
+        # the monitor must see the estimator before any sample flows
+        waited = ["speed_estimator"] + (["bag_recorder"] if record else [])
+        if not monitor.ready(waited):
+            print("sensorless_demo: the nodes did not come up within 60 s", file=sys.stderr)
         # motor_sim starts its clock once the estimator (and recorder) match.
         sim_args += ["-p", f"wait_for_subscribers:={2 if record else 1}"]
         sim = Child("motor_sim", sim_args, env, out / "logs")
