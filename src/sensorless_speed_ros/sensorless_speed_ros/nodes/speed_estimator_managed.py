@@ -19,6 +19,7 @@ an inactive estimator too.
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 from rclpy.lifecycle import LifecycleNode, State, TransitionCallbackReturn
@@ -36,7 +37,7 @@ class ManagedSpeedEstimatorNode(EstimatorBody, SuiteParams, LifecycleNode):
             self, "speed_estimator", automatically_declare_parameters_from_overrides=True, **kwargs
         )
         self._declare_suite_parameters("speed_estimator", DEFAULTS)
-        self.done = False
+        self._exit_at: float | None = None
         self.validate_on_set(self._apply)
         self.get_logger().info("managed speed_estimator: unconfigured")
 
@@ -64,10 +65,16 @@ class ManagedSpeedEstimatorNode(EstimatorBody, SuiteParams, LifecycleNode):
         self.get_logger().info("cleaned up: unconfigured")
         return TransitionCallbackReturn.SUCCESS
 
+    @property
+    def done(self) -> bool:
+        """After shutdown, a second more of spinning: the transition's reply gets out
+        (reliable delivery needs its writer alive to resend a lost packet)."""
+        return self._exit_at is not None and time.monotonic() >= self._exit_at
+
     def on_shutdown(self, state: State) -> TransitionCallbackReturn:
         self.finish()
         self._stop_estimating()
-        self.done = True
+        self._exit_at = time.monotonic() + 1.0
         return TransitionCallbackReturn.SUCCESS
 
 
