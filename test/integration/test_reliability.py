@@ -222,5 +222,7 @@ def test_bag_loop_resets_once_per_jump(procs, domain, recorded_bag):
         ctx.close()
     resets = int(probe.diag[-1][2]["resets"])
     assert loops >= 2 and resets == loops, (loops, resets)
+    # and says so: in its log once per reset, and in the diagnostics of that period
+    assert est.output().count("]: stamps jumped back") == loops, est.output()
     assert any("reset" in d[1] for d in probe.diag)
     assert est.stop() == 0

@@ -480,11 +480,12 @@ class EstimationSession:
         if since_input_s > stale_timeout_s:
             return 3, f"no input for {since_input_s:.1f} s", values
         if w.samples and w.rejected >= 0.5 * w.samples:
+            reset = f"; {self.last_event}" if w.resets else ""
             return (
                 2,
                 (
                     f"most samples rejected ({w.nonfinite} non-finite, {w.bad_stamp} bad "
-                    f"stamps, {w.outlier} outlier stamps of {w.samples})"
+                    f"stamps, {w.outlier} outlier stamps of {w.samples}){reset}"
                 ),
                 values,
             )
