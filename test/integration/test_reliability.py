@@ -7,7 +7,7 @@ import signal
 import time
 
 import numpy as np
-from helpers import RosContext, params
+from helpers import DiagProbe, RosContext, params, wait_recorded
 from rosbags.rosbag2 import Reader
 from sensorless_speed_ros.cli import speed_validate
 from test_nodes_inprocess import Injector, Probe, _good
@@ -41,6 +41,7 @@ def test_estimator_killed_and_restarted_recorder_keeps_recording(procs, domain, 
     ctx = RosContext(domain)
     try:
         probe = Probe(ctx)
+        recorded = DiagProbe(ctx)
         sim = procs.start(
             "sensorless_speed_ros.nodes.motor_sim", [*SIM_BATCH, "-p", "wait_for_subscribers:=2"]
         )
@@ -48,6 +49,7 @@ def test_estimator_killed_and_restarted_recorder_keeps_recording(procs, domain, 
         est.signal(signal.SIGKILL)
         est.wait(5)
         killed_at = probe.speed[-1][0]
+        before = recorded.value("bag_recorder", "messages estimator/speed")
         procs.start("sensorless_speed_ros.nodes.speed_estimator", [], name="est2")
         # The new estimator resumes from the next samples and converges again.
         assert ctx.spin_until(
@@ -56,6 +58,8 @@ def test_estimator_killed_and_restarted_recorder_keeps_recording(procs, domain, 
             ),
             40.0,
         )
+        # the recorder has written estimates of the new estimator too
+        assert wait_recorded(ctx, recorded, {"estimator/speed": before + 40}, 30.0)
     finally:
         ctx.close()
     sim.stop()
