@@ -34,6 +34,7 @@ setup(
             "speed_validate = sensorless_speed_ros.cli.speed_validate:main",
             "sensorless_demo = sensorless_speed_ros.cli.sensorless_demo:main",
             "speed_compare = sensorless_speed_ros.cli.compare:main",
+            "bag_reindex = sensorless_speed_ros.cli.bag_reindex:main",
         ],
     },
 )

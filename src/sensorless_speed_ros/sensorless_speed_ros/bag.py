@@ -7,6 +7,7 @@ definitions and type hashes of ROS 2 Jazzy, so ``ros2 bag info/play`` read them.
 from __future__ import annotations
 
 import math
+import os
 import struct
 import sys
 import time
@@ -77,6 +78,10 @@ def open_writer(path: Path, storage: str = "mcap", compress: bool = False) -> Wr
     if compress and plugin == StoragePlugin.MCAP:
         w.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     w.open()
+    if plugin == StoragePlugin.SQLITE3:
+        # Uncommitted pages stay in memory: the file only changes at a commit
+        # (a checkpoint), so a crash between commits leaves it consistent.
+        w.storage.conn.execute("PRAGMA cache_spill=OFF")
     return w
 
 
@@ -117,6 +122,8 @@ class BagSamples:
     #: largest |zero-sequence| of phase (``*abc``) current and voltage, None if none
     zero_current: float | None = None
     zero_voltage: float | None = None
+    #: one line when the bag was recovered (never closed, or cut), else None
+    warning: str | None = None
 
 
 def _progress(done: int, total: int, t0: float) -> None:
@@ -141,6 +148,150 @@ ROLES = {
 }
 
 
+@dataclass
+class SourceTopic:
+    """A topic of a recovered bag, shaped like a rosbags Connection where used."""
+
+    id: int
+    topic: str
+    msgtype: str
+    msgcount: int
+
+
+class BagSource:
+    """The messages of a bag: through rosbags' index, or recovered from its storage file.
+
+    ``recovery`` is None for a finalised bag; otherwise it holds what the
+    recovery found (see :mod:`.recovery`) and :meth:`warning` says it in one line.
+    """
+
+    def __init__(self, path: Path, reader: Reader | None = None, recovery=None):
+        self.path = path
+        self.reader = reader
+        self.recovery = recovery
+        if reader is not None:
+            self.connections = list(reader.connections)
+            self.start_time = reader.start_time if reader.message_count else 0
+        else:
+            self.connections = [
+                SourceTopic(t.id, t.topic, t.msgtype, t.msgcount) for t in recovery.topics
+            ]
+            self.start_time = recovery.messages[0][1] if recovery.messages else 0
+
+    def messages(self, connections=None, start: int | None = None):
+        """(connection, bag time [ns], raw) in bag-time order, optionally filtered."""
+        if self.reader is not None:
+            yield from self.reader.messages(connections=connections, start=start)
+            return
+        by_id = {c.id: c for c in (connections or self.connections)}
+        for cid, ts, raw in self.recovery.messages:
+            if cid in by_id and (start is None or ts >= start):
+                yield by_id[cid], ts, raw
+
+    def warning(self) -> str | None:
+        """One line for the user when the bag was recovered, else None."""
+        rec = self.recovery
+        if rec is None:
+            return None
+        extra = f"; {'; '.join(rec.notes)}" if rec.notes else ""
+        if rec.finalised and rec.bytes_ignored == 0:
+            head = (
+                f"{self.path}: no usable metadata.yaml: read {len(rec.messages)} messages "
+                f"from {rec.file.name}"
+            )
+        else:
+            what = "not finalised" if rec.bytes_ignored == 0 else "not finalised or cut"
+            head = (
+                f"{self.path}: recording {what} ({rec.storage}): recovered "
+                f"{len(rec.messages)} complete messages, ignored {rec.bytes_ignored} bytes"
+            )
+        return f"{head}{extra}; repair it with: bag_reindex {self.path}"
+
+    def fall_back(self) -> None:
+        """Switch to the recovered messages (the index failed part-way)."""
+        from . import recovery as rc
+
+        if self.reader is not None:
+            self.reader.close()
+        try:
+            rec = rc.recover(self.path)
+        except rc.RecoveryError as exc:
+            raise BagError(str(exc)) from None
+        self.__init__(self.path, None, rec)
+
+    def close(self) -> None:
+        if self.reader is not None:
+            self.reader.close()
+
+
+def _sqlite_unfinalised(file: Path) -> bool:
+    """A rosbag2 sqlite3 file that was not closed: hot journal, cut, or no end metadata."""
+    import sqlite3
+
+    from . import recovery as rc
+
+    if rc._hot_side_file(file):
+        return True
+    try:
+        head = file.open("rb").read(100)
+        if len(head) < 100:
+            return True
+        page = struct.unpack_from(">H", head, 16)[0]
+        page = 65536 if page == 1 else page
+        pages = struct.unpack_from(">I", head, 28)[0]
+        if file.stat().st_size < pages * page:
+            return True
+        con = sqlite3.connect(f"file:{file}?immutable=1", uri=True)
+        try:
+            names = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+            if "metadata" in names:
+                return con.execute("SELECT count(*) FROM metadata").fetchone()[0] == 0
+        finally:
+            con.close()
+    except Exception:
+        return True
+    return False
+
+
+def open_bag(path: str | Path) -> BagSource:
+    """Open a bag for reading; an unfinalised or cut one is recovered. Raises BagError."""
+    from . import recovery as rc
+
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"{path}: no such file or directory")
+    meta = path / "metadata.yaml" if path.is_dir() else None
+    recover = meta is None or not meta.is_file()
+    if not recover:
+        try:
+            db3 = [p for p in path.iterdir() if p.suffix == ".db3"]
+            recover = len(db3) == 1 and _sqlite_unfinalised(db3[0])
+        except OSError:
+            recover = False
+    if not recover:
+        reader = Reader(path)
+        try:
+            reader.open()
+            return BagSource(path, reader)
+        except Exception as exc:
+            first = _one_line(exc)
+        try:
+            rc.storage_file(path)
+        except rc.RecoveryError:
+            raise BagError(f"{path}: cannot open bag: {first}") from None
+    elif meta is not None:
+        try:
+            rc.storage_file(path)
+        except rc.RecoveryError:
+            raise BagError(f"{path}: not a rosbag2 bag (no metadata.yaml)") from None
+    try:
+        return BagSource(path, None, rc.recover(path))
+    except rc.RecoveryError as exc:
+        raise BagError(str(exc)) from None
+    except OSError as exc:
+        raise BagError(f"{path}: cannot read: {exc.strerror}") from None
+
+
 def read_samples(
     path: str | Path, topics: dict[str, str] | None = None, joint: str | None = None
 ) -> BagSamples:
@@ -151,26 +302,28 @@ def read_samples(
     suite's names. ``joint`` names the JointState entry that holds the rotor
     when the truth message carries several. A Vector3Stamped whose frame_id
     ends in ``abc`` holds phase values (Clarke-transformed here, as live).
+    A bag that was never closed (a crashed recorder) or was cut is read from
+    its complete messages; ``BagSamples.warning`` then says so.
     """
     path = Path(path)
-    if not path.exists():
-        raise BagError(f"{path}: no such file or directory")
-    if path.is_dir() and not (path / "metadata.yaml").is_file():
-        raise BagError(f"{path}: not a rosbag2 bag (no metadata.yaml)")
     t0 = time.perf_counter()
+    source = open_bag(path)
     try:
-        reader = Reader(path)
-        reader.open()
-    except Exception as exc:
-        raise BagError(f"{path}: cannot open bag: {_one_line(exc)}") from None
-    try:
-        return _read(reader, path, t0, topics or {}, joint)
+        try:
+            return _read(source, path, t0, topics or {}, joint)
+        except BagError:
+            raise
+        except Exception as exc:
+            if source.reader is None:
+                raise BagError(f"{path}: corrupt bag: {_one_line(exc)}") from None
+        source.fall_back()  # the index broke part-way: read what is complete
+        return _read(source, path, t0, topics or {}, joint)
     except BagError:
         raise
     except Exception as exc:
         raise BagError(f"{path}: corrupt or truncated bag: {_one_line(exc)}") from None
     finally:
-        reader.close()
+        source.close()
 
 
 def _one_line(exc: BaseException) -> str:
@@ -179,7 +332,7 @@ def _one_line(exc: BaseException) -> str:
 
 
 def _read(
-    reader: Reader, path: Path, t0: float, roles: dict[str, str], joint: str | None
+    reader: BagSource, path: Path, t0: float, roles: dict[str, str], joint: str | None
 ) -> BagSamples:
     by_topic: dict[str, list] = {}
     remapped = {bag_name(roles[r]): ROLES[r] for r in roles}
@@ -222,7 +375,17 @@ def _read(
         if done % 20000 == 0:
             _progress(done, total, t0)
     _progress(total, total, t0)
-    out = _decode(by_topic, path, joint)
+    try:
+        out = _decode(by_topic, path, joint)
+    except BagError as exc:
+        if reader.recovery is None:
+            raise
+        rec = reader.recovery
+        raise BagError(
+            f"{exc} (recording not finalised: {len(rec.messages)} complete messages "
+            f"recovered, {rec.bytes_ignored} bytes ignored)"
+        ) from None
+    out.warning = reader.warning()
     out.ignored_topics = ignored
     out.messages = done
     out.read_s = time.perf_counter() - t0
@@ -449,28 +612,53 @@ def _vectors(raws: list) -> tuple[np.ndarray, np.ndarray, float | None]:
 def checkpoint(writer: Writer) -> bool:
     """Make what was written so far survive a crash (SIGKILL, power loss).
 
-    sqlite3 storage: commit the open transaction and write metadata.yaml for
-    the messages so far (atomically, by rename), as rosbag2 would at close.
-    Returns False for mcap storage, whose index only exists after close.
+    mcap storage: close the pending chunk (or, before the first message, put
+    the schema and channel records into the data section), flush and fsync the
+    file: a file cut after this point keeps every message written so far as
+    complete chunks. sqlite3 storage: commit the open transaction. Both then
+    write metadata.yaml for the messages so far (atomically, by rename, then
+    fsync), so that the directory is a bag from the first checkpoint on.
+    Returns False for a storage it does not know (nothing done).
     """
+    from io import BytesIO
+
+    from rosbags.rosbag2.storage_mcap import McapWriter
+    from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
+
+    storage = writer.storage
+    if isinstance(storage, Sqlite3Writer):
+        storage.conn.commit()
+        ident = "sqlite3"
+    elif isinstance(storage, McapWriter):
+        if storage.chunk.msgs:
+            storage.close_chunk()
+        elif storage.chunk.bio.tell():
+            # schemas and channels only: as plain records, not as an empty chunk
+            storage.bio.write(storage.chunk.bio.getbuffer())
+            storage.chunk.bio = BytesIO()
+        storage.bio.flush()
+        os.fsync(storage.bio.fileno())
+        ident = "mcap"
+    else:
+        return False
+    _write_metadata(writer, ident, storage.path.name)
+    return True
+
+
+def _write_metadata(writer: Writer, ident: str, filename: str) -> None:
     from io import StringIO
 
     from rosbags.interfaces import ConnectionExtRosbag2
     from rosbags.rosbag2.metadata import dump_qos_v9
-    from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
     from ruamel.yaml import YAML
 
-    storage = writer.storage
-    if not isinstance(storage, Sqlite3Writer):
-        return False
-    storage.conn.commit()
     count = sum(writer.counts.values())
     start = writer.min_timestamp if count else 0
     duration = max(0, writer.max_timestamp - writer.min_timestamp) if count else 0
     info = {
         "version": writer.version,
-        "storage_identifier": "sqlite3",
-        "relative_file_paths": [storage.path.name],
+        "storage_identifier": ident,
+        "relative_file_paths": [filename],
         "duration": {"nanoseconds": duration},
         "starting_time": {"nanoseconds_since_epoch": start},
         "message_count": count,
@@ -492,7 +680,7 @@ def checkpoint(writer: Writer) -> bool:
         "compression_mode": "",
         "files": [
             {
-                "path": storage.path.name,
+                "path": filename,
                 "starting_time": {"nanoseconds_since_epoch": start},
                 "duration": {"nanoseconds": duration},
                 "message_count": count,
@@ -506,6 +694,23 @@ def checkpoint(writer: Writer) -> bool:
     text = StringIO()
     yaml.dump({"rosbag2_bagfile_information": info}, text)
     tmp = writer.metapath.with_suffix(".yaml.tmp")
-    tmp.write_text(text.getvalue(), "utf8")
+    with open(tmp, "w", encoding="utf8") as f:
+        f.write(text.getvalue())
+        f.flush()
+        os.fsync(f.fileno())
     tmp.replace(writer.metapath)
-    return True
+    _fsync(writer.metapath.parent)
+
+
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def fsync_dir(path: Path) -> None:
+    """fsync a bag directory's files and the directory (after a close: power-loss safe)."""
+    for p in [*Path(path).iterdir(), Path(path)]:
+        _fsync(p)

@@ -237,6 +237,8 @@ def main(argv: list[str] | None = None) -> int:
     except BagError as exc:
         print(f"speed_validate: {exc}", file=sys.stderr)
         return 2
+    if samples.warning:
+        print(f"warning: {samples.warning}", file=sys.stderr)
     if samples.inputs == "current":
         need = [m for m in methods if needs_voltage(m)]
         if need and len(need) == len(methods):

@@ -6,7 +6,9 @@ again at the end (the stamps then jump back, which a speed_estimator answers
 with a reset); ``start_offset`` skips the first seconds of the bag; ``topics`` filters
 (default the measurement and truth topics; ``[all]`` for every topic);
 ``publish_clock`` publishes the bag time on /clock. Messages are
-published serialized, as recorded. Progress is logged every 10 %.
+published serialized, as recorded. Progress is logged every 10 %. A bag whose
+recorder crashed (no index) or that was cut is played from its complete
+messages, with one warning line.
 """
 
 from __future__ import annotations
@@ -67,10 +69,12 @@ class BagPlayerNode(SuiteNode):
         if "all" in wanted:
             wanted = []
         try:
-            reader = bg.Reader(path)
-            reader.open()
-        except Exception as exc:
-            raise ParameterError(f"bag {path}: cannot open: {bg._one_line(exc)}") from None
+            reader = bg.open_bag(path)
+        except bg.BagError as exc:
+            raise ParameterError(f"bag {exc}") from None
+        if reader.warning():
+            # a recorder that crashed: play every complete message, and say so once
+            self.get_logger().warning(reader.warning())
         self.reader = reader
         depth = int(tree.get("qos_depth") or 1000)
         self.pubs = {}

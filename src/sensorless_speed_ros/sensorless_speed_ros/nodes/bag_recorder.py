@@ -7,15 +7,20 @@ bags. On SIGINT/SIGTERM, at the end of the input (``stop_after_idle``), or when
 the node is destroyed, the bag is flushed and closed with its metadata.yaml.
 An existing bag is never overwritten unless ``overwrite`` is true.
 
-Crash safety (SIGKILL, power loss): with ``storage: sqlite3`` the recorder
-commits and rewrites metadata.yaml every ``checkpoint_period`` seconds, so a
-killed recording loses at most that much; an mcap bag has its index written
-only at close and is unreadable after a SIGKILL.
+Crash safety (SIGKILL, power loss), either storage: every ``checkpoint_period``
+seconds (and once at start) the recorder puts what it has on disk, fsynced:
+mcap closes its pending chunk (a file cut anywhere keeps its complete chunks),
+sqlite3 commits; both rewrite metadata.yaml. A killed recording therefore loses
+at most ``checkpoint_period`` of messages; speed_validate and bag_player read
+such a bag from its complete messages, ``bag_reindex`` finalises it. A write
+error (disk full) ends the recording with one error line and exit code 2; what
+was on disk at the last checkpoint stays readable.
 """
 
 from __future__ import annotations
 
 import shutil
+import sqlite3
 import struct
 import time
 from pathlib import Path
@@ -43,6 +48,8 @@ DEFAULTS: dict[str, Any] = {
 }
 
 _CLOCK = struct.Struct("<iI")
+#: what a full disk or a failing device raises from the writers
+WRITE_ERRORS = (OSError, sqlite3.Error)
 
 
 def _stamp_of(topic: str, msgtype: str):
@@ -100,6 +107,9 @@ class BagRecorderNode(SuiteNode):
                     f"output {self.path} exists; set overwrite:=true to replace it"
                 )
             shutil.rmtree(self.path)
+        period = tree.get("checkpoint_period")
+        if isinstance(period, bool) or not isinstance(period, (int, float)) or period < 0:
+            raise ParameterError(f"checkpoint_period must be >= 0 [s], got {period!r}")
         self.writer = bg.open_writer(self.path, storage, bool(tree.get("compress")))
         self.closed = False
         self.count = 0
@@ -124,12 +134,14 @@ class BagRecorderNode(SuiteNode):
             )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._diagnostics, clock=steady)
-        period = tree.get("checkpoint_period")
-        if isinstance(period, bool) or not isinstance(period, (int, float)) or period < 0:
-            raise ParameterError(f"checkpoint_period must be >= 0 [s], got {period!r}")
-        if storage == "sqlite3" and period > 0:
-            bg.checkpoint(self.writer)
-            self.create_timer(float(period), lambda: bg.checkpoint(self.writer), clock=steady)
+        self.failed = False
+        self._period = float(period)
+        self._cp_wall = time.monotonic()
+        self._cp_ts: int | None = None
+        self._last_ts: int | None = None
+        if period > 0:
+            self._checkpoint()
+            self.create_timer(float(period), self._checkpoint, clock=steady)
         self.pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, 10)
         self.get_logger().info(f"recording {len(topics)} topics into {self.path} ({storage})")
 
@@ -143,12 +155,45 @@ class BagRecorderNode(SuiteNode):
                 ts = None
             if ts is None or ts < 0:
                 ts = time.time_ns()
-            self.writer.write(conn, ts, raw)
+            try:
+                self.writer.write(conn, ts, raw)
+            except WRITE_ERRORS as exc:
+                self._fail(exc)
+                return
             self.count += 1
             self.per_topic[key] += 1
-            self._last_msg = time.monotonic()
+            self._last_msg = now = time.monotonic()
+            if self._period > 0:
+                # the timer alone may run late under load: bound the loss by the
+                # messages' own time span and by the wall clock, whichever first
+                self._last_ts = ts
+                if self._cp_ts is None:
+                    self._cp_ts = ts
+                elif ts - self._cp_ts >= self._period * 1e9 or now - self._cp_wall >= self._period:
+                    self._checkpoint()
 
         return cb
+
+    def _checkpoint(self) -> None:
+        if self.closed:
+            return
+        self._cp_wall = time.monotonic()
+        self._cp_ts = self._last_ts
+        try:
+            bg.checkpoint(self.writer)
+        except WRITE_ERRORS as exc:
+            self._fail(exc)
+
+    def _fail(self, exc: Exception) -> None:
+        """A write failed (disk full, I/O error): stop recording, keep what is on disk."""
+        self.closed = self.done = self.failed = True
+        self.exit_code = 2
+        why = getattr(exc, "strerror", None) or exc
+        self.get_logger().error(
+            f"cannot write {self.path}: {why}; recording stopped after {self.count} messages "
+            "(those up to the last checkpoint are readable; "
+            f"bag_reindex {self.path} finalises the bag)"
+        )
 
     def _diagnostics(self) -> None:
         if self._idle > 0 and self.count and time.monotonic() - self._last_msg > self._idle:
@@ -174,7 +219,13 @@ class BagRecorderNode(SuiteNode):
         """Flush and close the bag (metadata.yaml)."""
         if not self.closed:
             self.closed = True
-            self.writer.close()
+            try:
+                self.writer.close()
+                bg.fsync_dir(self.path)
+            except WRITE_ERRORS as exc:
+                self.closed = False
+                self._fail(exc)
+                return
             self.get_logger().info(f"bag closed: {self.count} messages in {self.path}")
 
     def destroy_node(self) -> None:

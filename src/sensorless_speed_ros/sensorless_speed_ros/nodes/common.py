@@ -217,6 +217,10 @@ def run(make_node: Callable[[], Node], prog: str, args: list[str] | None = None)
         except ParameterError as exc:
             print(f"{prog}: invalid parameter: {exc}", file=sys.stderr, flush=True)
             return 2
+        except OSError as exc:  # e.g. a bag that cannot be created on a full disk
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"{prog}: {where}{exc.strerror or exc}", file=sys.stderr, flush=True)
+            return 2
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         # Objects made at start-up (modules, messages, the node) stay alive for
