@@ -81,6 +81,7 @@ def test_player_into_estimator_equals_validate(recorded_bag, procs, domain, caps
     ctx = RosContext(domain)
     try:
         probe = Probe(ctx)
+        assert probe.wait_ready(ctx), est.output()  # or the estimates may go unheard
         player = procs.start(
             "sensorless_speed_ros.nodes.bag_player",
             ["-p", f"bag:={recorded_bag}", "-p", "rate:=0.0", "-p", "wait_for_subscribers:=1"],
@@ -243,10 +244,10 @@ def test_bad_bags_exit_2_with_one_line(case, tmp_path, recorded_bag, capsys):
     expect = {
         "missing": "no such file",
         "empty_dir": "not a rosbag2 bag",
-        "truncated": "cannot open bag: File end magic is invalid",
+        "truncated": "nothing to read",
         "chatter": "no usable topics",
         "current_only": "method paper needs the voltage",
-        "garbage_file": "cannot open",
+        "garbage_file": "not an mcap file",
     }[case]
     if case == "empty_dir":
         path.mkdir()
@@ -254,7 +255,7 @@ def test_bad_bags_exit_2_with_one_line(case, tmp_path, recorded_bag, capsys):
         shutil.copytree(recorded_bag, path)
         f = next(path.glob("*.mcap"))
         data = f.read_bytes()
-        f.write_bytes(data[: len(data) // 2])
+        f.write_bytes(data[:5])  # inside the magic: nothing to recover (see test_recovery)
     elif case == "chatter":
         _chatter_bag(path)
     elif case == "current_only":

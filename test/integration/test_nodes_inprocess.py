@@ -48,6 +48,17 @@ class Probe:
         )
         self.node.create_subscription(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, self._diag, 50)
 
+    def wait_ready(self, ctx, timeout: float = 30.0) -> bool:
+        """Spin until the estimator's diagnostics arrive and its speed publisher is seen.
+
+        Both directions of discovery with the estimator are then done, so the
+        estimates it publishes next reach this probe (volatile QoS keeps none
+        for a reader that matches late).
+        """
+        return ctx.spin_until(
+            lambda: self.diag and self.node.count_publishers(cv.TOPIC_SPEED) > 0, timeout
+        )
+
     def _speed(self, m):
         self.speed.append(
             (cv.stamp_ns(m.header.stamp), m.twist.twist.angular.z, m.twist.covariance[35])

@@ -35,6 +35,7 @@ def test_sim_and_estimator_processes(procs, domain):
     ctx = RosContext(domain)
     try:
         probe = Probe(ctx)
+        assert probe.wait_ready(ctx), est.output()  # or the estimates may go unheard
         sim = procs.start(
             "sensorless_speed_ros.nodes.motor_sim",
             params(

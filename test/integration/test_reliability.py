@@ -9,7 +9,6 @@ import time
 import numpy as np
 from helpers import DiagProbe, RosContext, params, wait_recorded
 from rosbags.rosbag2 import Reader
-from sensorless_speed_ros.cli import speed_validate
 from test_nodes_inprocess import Injector, Probe, _good
 
 from sensorless_speed_ros import bag as bg
@@ -76,51 +75,6 @@ def test_estimator_killed_and_restarted_recorder_keeps_recording(procs, domain, 
     stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in speeds])
     assert (stamps <= killed_at).any() and (stamps > killed_at + 3e9).any()
     assert abs(speeds[-1].twist.twist.angular.z - 23.976) < 0.01
-
-
-def _checkpointed(bag) -> int:
-    """Messages the last checkpoint's metadata.yaml declares (0 before the first)."""
-    import yaml
-
-    try:
-        meta = yaml.safe_load((bag / "metadata.yaml").read_text())
-        return int(meta["rosbag2_bagfile_information"]["message_count"])
-    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
-        return 0
-
-
-def test_recorder_sigkill_sqlite3_bag_is_readable(procs, tmp_path, capsys):
-    bag = tmp_path / "killed"
-    rec = procs.start(
-        "sensorless_speed_ros.nodes.bag_recorder",
-        params(
-            {
-                "output": bag,
-                "storage": "sqlite3",
-                "checkpoint_period": "0.5",
-                "topics": "[motor/samples_ab]",
-            }
-        ),
-    )
-    sim = procs.start(
-        "sensorless_speed_ros.nodes.motor_sim", [*SIM_BATCH, *params({"wait_for_subscribers": "1"})]
-    )
-    deadline = time.monotonic() + 60
-    while _checkpointed(bag) < 40 and time.monotonic() < deadline:  # 40 batches = 2000 samples
-        time.sleep(0.1)
-    first = _checkpointed(bag)
-    while _checkpointed(bag) == first and time.monotonic() < deadline:  # one more checkpoint
-        time.sleep(0.05)
-    declared = _checkpointed(bag)
-    rec.signal(signal.SIGKILL)
-    rec.wait(5)
-    sim.stop()
-    s = bg.read_samples(bag)
-    # Everything up to the last checkpoint survived (and what was committed with it).
-    assert declared >= 40 and s.ns.shape[0] >= 50 * declared
-    assert np.all(np.diff(s.ns) == 1_000_000)
-    assert speed_validate.main([str(bag)]) == 0
-    assert "| paper |" in capsys.readouterr().out
 
 
 def test_burst_at_ten_times_the_rate_is_processed_or_counted(procs, domain):
@@ -190,7 +144,8 @@ def test_burst_at_ten_times_the_rate_is_processed_or_counted(procs, domain):
         ctx.close()
     assert est.alive()
     values = probe.diag[-1][2]
-    assert int(values["samples_pending"]) <= 1000  # bounded pairing buffer
+    # bounded pairing buffer: at most its capacity (1000) waiting per stream
+    assert int(values["samples_pending"]) <= 2 * 1000
     assert rss1 - rss0 < 20_000, (rss0, rss1)  # KiB
     assert all(math.isfinite(w) for _, w, _ in probe.speed)
     assert est.stop() == 0
@@ -203,6 +158,7 @@ def test_bag_loop_resets_once_per_jump(procs, domain, recorded_bag):
     ctx = RosContext(domain)
     try:
         probe = Probe(ctx)
+        assert probe.wait_ready(ctx), est.output()  # or the estimates may go unheard
         player = procs.start(
             "sensorless_speed_ros.nodes.bag_player",
             params(

@@ -82,6 +82,7 @@ def test_player_into_estimator_equals_validate_across_the_restart(restart_bag, p
     ctx = RosContext(domain)
     try:
         probe = Probe(ctx)
+        assert probe.wait_ready(ctx), est.output()  # or the estimates may go unheard
         player = procs.start(
             "sensorless_speed_ros.nodes.bag_player",
             ["-p", f"bag:={path}", "-p", "rate:=0.0", "-p", "wait_for_subscribers:=1"],

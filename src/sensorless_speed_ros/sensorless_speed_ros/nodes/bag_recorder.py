@@ -137,8 +137,8 @@ class BagRecorderNode(SuiteNode):
         self.failed = False
         self._period = float(period)
         self._cp_wall = time.monotonic()
-        self._cp_ts: int | None = None
-        self._last_ts: int | None = None
+        #: per topic, the stamp of its first message since the last checkpoint
+        self._unsaved: dict[str, int] = {}
         if period > 0:
             self._checkpoint()
             self.create_timer(float(period), self._checkpoint, clock=steady)
@@ -164,12 +164,11 @@ class BagRecorderNode(SuiteNode):
             self.per_topic[key] += 1
             self._last_msg = now = time.monotonic()
             if self._period > 0:
-                # the timer alone may run late under load: bound the loss by the
-                # messages' own time span and by the wall clock, whichever first
-                self._last_ts = ts
-                if self._cp_ts is None:
-                    self._cp_ts = ts
-                elif ts - self._cp_ts >= self._period * 1e9 or now - self._cp_wall >= self._period:
+                # The timer alone may run late under load: also checkpoint when a
+                # topic's unsaved messages span a period of their own stamps, so
+                # that each topic loses less than checkpoint_period to a crash.
+                first = self._unsaved.setdefault(key, ts)
+                if ts - first >= self._period * 1e9 or now - self._cp_wall >= self._period:
                     self._checkpoint()
 
         return cb
@@ -178,7 +177,7 @@ class BagRecorderNode(SuiteNode):
         if self.closed:
             return
         self._cp_wall = time.monotonic()
-        self._cp_ts = self._last_ts
+        self._unsaved.clear()
         try:
             bg.checkpoint(self.writer)
         except WRITE_ERRORS as exc:
