@@ -18,6 +18,8 @@ EXECUTABLES = [
     "bag_player",
     "speed_validate",
     "sensorless_demo",
+    "speed_compare",
+    "bag_reindex",
 ]
 
 
