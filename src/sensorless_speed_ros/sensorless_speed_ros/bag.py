@@ -431,7 +431,6 @@ def pair_in_order(i_ns: np.ndarray, v_ns: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def _decode(by_topic: dict[str, list], path: Path, joint: str | None = None) -> BagSamples:
-    des = TYPESTORE.deserialize_cdr
     malformed = 0
     parts_ns, parts_i, parts_v = [], [], []
     source = []
@@ -471,22 +470,22 @@ def _decode(by_topic: dict[str, list], path: Path, joint: str | None = None) -> 
         parts_v.append(v_xy[vi])
         source.append("pairs")
     if by_topic.get(cv.TOPIC_SAMPLES):
+        tables = []
         for raw in by_topic[cv.TOPIC_SAMPLES]:
-            msg = des(raw, SUITE_TOPICS[cv.TOPIC_SAMPLES])
             try:
-                rows = _table(msg)
+                tables.append(batch_rows(raw))  # views on the messages: no copy yet
             except cv.MalformedMessage:
                 malformed += 1
-                continue
-            ns, _bad = cv.rows_to_ns(rows[:, 0])
-            parts_ns.append(ns)
-            parts_i.append(rows[:, 1:3])
-            parts_v.append(rows[:, 3:5])
+        if tables:
+            ns_b, i_b, v_b = _fill_columns(tables)
+            parts_ns.append(ns_b)
+            parts_i.append(i_b)
+            parts_v.append(v_b)
         source.append("batches")
     ns = np.concatenate(parts_ns) if parts_ns else np.zeros(0, np.int64)
     i_ab = np.concatenate(parts_i) if parts_i else np.zeros((0, 2))
     v_ab = np.concatenate(parts_v) if parts_v else np.zeros((0, 2))
-    if len(parts_ns) > 1:  # both kinds present: one timeline
+    if len(source) > 1:  # pairs and batches both: one timeline
         order = np.argsort(ns, kind="stable")
         ns, i_ab, v_ab = ns[order], i_ab[order], v_ab[order]
     if ns.shape[0] == 0:
@@ -549,19 +548,74 @@ def _joint_index(names: list[str], joint: str | None, path: Path) -> int:
     )
 
 
-def _table(msg) -> np.ndarray:
-    """rosbags Float64MultiArray -> (n, 5) rows, with the same checks as the live node."""
-    dims = msg.layout.dim
-    if len(dims) != 2:
-        raise cv.MalformedMessage("layout must have 2 dimensions")
-    n, c = int(dims[0].size), int(dims[1].size)
-    if c != 5 or dims[1].stride != c or dims[0].stride != n * c:
+_U32 = struct.Struct("<I")
+
+
+def _fill_columns(tables: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stamps [ns], currents and voltages of batch tables, each output written once.
+
+    Stamps as :func:`~sensorless_speed_ros.convert.rows_to_ns` (a time that
+    cannot be a stamp gets 0, which the session rejects as out of order).
+    """
+    n = sum(t.shape[0] for t in tables)
+    ns = np.empty(n, dtype=np.int64)
+    i_ab = np.empty((n, 2))
+    v_ab = np.empty((n, 2))
+    a = 0
+    for tab in tables:
+        b = a + tab.shape[0]
+        x = tab[:, 0] * 1e9
+        np.round(x, out=x)
+        if not (b == a or float(np.abs(x).max()) <= 4e18):  # NaN fails too
+            x = cv.rows_to_ns(tab[:, 0])[0]
+        ns[a:b] = x
+        i_ab[a:b] = tab[:, 1:3]
+        v_ab[a:b] = tab[:, 3:5]
+        a = b
+    return ns, i_ab, v_ab
+
+
+def batch_rows(raw: bytes | memoryview) -> np.ndarray:
+    """A serialized motor/samples_ab -> (n, 5) rows: a view on the CDR buffer, no copy.
+
+    Float64MultiArray in CDR (little endian): uint32 number of dimensions, each
+    a string label (uint32 length with its NUL, the bytes) and uint32 size and
+    stride, uint32 data_offset, uint32 number of values aligned to 4, then the
+    float64 values aligned to 8 (alignment counted from the end of the 4-byte
+    encapsulation header). The layout gets the live node's checks
+    (:func:`~sensorless_speed_ros.convert.parse_table`); anything else,
+    including a cut or big-endian message, raises MalformedMessage.
+    """
+    buf = memoryview(raw)
+    if len(buf) < 8 or bytes(buf[:2]) != b"\x00\x01":
+        raise cv.MalformedMessage("not a little-endian CDR message")
+    try:
+        pos = 4
+        (ndim,) = _U32.unpack_from(buf, pos)
+        pos += 4
+        if ndim != 2:
+            raise cv.MalformedMessage(f"layout must have 2 dimensions, has {ndim}")
+        dims = []
+        for _ in range(2):
+            pos += -pos % 4
+            (ln,) = _U32.unpack_from(buf, pos)
+            pos += 4 + ln
+            pos += -pos % 4
+            dims.append(struct.unpack_from("<II", buf, pos))
+            pos += 8
+        off, count = struct.unpack_from("<II", buf, pos)
+        pos += 8
+    except struct.error:
+        raise cv.MalformedMessage("message cut inside its layout") from None
+    pos += -(pos - 4) % 8
+    (n, n_stride), (c, c_stride) = dims
+    if c != 5 or c_stride != c or n_stride != n * c:
         raise cv.MalformedMessage("bad layout")
-    off = int(msg.layout.data_offset)
-    data = np.asarray(msg.data, dtype=np.float64)
-    if data.shape[0] < off + n * c:
+    if pos + 8 * count > len(buf):
+        raise cv.MalformedMessage("data beyond the end of the message")
+    if count < off + n * c:
         raise cv.MalformedMessage("short data")
-    return data[off : off + n * c].reshape(n, c)
+    return np.frombuffer(buf, "<f8", n * c, pos + 8 * off).reshape(n, c)
 
 
 def _vectors(raws: list) -> tuple[np.ndarray, np.ndarray, float | None]:

@@ -168,6 +168,10 @@ def rows_to_ns(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     stamp 0 and the caller rejects their samples.
     """
     with np.errstate(all="ignore"):
-        ns = np.round(np.asarray(t, dtype=np.float64) * 1e9)
+        ns = np.asarray(t, dtype=np.float64) * 1e9
+        np.round(ns, out=ns)
+        if ns.shape[0] and -4e18 <= float(ns.min()) and float(ns.max()) <= 4e18:
+            # the common case: every time sane (min/max would be NaN otherwise)
+            return ns.astype(np.int64), np.zeros(ns.shape[0], dtype=bool)
         bad = ~(np.abs(ns) <= 4e18)
     return np.where(bad, 0.0, ns).astype(np.int64), bad
