@@ -4,8 +4,9 @@
   process, SingleThreadedExecutor) receives without loss;
 - speed_estimator: the highest pair rate it takes with zero lost pairs, and
   the batched topic's highest zero-loss sample rate;
-- latency: stamp (wall clock) to estimator/speed arrival at 1 kHz per-sample
-  input, p50 and p99.
+- latency: stamp (wall clock) to estimator/speed arrival, p50 and p99, at
+  1 kHz and 5 kHz pairs and 20 kHz in batches of 20, against a minimal echo
+  node (ros_echo.py) in the same run.
 
 Rates are tried in increasing order for SECONDS each; "zero loss" means every
 sent sample was counted by the receiver.
@@ -101,14 +102,24 @@ def ceiling(fn, rates) -> tuple[int, list[tuple[int, int, int]]]:
     return best, log
 
 
-def latency(rate: int = 1000, seconds: float = 10.0) -> tuple[float, float, int]:
+def latency(
+    receiver: str, mode: str = "pairs", rate: int = 1000, batch: int = 1, seconds: float = 5.0
+) -> np.ndarray:
+    """Stamp (wall clock) to estimator/speed arrival [ms] at a separate subscriber.
+
+    ``receiver`` is ``speed_estimator`` or ``echo`` (ros_echo.py: republishes
+    each input message as a speed, no estimation), fed by the same publisher.
+    """
     import rclpy
     from geometry_msgs.msg import TwistWithCovarianceStamped
     from sensorless_speed_ros.nodes.common import data_qos
 
     from sensorless_speed_ros import convert as cv
 
-    est = _start(["-m", "sensorless_speed_ros.nodes.speed_estimator", "--ros-args"])
+    if receiver == "echo":
+        rx = _start([str(HERE / "ros_echo.py"), mode])
+    else:
+        rx = _start(["-m", "sensorless_speed_ros.nodes.speed_estimator", "--ros-args"])
     rclpy.init(domain_id=int(_env()["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("bench_latency")
     lat: list[float] = []
@@ -118,8 +129,11 @@ def latency(rate: int = 1000, seconds: float = 10.0) -> tuple[float, float, int]
         lambda m: lat.append((time.time_ns() - cv.stamp_ns(m.header.stamp)) / 1e6),
         data_qos(1000),
     )
-    time.sleep(1.0)
-    pub = _start([str(HERE / "ros_pub.py"), "pairs", str(rate), str(seconds), "--wall-stamps"])
+    end = time.monotonic() + 30  # the receiver's publisher seen: its first messages count
+    while node.count_publishers(cv.TOPIC_SPEED) < 1 and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    args = [mode, str(rate), str(seconds)] + ([str(batch)] if mode == "batches" else [])
+    pub = _start([str(HERE / "ros_pub.py"), *args, "--wall-stamps"])
     while pub.poll() is None:
         rclpy.spin_once(node, timeout_sec=0.01)
     _finish(pub)
@@ -128,9 +142,39 @@ def latency(rate: int = 1000, seconds: float = 10.0) -> tuple[float, float, int]
         rclpy.spin_once(node, timeout_sec=0.01)
     node.destroy_node()
     rclpy.shutdown()
-    _stop(est)
-    a = np.array(lat[len(lat) // 10 :])  # skip the start-up
-    return float(np.percentile(a, 50)), float(np.percentile(a, 99)), a.shape[0]
+    _stop(rx)
+    return np.array(lat[len(lat) // 10 :])  # skip the start-up
+
+
+#: (label, mode, rate [samples/s], batch) of the latency benchmark
+LATENCY_CASES = [
+    ("1 kHz pairs", "pairs", 1000, 1),
+    ("5 kHz pairs", "pairs", 5000, 1),
+    ("20 kHz, batches of 20", "batches", 20000, 20),
+]
+
+
+def latency_table(repeats: int = 2) -> list[str]:
+    """p50/p99 of speed_estimator against the echo node, runs interleaved."""
+    lines = [
+        "| input | echo p50 [ms] | estimator p50 [ms] | ratio | echo p99 [ms] "
+        "| estimator p99 [ms] | ratio | messages (echo/estimator) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for label, mode, rate, batch in LATENCY_CASES:
+        got: dict[str, list[np.ndarray]] = {"echo": [], "speed_estimator": []}
+        for _ in range(repeats):  # interleaved: the machine's load hits both alike
+            for rx in got:
+                got[rx].append(latency(rx, mode, rate, batch))
+        e, s = (np.concatenate(got[k]) for k in ("echo", "speed_estimator"))
+        e50, e99 = np.percentile(e, [50, 99])
+        s50, s99 = np.percentile(s, [50, 99])
+        lines.append(
+            f"| {label} | {e50:.2f} | {s50:.2f} | {s50 / e50:.2f} | {e99:.2f} | {s99:.2f} "
+            f"| {s99 / e99:.2f} | {e.shape[0]}/{s.shape[0]} |"
+        )
+        print(f"  latency {label}: {lines[-1]}", file=sys.stderr, flush=True)
+    return lines
 
 
 def main() -> list[str]:
@@ -144,7 +188,7 @@ def main() -> list[str]:
 
     est, est_log = ceiling(estimator_pairs, PAIR_RATES)
     bat, bat_log = ceiling(estimator_batches, BATCH_RATES)
-    p50, p99, n = latency()
+    lat = latency_table()
     lines = [
         "### ROS: subscription ceiling, estimator throughput and latency (one run)",
         "",
@@ -165,8 +209,12 @@ def main() -> list[str]:
     lines += [
         "",
         f"speed_estimator / raw ceiling (pairs): {ratio:.0%}.",
-        f"Latency at 1 kHz per-sample input, stamp to estimator/speed arrival "
-        f"({n} messages): p50 {p50:.2f} ms, p99 {p99:.2f} ms.",
+        "",
+        "Latency, stamp (wall clock) to estimator/speed arrival at a separate subscriber, "
+        "against a minimal rclpy echo node (ros_echo.py) fed by the same publisher; "
+        "runs interleaved, two of each; targets p50 <= 1.2x, p99 <= 1.5x echo:",
+        "",
+        *lat,
     ]
     return lines
 

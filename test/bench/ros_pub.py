@@ -1,7 +1,7 @@
 """Load generator of the ROS benchmarks: publishes current/voltage pairs or batches.
 
     python ros_pub.py pairs RATE_HZ SECONDS [--wall-stamps]
-    python ros_pub.py batches SAMPLES_PER_S SECONDS BATCH
+    python ros_pub.py batches SAMPLES_PER_S SECONDS BATCH [--wall-stamps]
 
 Waits for one subscriber, publishes at the target rate with sample stamps
 (simulation time from 0, or the wall clock), then prints what it sent.
@@ -63,7 +63,10 @@ def main() -> int:
             while time.monotonic() < due:
                 time.sleep(0.0002)
             k = np.arange(b * batch, (b + 1) * batch)
-            t = k / rate
+            if wall:  # the last row is now, the others one sample period apart
+                t = time.time_ns() / 1e9 - (batch - 1 - np.arange(batch)) / rate
+            else:
+                t = k / rate
             a = 0.06 * k
             i = np.column_stack((90 * np.cos(a), 90 * np.sin(a)))
             v = np.column_stack((60 * np.cos(a + 0.3), 60 * np.sin(a + 0.3)))

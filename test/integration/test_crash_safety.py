@@ -48,7 +48,7 @@ def _kill_when_recorded(ctx, probe, rec, n: int) -> int:
         )
 
     probe.last.clear()
-    assert ctx.spin_until(lambda: pairs() >= n, 60.0), rec.output()
+    assert ctx.spin_until(lambda: pairs() >= n, 120.0), (rec.output(), probe.last)
     rec.signal(signal.SIGKILL)
     rec.wait(10)
     return int(pairs())

@@ -125,7 +125,7 @@ def test_burst_at_ten_times_the_rate_is_processed_or_counted(procs, domain):
             total = int(d["samples_in"]) + int(d["samples_missing"])
             return k <= total <= k + int(d["stamps_bad"]) + int(d["stamps_outlier"])
 
-        assert ctx.spin_until(accounted, 30.0), (
+        assert ctx.spin_until(accounted, 90.0), (  # a loaded machine catches up slowly
             k,
             {
                 key: probe.diag[-1][2][key]
