@@ -99,3 +99,28 @@ class NoiseFloor:
         else:
             self._x2, self._x1 = self._x1, complex(x[-1])
         return out
+
+    def step(self, dt: float, x: complex) -> float:
+        """:meth:`update` for one sample, in plain floats (IEEE results, no exceptions)."""
+        est = math.inf
+        if self._x2 is not None:
+            d2 = x - 2.0 * self._x1 + self._x2
+            e = max((d2.real * d2.real + d2.imag * d2.imag) * (1.0 / 6.0), self.floor2)
+            w = 1.0 - math.exp(-max(dt, 0.0) / self.tau)
+            log_e = math.log(e) if e > 0.0 else -math.inf
+            acc = (1.0 - w) * self._acc + w * (log_e + 1j)
+            self._acc = acc
+            count = self._count + 1
+            if count >= WARM_UP:
+                if acc.imag != 0.0:
+                    r = acc.real / acc.imag
+                else:
+                    r = math.nan if acc.real == 0.0 else math.copysign(math.inf, acc.real)
+                try:
+                    est = math.exp(r) * EXP_GAMMA
+                except OverflowError:
+                    est = math.inf
+                est = max(est, self.floor2)  # NaN stays NaN, as np.maximum
+            self._count = min(count, WARM_UP)
+        self._x2, self._x1 = self._x1, x
+        return est

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import stamps as _stamps
 from .estimators import EstimateBatch, make_estimator
 from .pairing import StampPairer
 from .params import EstimatorParams, MotorParams
@@ -294,7 +295,10 @@ class EstimationSession:
         t = self.epoch.seconds(ns)
         r = self.estimator.update(t, i_ab, v_ab)
         # the estimator sees outliers as non-finite samples (their current is NaN)
-        n_out = int(np.count_nonzero(outlier))
+        if n_in_group(outlier):
+            n_out = outlier.tolist().count(True)
+        else:
+            n_out = int(np.count_nonzero(outlier))
         self.stamps_outlier += n_out
         self.samples_nonfinite += r.n_nonfinite - n_out
         self.stamps_bad += r.n_bad_stamp
@@ -346,17 +350,27 @@ class EstimationSession:
         )
 
     def _count_gaps(self, acc_ns: np.ndarray) -> None:
-        steps = np.diff(acc_ns) if self.last_ns is None else np.diff(acc_ns, prepend=self.last_ns)
-        if steps.shape[0] == 0:
+        if acc_ns.shape[0] <= _stamps.SMALL_GROUP:  # a few samples: plain integers, no numpy calls
+            vals = acc_ns.tolist()
+            prev = self.last_ns if self.last_ns is not None else None
+            steps_l = []
+            for x in vals:
+                if prev is not None:
+                    steps_l.append(x - prev)
+                prev = x
+            if not steps_l:
+                return
+            self._steps.extend(steps_l)
+            self._update_nominal(len(steps_l))
+            nom = self._dt_nominal
+            if nom and nom > 0:
+                n = sum(round(d / nom) - 1 for d in steps_l if d > 1.5 * nom)
+                self.samples_missing += n
+                self.window.missing += n
             return
+        steps = np.diff(acc_ns) if self.last_ns is None else np.diff(acc_ns, prepend=self.last_ns)
         self._steps.extend(steps[-256:].tolist())
-        self._groups += 1
-        if self._dt_nominal is None or self._groups % 16 == 0 or steps.shape[0] >= 64:
-            if len(self._steps) >= 8:
-                # A low percentile: losses only lengthen steps, so the median
-                # would drift up under heavy loss and hide the gaps.
-                steps_all = np.fromiter(self._steps, dtype=np.int64)
-                self._dt_nominal = float(np.percentile(steps_all, 10))
+        self._update_nominal(steps.shape[0])
         nom = self._dt_nominal
         if nom and nom > 0:
             big = steps[steps > 1.5 * nom]
@@ -364,6 +378,15 @@ class EstimationSession:
                 n = int(np.sum(np.rint(big / nom) - 1))
                 self.samples_missing += n
                 self.window.missing += n
+
+    def _update_nominal(self, n_steps: int) -> None:
+        self._groups += 1
+        if self._dt_nominal is None or self._groups % 16 == 0 or n_steps >= 64:
+            if len(self._steps) >= 8:
+                # A low percentile: losses only lengthen steps, so the median
+                # would drift up under heavy loss and hide the gaps.
+                steps_all = np.fromiter(self._steps, dtype=np.int64)
+                self._dt_nominal = float(np.percentile(steps_all, 10))
 
     def _match_truth(self, acc_ns: np.ndarray, w_acc: np.ndarray) -> np.ndarray:
         """Errors for waiting truths that these estimates complete (NaN elsewhere)."""
@@ -514,6 +537,11 @@ class EstimationSession:
         if problems:
             return 1, "; ".join(problems), values
         return 0, "converged and excited", values
+
+
+def n_in_group(x: np.ndarray) -> bool:
+    """A few samples: Python lists beat numpy's per-call cost."""
+    return x.shape[0] <= _stamps.SMALL_GROUP
 
 
 def _join(a: Output | None, b: Output | None) -> Output | None:

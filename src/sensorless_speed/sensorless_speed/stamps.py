@@ -40,6 +40,11 @@ class NewBase:
     reset: bool  # the jump exceeds reset_jump: the estimator resets
 
 
+#: Groups of at most this many stamps skip the vectorised fast path (a plain
+#: loop is cheaper than numpy's per-call cost for a few samples; same result).
+SMALL_GROUP = 16
+
+
 class StampGuard:
     """Sequential stamp classification (module docstring).
 
@@ -76,8 +81,9 @@ class StampGuard:
         if n == 0:
             return outlier, []
         limit = self._limit(nominal_ns)
-        # The common case, all in order with plausible steps: no per-sample work.
-        if self._cand_n == 0 and self.base_last is not None and (ok is None or ok.all()):
+        # The common case, all in order with plausible steps: no per-sample work
+        # (for a few samples the loop below is cheaper than the numpy calls).
+        if n > 16 and self._cand_n == 0 and self.base_last is not None and (ok is None or ok.all()):
             steps = np.diff(ns, prepend=self.base_last)
             if bool(np.all((steps > 0) & (steps <= limit))):
                 self.base_last = int(ns[-1])

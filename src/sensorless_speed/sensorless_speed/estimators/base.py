@@ -35,6 +35,7 @@ Rejected samples get the last estimate in the output arrays.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -52,6 +53,10 @@ MAX_INPUT = 1e12
 MAX_SPEED = 1e9
 #: Steps longer than this [s] are treated as this long (no overflow in exp).
 MAX_STEP = 1e6
+#: Groups of at most this many samples take the per-sample path in plain
+#: floats (:meth:`SpeedEstimator._update_small`): the same arithmetic, sample
+#: by sample, without the fixed cost of some hundred numpy calls a group.
+SMALL = 8
 
 
 @dataclass
@@ -144,6 +149,9 @@ class SpeedEstimator(ABC):
     needs_voltage: bool = True
     #: Also return the variance after every sample (EstimateBatch.variance_series).
     track_variance: bool = False
+    #: Take the per-sample float path for groups of at most SMALL samples
+    #: (False forces the array path, as the equality tests do).
+    small_path: bool = True
 
     def __init__(self, motor: MotorParams, params: EstimatorParams):
         self.motor = motor
@@ -188,6 +196,12 @@ class SpeedEstimator(ABC):
         """n(phi) of the gradient law; 1 is the paper's plain gradient (34)."""
         return 1.0
 
+    @abstractmethod
+    def _regress_step(
+        self, t: float, dt: float, i1: float, i2: float, v1: float, v2: float
+    ) -> tuple[float, float, bool]:
+        """psi, phi and the excitation of one accepted sample: :meth:`_regress` in floats."""
+
     # -- processing ----------------------------------------------------------
     def update(self, t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray) -> EstimateBatch:
         """Process samples in time order.
@@ -208,6 +222,8 @@ class SpeedEstimator(ABC):
                 f"t, i_ab and v_ab must have the same length, got {n}, "
                 f"{i_ab.shape[0]}, {v_ab.shape[0]}"
             )
+        if 0 < n <= SMALL and self.small_path:
+            return self._update_small(t, i_ab, v_ab)
         if n <= CHUNK:
             return self._update_chunk(t, i_ab, v_ab)
         # Long records go through in cache-sized chunks (about twice as fast
@@ -329,6 +345,96 @@ class SpeedEstimator(ABC):
         cnt.bad_stamp += n_finite - n_acc
         cnt.unexcited += n_acc - n_exc
         return out
+
+    def _update_small(self, t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray) -> EstimateBatch:
+        """:meth:`_update_chunk` for a few samples, one after the other in plain floats.
+
+        The same input policy, regression, law and variance as the array path,
+        evaluated sample by sample (the array path's recurrences are the same
+        sums in another order: equal to rounding, tested to 1e-12).
+        """
+        n = t.shape[0]
+        tl, il, vl = t.tolist(), i_ab.tolist(), v_ab.tolist()
+        omega = [0.0] * n
+        psi = [0.0] * n
+        phi = [0.0] * n
+        accepted = [False] * n
+        excited = [False] * n
+        var_series = [0.0] * n
+        n_nonfinite = n_bad = n_exc = 0
+        tau = self.params.variance_tau
+        for k in range(n):
+            tk = tl[k]
+            (a, b), (c, d) = il[k], vl[k]
+            last = self.last_t
+            if not (
+                math.isfinite(tk)
+                and abs(a) < MAX_INPUT
+                and abs(b) < MAX_INPUT
+                and abs(c) < MAX_INPUT
+                and abs(d) < MAX_INPUT
+            ):
+                n_nonfinite += 1
+            elif last is not None and not tk > last:
+                n_bad += 1
+            else:
+                dt = 0.0 if last is None else tk - last
+                ps, ph, floor = self._regress_step(tk, dt, a, b, c, d)
+                h = min(dt, MAX_STEP)
+                w, exc, target = self._law_step(h, ps, ph, floor)
+                if exc:
+                    x = h / tau
+                    e = target - w
+                    self.variance = self.variance * math.exp(-x) - math.expm1(-x) * (e * e)
+                    n_exc += 1
+                self.omega_hat = w
+                self.last_t = tk
+                psi[k], phi[k], accepted[k], excited[k] = ps, ph, True, exc
+            omega[k] = self.omega_hat
+            var_series[k] = self.variance
+        om = np.array(omega)
+        ps_a, ph_a = np.array(psi), np.array(phi)
+        n_acc = n - n_nonfinite - n_bad
+        cnt = self.counters
+        cnt.samples_in += n
+        cnt.accepted += n_acc
+        cnt.nonfinite += n_nonfinite
+        cnt.bad_stamp += n_bad
+        cnt.unexcited += n_acc - n_exc
+        return EstimateBatch(
+            t=t,
+            omega_hat=om,
+            psi=ps_a,
+            phi=ph_a,
+            residual=ps_a - om * ph_a,
+            variance=self.variance,
+            accepted=np.array(accepted, dtype=bool),
+            excited=np.array(excited, dtype=bool),
+            n_nonfinite=n_nonfinite,
+            n_bad_stamp=n_bad,
+            n_excited=n_exc,
+            variance_series=np.array(var_series) if self.track_variance else None,
+        )
+
+    def _law_step(
+        self, dt: float, psi: float, phi: float, floor: bool
+    ) -> tuple[float, bool, float]:
+        """One sample of :meth:`_gradient_law_unchecked`: omega_hat, excited, psi/phi."""
+        if not floor or phi == 0.0:
+            return self._law_scalar(dt, 0.0, 0.0, False, phi), False, 0.0
+        target = psi / phi
+        try:
+            g = self.params.gain * self._normalisation(phi) * (phi * phi)
+        except OverflowError:
+            g = math.inf
+        if not (abs(target) < MAX_SPEED and math.isfinite(g)):
+            return self._law_scalar(dt, 0.0, 0.0, False, phi), False, 0.0
+        return self._law_scalar(dt, target, g, True, phi), True, target
+
+    def _law_scalar(self, dt: float, target: float, g: float, excited: bool, phi: float) -> float:
+        """omega_hat after one sample: :meth:`_law` in floats."""
+        one_minus_decay = -math.expm1(-(g * dt))
+        return (1.0 - one_minus_decay) * self.omega_hat + one_minus_decay * target
 
     def _variance_series(self, dt, psi, phi, omega, excited, var0) -> np.ndarray:
         """The running variance after each accepted sample (the recurrence form of

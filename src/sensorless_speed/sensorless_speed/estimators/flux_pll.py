@@ -56,44 +56,57 @@ class FluxPLLEstimator(SpeedEstimator):
         self._theta = 0.0
         self._w_pll = self.motor.n_p * self.omega_hat
 
-    def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray]:
-        m, p = self.motor, self.params
-        L, R, lam = m.L, m.R, m.lambda_m
-        dL = m.Ld - m.Lq  # 0 for a non-salient motor: lambda_a = lambda_m
-        lam_min = 0.1 * lam
-        rate = p.observer_rate  # gamma lambda_m^2 [1/s]
-        wn = p.pll_bandwidth
-        kp, ki = 2.0 * wn, wn * wn
+    def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # nonlinear: no array form; the array path runs the per-sample step
         n = t.shape[0]
         psi = np.zeros(n)
         phi = np.zeros(n)
-        x, prev, th, w = self._x, self._prev, self._theta, self._w_pll
-        for k, (a, b, c, d, h) in enumerate(
-            zip(i1.tolist(), i2.tolist(), v1.tolist(), v2.tolist(), dt.tolist())
+        step = self._regress_step
+        for k, (tk, h, a, b, c, d) in enumerate(
+            zip(t.tolist(), dt.tolist(), i1.tolist(), i2.tolist(), v1.tolist(), v2.tolist())
         ):
-            i = complex(a, b)
-            v = complex(c, d)
-            if x is None or prev is None or h <= 0.0:
-                if x is None:
-                    x = L * i + lam  # any start off L i converges
-                prev = (i, v)
-                continue
-            i0, v0 = prev
-            x += 0.5 * h * ((v0 - R * i0) + (v - R * i))
-            eta = x - L * i
-            r2 = eta.real * eta.real + eta.imag * eta.imag
-            if r2 > 0.0:
-                i_d = (i.real * eta.real + i.imag * eta.imag) / math.sqrt(r2)
-                lam_a = max(lam + dL * i_d, lam_min)
-                lam2 = lam_a * lam_a
-                r2_new = lam2 * r2 / (r2 + (lam2 - r2) * math.exp(-rate * h))
-                eta *= math.sqrt(r2_new / r2)
-                x = L * i + eta
-                err = (eta * cmath.exp(-1j * th)).imag / math.sqrt(r2_new)
-                w += ki * err * h
-                th = (th + (w + kp * err) * h) % (2.0 * math.pi)
-                psi[k] = w / m.n_p
-                phi[k] = 1.0
-            prev = (i, v)
-        self._x, self._prev, self._theta, self._w_pll = x, prev, th, w
+            psi[k], phi[k], _ = step(tk, h, a, b, c, d)
         return psi, phi, phi != 0.0
+
+    def _regress_step(self, t, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
+        try:
+            return self._observe(dt, i1, i2, v1, v2)
+        except (ZeroDivisionError, OverflowError, ValueError):
+            # degenerate input (a flux of zero or beyond float range): no estimate
+            # from this sample; the observer starts again from the next one
+            self._x = None
+            self._prev = None
+            return 0.0, 0.0, False
+
+    def _observe(self, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
+        m, p = self.motor, self.params
+        L, R, lam = m.L, m.R, m.lambda_m
+        i = complex(i1, i2)
+        v = complex(v1, v2)
+        x, prev = self._x, self._prev
+        if x is None or prev is None or dt <= 0.0:
+            if x is None:
+                self._x = L * i + lam  # any start off L i converges
+            self._prev = (i, v)
+            return 0.0, 0.0, False
+        i0, v0 = prev
+        x += 0.5 * dt * ((v0 - R * i0) + (v - R * i))
+        eta = x - L * i
+        r2 = eta.real * eta.real + eta.imag * eta.imag
+        self._prev = (i, v)
+        if not r2 > 0.0:
+            self._x = x
+            return 0.0, 0.0, False
+        # active flux: lambda_a = lambda_m + (L_d - L_q) i_d (= lambda_m when L_d = L_q)
+        i_d = (i.real * eta.real + i.imag * eta.imag) / math.sqrt(r2)
+        lam_a = max(lam + (m.Ld - m.Lq) * i_d, 0.1 * lam)
+        lam2 = lam_a * lam_a
+        r2_new = lam2 * r2 / (r2 + (lam2 - r2) * math.exp(-p.observer_rate * dt))
+        eta *= math.sqrt(r2_new / r2)
+        self._x = L * i + eta
+        err = (eta * cmath.exp(-1j * self._theta)).imag / math.sqrt(r2_new)
+        wn = p.pll_bandwidth
+        w = self._w_pll + wn * wn * err * dt
+        self._w_pll = w
+        self._theta = (self._theta + (w + 2.0 * wn * err) * dt) % (2.0 * math.pi)
+        return w / m.n_p, 1.0, True

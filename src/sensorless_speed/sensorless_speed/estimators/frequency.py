@@ -26,6 +26,9 @@ has the bandwidth k [1/s] whatever the signal amplitudes.
 
 from __future__ import annotations
 
+import cmath
+import math
+
 import numpy as np
 
 from ..excitation import NoiseFloor
@@ -87,3 +90,36 @@ class FrequencyEstimator(SpeedEstimator):
                 excited, (w_i * rate_i + w_v * rate_v) / np.where(excited, total, 1.0), 0.0
             )
         return psi, excited.astype(float), excited
+
+    def _channel_step(self, key: str, dt: float, safe_dt: float, z: complex) -> tuple[float, float]:
+        """:meth:`_channel` for one sample, in floats."""
+        prev = self._z_f[key]
+        fresh = prev is None
+        z0 = z if fresh else prev
+        h = min(dt, 1e6)
+        a = math.exp(-h / self.params.filter_T)
+        z_f = a * z0 + (1.0 - a) * z
+        w = z_f * z0.conjugate()
+        phi = abs(w)
+        psi = phi * cmath.phase(w) / (self.motor.n_p * safe_dt)
+        noise = self._noise[key].step(dt, z)
+        present = (z.real * z.real + z.imag * z.imag) > self.params.min_snr**2 * noise
+        snr = 0.0
+        if present and not fresh:
+            den = noise * ((1.0 - a) / (1.0 + a))
+            snr = phi / den if den != 0.0 else (math.nan if phi == 0.0 else math.inf)
+        rate = psi / (phi if phi > 0 else 1.0)
+        self._z_f[key] = z_f
+        return rate, snr
+
+    def _regress_step(self, t, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
+        safe_dt = dt if dt > 0 else 1.0
+        rate_i, w_i = self._channel_step("i", dt, safe_dt, complex(i1, i2))
+        rate_v, w_v = self._channel_step("v", dt, safe_dt, complex(v1, v2))
+        thr = self.params.min_snr**2
+        w_i = w_i if w_i > thr else 0.0
+        w_v = w_v if w_v > thr else 0.0
+        total = w_i + w_v
+        if total > 0:
+            return (w_i * rate_i + w_v * rate_v) / total, 1.0, True
+        return 0.0, 0.0, False

@@ -10,6 +10,8 @@ information only when both stand out of their noise by min_snr
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..excitation import NoiseFloor
@@ -36,4 +38,21 @@ class PaperEstimator(SpeedEstimator):
             n_v = self._noise_v.update(dt, v1 + 1j * v2)
             excited = (i1 * i1 + i2 * i2) > thr * n_i
             excited &= (v1 * v1 + v2 * v2) > thr * n_v
+        return psi, phi, excited
+
+    def _regress_step(self, t, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
+        m = self.motor
+        a_i = math.sqrt(i1 * i1 + i2 * i2)
+        a_v = math.sqrt(v1 * v1 + v2 * v2)
+        S = i2 * v1 - i1 * v2
+        if a_i > 0 and a_v > 0:
+            psi = S / a_i
+            phi = psi / a_v
+        else:
+            psi = phi = 0.0
+        phi = (phi * m.lambda_m - a_i * m.L) * m.n_p
+        thr = self.params.min_snr**2
+        n_i = self._noise_i.step(dt, complex(i1, i2))
+        n_v = self._noise_v.step(dt, complex(v1, v2))
+        excited = (i1 * i1 + i2 * i2) > thr * n_i and (v1 * v1 + v2 * v2) > thr * n_v
         return psi, phi, excited

@@ -32,6 +32,8 @@ Samples below the excitation floor are skipped: neither weight nor forgetting.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..recurrence import linear_recurrence
@@ -78,6 +80,34 @@ class RLSMixin:
         log_s = linear_recurrence(b, np.where(excited, (1.0 - b) * log_p, 0.0), start)
         self._log_s = float(log_s[-1])
         return np.where(excited, np.exp(log_p - log_s), 0.0)
+
+    def _law_scalar(self, dt: float, target: float, g: float, excited: bool, phi: float) -> float:
+        """One sample of :meth:`_law` in floats."""
+        a = math.exp(-dt / self.params.forgetting_tau) if excited else 1.0
+        w = self._weight_step(dt, phi, excited)
+        self._info = a * self._info + (w * target + 1j * w)
+        return self._info.real / self._info.imag
+
+    def _weight_step(self, dt: float, phi: float, excited: bool) -> float:
+        """One sample of :meth:`_weights` in floats."""
+        phi2 = phi * phi if excited else 1.0
+        if phi2 == 1.0 and self._log_s in (None, 0.0):
+            if excited:
+                self._log_s = 0.0
+            return 1.0 if excited else 0.0
+        if not excited:
+            return 0.0  # no weight, no forgetting: S kept
+        log_p = math.log(phi2) if phi2 > 0.0 else -math.inf
+        if self._log_s is None:
+            log_s = log_p  # a fresh S starts at its first value
+        else:
+            b = math.exp(-dt / (0.25 * self.params.forgetting_tau))
+            log_s = b * self._log_s + (1.0 - b) * log_p
+        self._log_s = log_s
+        try:
+            return math.exp(log_p - log_s)
+        except OverflowError:
+            return math.inf
 
     @property
     def covariance(self) -> float:
