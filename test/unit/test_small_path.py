@@ -1,7 +1,7 @@
 """The per-sample float path for small groups equals the array path (issue 13).
 
 Two estimators of the same method get the same samples in the same random
-groups of 1-8; one is forced onto the array path (``small_path = False``).
+groups of 1 to SMALL (24); one is forced onto the array path (``small_path = False``).
 Estimates, masks, counters and the state carried between calls must agree to
 1e-12, on clean data of two motors (paper Table 1 and the salient 2.2-kW IPM),
 with noise, and with bad input (NaN, inf, huge values, repeated and reversed
@@ -139,7 +139,7 @@ def test_session_counts_and_estimates_the_same_on_both_paths(method, monkeypatch
         # the reference: every numpy path of the session and the estimator
         monkeypatch.setattr(stamps, "SMALL_GROUP", 0)
         b = ref.process(ns[k : k + 3], i_ab[k : k + 3], v_ab[k : k + 3])
-        monkeypatch.setattr(stamps, "SMALL_GROUP", 16)
+        monkeypatch.setattr(stamps, "SMALL_GROUP", 24)
         assert (a is None) == (b is None)
         if a is not None:
             assert _close(a.omega_hat, b.omega_hat) and a.stamp_ns == b.stamp_ns

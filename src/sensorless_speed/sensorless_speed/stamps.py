@@ -42,7 +42,7 @@ class NewBase:
 
 #: Groups of at most this many stamps skip the vectorised fast path (a plain
 #: loop is cheaper than numpy's per-call cost for a few samples; same result).
-SMALL_GROUP = 16
+SMALL_GROUP = 24
 
 
 class StampGuard:

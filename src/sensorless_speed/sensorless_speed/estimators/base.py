@@ -56,7 +56,7 @@ MAX_STEP = 1e6
 #: Groups of at most this many samples take the per-sample path in plain
 #: floats (:meth:`SpeedEstimator._update_small`): the same arithmetic, sample
 #: by sample, without the fixed cost of some hundred numpy calls a group.
-SMALL = 8
+SMALL = 24
 
 
 @dataclass

@@ -104,10 +104,13 @@ class EstimatorBody:
         self._sub_v = self.create_subscription(
             Vector3Stamped, cv.TOPIC_VOLTAGE, self._on_voltage, qos
         )
+        self._sub_b = self.create_subscription(
+            Float64MultiArray, cv.TOPIC_SAMPLES, self._on_batch, qos
+        )
         self._subs = [
             self._sub_i,
             self._sub_v,
-            self.create_subscription(Float64MultiArray, cv.TOPIC_SAMPLES, self._on_batch, qos),
+            self._sub_b,
             self.create_subscription(JointState, cv.TOPIC_TRUTH, self._on_truth, qos),
         ]
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -243,17 +246,36 @@ class EstimatorBody:
         self._flush()
 
     def _on_batch(self, msg: Float64MultiArray) -> None:
+        """A batch, and the batches already queued behind it, estimated as one group.
+
+        As for pairs (:meth:`_drain`): a node that falls behind takes what
+        waits in one go instead of paying an executor wake-up and a group's
+        fixed cost per message; a node that keeps up estimates each on arrival.
+        """
         self._last_input = time.monotonic()
-        try:
-            rows = cv.parse_samples(msg)
-        except cv.MalformedMessage as exc:
-            self.session.note_malformed()
-            self.get_logger().warning(
-                f"malformed motor/samples_ab refused: {exc}", throttle_duration_sec=5.0
-            )
+        tables = []
+        budget = self.cfg["max_group"]
+        while msg is not None:
+            try:
+                tables.append(cv.parse_samples(msg))
+            except cv.MalformedMessage as exc:
+                self.session.note_malformed()
+                self.get_logger().warning(
+                    f"malformed motor/samples_ab refused: {exc}", throttle_duration_sec=5.0
+                )
+            budget -= 1
+            msg = None
+            if budget > 0:
+                sub = self._sub_b
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is not None:
+                    msg = taken[0]
+        if not tables:
             return
         self._flush()  # keep time order with any per-sample input
         self.session.inputs = "current+voltage"
+        rows = tables[0] if len(tables) == 1 else np.concatenate(tables)
         ns, bad = cv.rows_to_ns(rows[:, 0])
         self._publish(self.session.process(ns, rows[:, 1:3], rows[:, 3:5], self._now_ns(), bad))
 
