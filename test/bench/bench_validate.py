@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from rclpy.serialization import serialize_message
+from rosbags.rosbag2 import Reader
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams
 from sensorless_speed.scenarios import paper_step
 from sensorless_speed.simulate import simulate
@@ -51,24 +52,34 @@ def main() -> list[str]:
     lines = [
         "### speed_validate: 260 s paper_step at 1 kHz (best of 3, one run)",
         "",
-        "| bag layout | messages | read bag [s] | estimate paper + frequency [s] | read share |",
-        "|---|---|---|---|---|",
+        "| bag layout | messages | raw read [s] | read bag [s] | read / raw | "
+        "estimate paper + frequency [s] | read share |",
+        "|---|---|---|---|---|---|---|",
     ]
     with tempfile.TemporaryDirectory() as d:
-        for batch, label in ((1, "per-sample pairs"), (100, "batches of 100")):
+        for batch, label in (
+            (1, "per-sample pairs"),
+            (100, "batches of 100"),
+            (1000, "batches of 1000"),
+        ):
             path = Path(d) / f"b{batch}"
             write_bag(path, s, batch)
-            read_t, est_t = [], []
+            read_t, est_t, raw_t = [], [], []
             for _ in range(3):
+                t0 = time.perf_counter()
+                with Reader(path) as rd:  # the messages off the file, no decoding
+                    sum(len(raw) for _c, _t, raw in rd.messages())
+                raw_t.append(time.perf_counter() - t0)
                 t0 = time.perf_counter()
                 samples = bg.read_samples(path)
                 read_t.append(time.perf_counter() - t0)
                 t0 = time.perf_counter()
                 validate(samples, MotorParams(), EstimatorParams(), ["paper", "frequency"])
                 est_t.append(time.perf_counter() - t0)
-            r, e = min(read_t), min(est_t)
+            r, e, w = min(read_t), min(est_t), min(raw_t)
             lines.append(
-                f"| {label} | {samples.messages} | {r:.2f} | {e:.2f} | {r / (r + e):.0%} |"
+                f"| {label} | {samples.messages} | {w:.3f} | {r:.3f} | {r / w:.1f}x "
+                f"| {e:.2f} | {r / (r + e):.0%} |"
             )
     return lines
 

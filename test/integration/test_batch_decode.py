@@ -115,3 +115,42 @@ def test_stamps_of_batches_equal_the_per_row_conversion():
     np.testing.assert_array_equal(i_ab, rows[:, 1:3])
     np.testing.assert_array_equal(v_ab, rows[:, 3:5])
     assert ns[703] == 0 and ns[709] == 0 and ns[704] == round(rows[704, 0] * 1e9)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    frame=st.text(alphabet="abcxyz_", max_size=9),
+    names=st.lists(st.text(alphabet="rotwhel", min_size=1, max_size=7), min_size=1, max_size=3),
+    n_pos=st.integers(0, 3),
+    n_eff=st.integers(0, 3),
+    velocity=st.floats(allow_nan=True, allow_infinity=True, width=64),
+    sec=st.integers(-(2**31), 2**31 - 1),
+    nsec=st.integers(0, 999_999_999),
+)
+def test_truth_view_equals_deserializing_each_message(
+    frame, names, n_pos, n_eff, velocity, sec, nsec
+):
+    from sensor_msgs.msg import JointState
+
+    names = list(dict.fromkeys(names))
+    raws = []
+    for k in range(3):  # same layout, other values: the view path
+        m = JointState()
+        m.header.frame_id = frame
+        m.header.stamp.sec, m.header.stamp.nanosec = sec, (nsec + k) % 1_000_000_000
+        m.name = names
+        m.position = [0.5 * k] * n_pos
+        m.velocity = [velocity + k if j == len(names) - 1 else -1.0 for j in range(len(names))]
+        m.effort = [2.0] * n_eff
+        raws.append(serialize_message(m))
+    joint = names[-1] if len(names) > 1 else None
+    ns, w = bg.truth_arrays(raws, joint, bg.Path("x"))
+    want_ns, want_w = [], []
+    for raw in raws:  # independent: rosbags' deserializer, one message at a time
+        msg = bg._deserialize_lenient(raw, "sensor_msgs/msg/JointState")
+        v = float(msg.velocity[len(names) - 1])
+        if np.isfinite(v):
+            want_ns.append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
+            want_w.append(v)
+    assert ns.tolist() == want_ns
+    np.testing.assert_array_equal(w, np.array(want_w))

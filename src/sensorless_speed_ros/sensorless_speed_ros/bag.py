@@ -6,7 +6,6 @@ definitions and type hashes of ROS 2 Jazzy, so ``ros2 bag info/play`` read them.
 
 from __future__ import annotations
 
-import math
 import os
 import struct
 import sys
@@ -490,21 +489,13 @@ def _decode(by_topic: dict[str, list], path: Path, joint: str | None = None) -> 
         ns, i_ab, v_ab = ns[order], i_ab[order], v_ab[order]
     if ns.shape[0] == 0:
         raise BagError(f"{path}: the measurement topics hold no usable samples")
-    t_ns, t_w = [], []
-    index = None
-    for raw in by_topic.get(cv.TOPIC_TRUTH, []):
-        msg = _deserialize_lenient(raw, SUITE_TOPICS[cv.TOPIC_TRUTH])
-        if index is None:
-            index = _joint_index(list(msg.name), joint, path)
-        if len(msg.velocity) > index and math.isfinite(msg.velocity[index]):
-            t_ns.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-            t_w.append(float(msg.velocity[index]))
+    t_ns, t_w = truth_arrays(by_topic.get(cv.TOPIC_TRUTH, []), joint, path)
     return BagSamples(
         ns=ns,
         i_ab=i_ab,
         v_ab=v_ab,
-        truth_ns=np.array(t_ns, dtype=np.int64),
-        truth_omega=np.array(t_w),
+        truth_ns=t_ns,
+        truth_omega=t_w,
         source="+".join(source),
         unpaired=unpaired,
         malformed=malformed,
@@ -514,17 +505,107 @@ def _decode(by_topic: dict[str, list], path: Path, joint: str | None = None) -> 
     )
 
 
+def _joint_layout(raw: bytes) -> tuple[np.ndarray, int, int] | None:
+    """Where a serialized JointState keeps what fixes its layout, and its velocities.
+
+    Returns (indices of the structure bytes: encapsulation, frame_id, names and
+    the sequence counts; offset of velocity[0]; number of velocities), or None
+    for an encoding this reader does not take apart. Messages whose structure
+    bytes equal share every offset (padding bytes, which writers leave
+    uninitialised, are not part of the structure).
+    """
+    if len(raw) < 16 or raw[:2] != b"\x00\x01":
+        return None
+    ranges = [(0, 4)]
+    try:
+        (flen,) = _U32.unpack_from(raw, 12)
+        ranges.append((12, 16 + flen))
+        pos = 16 + flen
+        pos += -pos % 4
+        (names,) = _U32.unpack_from(raw, pos)
+        ranges.append((pos, pos + 4))
+        pos += 4
+        for _ in range(names):
+            pos += -pos % 4
+            (ln,) = _U32.unpack_from(raw, pos)
+            ranges.append((pos, pos + 4 + ln))
+            pos += 4 + ln
+        pos += -pos % 4
+        (n_pos,) = _U32.unpack_from(raw, pos)
+        ranges.append((pos, pos + 4))
+        pos += 4
+        pos += (-(pos - 4) % 8 if n_pos else 0) + 8 * n_pos
+        pos += -pos % 4
+        (n_vel,) = _U32.unpack_from(raw, pos)
+        ranges.append((pos, pos + 4))
+        pos += 4
+        pos += -(pos - 4) % 8 if n_vel else 0
+        if pos + 8 * n_vel > len(raw):
+            return None
+    except struct.error:
+        return None
+    idx = np.concatenate([np.arange(a, b) for a, b in ranges])
+    if idx.shape[0] and idx.max() >= len(raw):
+        return None
+    return idx, pos, n_vel
+
+
+def truth_arrays(raws: list, joint: str | None, path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Stamps [ns] and rotor speeds of serialized JointState messages, in their order.
+
+    The rotor's entry is chosen from the first message's names (see
+    :func:`_joint_index`); entries without a finite velocity are left out.
+    Messages that share one layout (the same length and structure bytes) are
+    read in one numpy view; the others are deserialized one by one.
+    """
+    n = len(raws)
+    ns = np.zeros(n, dtype=np.int64)
+    w = np.full(n, np.nan)
+    if n == 0:
+        return ns, w
+    first = _deserialize_lenient(raws[0], SUITE_TOPICS[cv.TOPIC_TRUTH])
+    index = _joint_index(list(first.name), joint, path)
+    lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=n)
+    slow: list[int] = []
+    for length in np.unique(lengths).tolist():
+        idx = np.flatnonzero(lengths == length)
+        ref = bytes(raws[idx[0]])
+        lay = _joint_layout(ref)
+        if lay is None or index >= lay[2]:
+            slow.extend(idx.tolist())
+            continue
+        structure, v_data, _ = lay
+        buf = np.frombuffer(b"".join(bytes(raws[k]) for k in idx), dtype=np.uint8)
+        buf = buf.reshape(idx.shape[0], length)
+        same = np.all(buf[:, structure] == buf[0, structure], axis=1)
+        rows = buf[same]
+        k = idx[same]
+        sec = rows[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64)
+        nsec = rows[:, 8:12].copy().view("<u4")[:, 0].astype(np.int64)
+        ns[k] = sec * 1_000_000_000 + nsec
+        off = v_data + 8 * index
+        w[k] = rows[:, off : off + 8].copy().view("<f8")[:, 0]
+        slow.extend(idx[~same].tolist())
+    for k in slow:
+        msg = _deserialize_lenient(raws[k], SUITE_TOPICS[cv.TOPIC_TRUTH])
+        if len(msg.velocity) > index:
+            ns[k] = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            w[k] = float(msg.velocity[index])
+    keep = np.isfinite(w)
+    return ns[keep], w[keep]
+
+
 def _deserialize_lenient(raw, msgtype: str):
     """CDR -> message; tolerates the end padding some writers add after the last field.
 
-    (rclpy pads a JointState with an empty ``effort`` to 8 bytes; rosbags then
-    reports a size mismatch although every field is there.)
+    (rclpy leaves up to 15 bytes after a JointState's empty ``effort``; rosbags
+    then reports a size mismatch although every field is there.)
     """
     try:
         return TYPESTORE.deserialize_cdr(raw, msgtype)
     except Exception:
         data = bytes(raw)
-        for cut in range(1, 8):
+        for cut in range(1, 16):
             try:
                 return TYPESTORE.deserialize_cdr(data[:-cut], msgtype)
             except Exception:
