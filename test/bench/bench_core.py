@@ -127,6 +127,53 @@ def bench_simulator() -> dict:
     }
 
 
+def bench_small_groups(n: int = 3000) -> list[str]:
+    """One pair at a time through EstimationSession: the small-group path against the
+    array path forced on (best of 3 each, interleaved)."""
+    from sensorless_speed.estimators import ESTIMATORS
+    from sensorless_speed.session import EstimationSession
+
+    from sensorless_speed import stamps
+
+    motor = MotorParams()
+    k = np.arange(n)
+    ns = (10**9 + k * 10**6).tolist()
+    th = 0.3 * k
+    i1, i2, v1, v2 = (x.tolist() for x in (np.cos(th), np.sin(th), -np.sin(th), np.cos(th)))
+
+    def run(method: str, small: bool) -> float:
+        keep = stamps.SMALL_GROUP
+        stamps.SMALL_GROUP = keep if small else 0
+        try:
+            s = EstimationSession(motor, EstimatorParams(method=method))
+            s.estimator.small_path = small
+            t0 = time.perf_counter()
+            for j in range(n):
+                s.add_half("i", ns[j], i1[j], i2[j])
+                s.add_half("v", ns[j], v1[j], v2[j])
+                s.flush(ns[j])
+            return (time.perf_counter() - t0) / n * 1e6
+        finally:
+            stamps.SMALL_GROUP = keep
+
+    lines = [
+        "",
+        "One pair per call through EstimationSession (pairing, stamps, estimator, "
+        "statistics), best of 3:",
+        "",
+        "| method | array path [us/sample] | small-group path [us/sample] | speed-up |",
+        "|---|---|---|---|",
+    ]
+    for method in ESTIMATORS:
+        arr, small = [], []
+        for _ in range(3):
+            arr.append(run(method, False))
+            small.append(run(method, True))
+        a, b = min(arr), min(small)
+        lines.append(f"| {method} | {a:.0f} | {b:.0f} | {a / b:.1f}x |")
+    return lines
+
+
 def main() -> list[str]:
     lines = [
         "### Core: estimator array path (best of 5, same data, one run)",
@@ -149,7 +196,7 @@ def main() -> list[str]:
         f"({sim['samples']} samples) in {sim['wall_s']:.1f} s wall "
         f"({sim['sim_over_wall']:.0f}x real time).",
     ]
-    return lines
+    return lines + bench_small_groups()
 
 
 if __name__ == "__main__":
