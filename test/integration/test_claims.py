@@ -70,6 +70,11 @@ def test_regression_topic_clock_and_wall_clock_stamps(ros_single):
     )
     assert ctx.spin_until(lambda: sim.done, 60.0)
     assert ctx.spin_until(lambda: sum(len(r) for r in regression) >= 2001, 20.0)
+    # the probe's own subscriptions may lag the estimator's (which takes its queue in
+    # one go): wait for every batch, and for the /clock of the last one
+    assert ctx.spin_until(lambda: sum(len(b) for b in samples) >= 2001, 20.0)
+    last_ns = cv.rows_to_ns(np.vstack(samples)[-1:, 0])[0][0]
+    ctx.spin_until(lambda: clocks and abs(clocks[-1] - last_ns) < 1000, 10.0)
     s = np.vstack(samples)
     reg = np.vstack(regression)
     # time_origin now: stamps from the wall clock at start, whole milliseconds
