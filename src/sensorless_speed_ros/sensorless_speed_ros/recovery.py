@@ -27,7 +27,7 @@ import shutil
 import sqlite3
 import struct
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 #: Placeholder type hash for a type neither the bag nor the typestore describes.
@@ -234,19 +234,7 @@ def _finish(
     counts: dict[int, int] = {}
     for cid, _ts, _raw in kept:
         counts[cid] = counts.get(cid, 0) + 1
-    topics = [
-        RecoveredTopic(
-            t.id,
-            t.topic,
-            t.msgtype,
-            t.serialization_format,
-            t.offered_qos_profiles,
-            t.digest,
-            t.msgdef,
-            counts.get(t.id, 0),
-        )
-        for t in topics
-    ]
+    topics = [replace(t, msgcount=counts.get(t.id, 0)) for t in topics]
     return Recovery(
         storage, file, topics, kept, total, used, finalised, orphans=len(messages) - len(kept)
     )
@@ -406,14 +394,10 @@ def _scan_db3_file(file: Path, total: int) -> Recovery:
         elif kinds == ("NoneType", "int", "str"):
             finalised = True  # the metadata row a closing writer adds
     full = [
-        RecoveredTopic(
-            t.id,
-            t.topic,
-            t.msgtype,
-            t.serialization_format,
-            t.offered_qos_profiles,
-            t.digest or defs.get(t.msgtype, ("", ""))[1],
-            defs.get(t.msgtype, ("", ""))[0],
+        replace(
+            t,
+            digest=t.digest or defs.get(t.msgtype, ("", ""))[1],
+            msgdef=defs.get(t.msgtype, ("", ""))[0],
         )
         for t in sorted(topics.values(), key=lambda t: t.id)
     ]
