@@ -147,16 +147,6 @@ ROLES = {
 }
 
 
-@dataclass
-class SourceTopic:
-    """A topic of a recovered bag, shaped like a rosbags Connection where used."""
-
-    id: int
-    topic: str
-    msgtype: str
-    msgcount: int
-
-
 class BagSource:
     """The messages of a bag: through rosbags' index, or recovered from its storage file.
 
@@ -171,10 +161,8 @@ class BagSource:
         if reader is not None:
             self.connections = list(reader.connections)
             self.start_time = reader.start_time if reader.message_count else 0
-        else:
-            self.connections = [
-                SourceTopic(t.id, t.topic, t.msgtype, t.msgcount) for t in recovery.topics
-            ]
+        else:  # RecoveredTopic has what the readers use of a Connection
+            self.connections = list(recovery.topics)
             self.start_time = recovery.messages[0][1] if recovery.messages else 0
 
     def messages(self, connections=None, start: int | None = None):
@@ -206,50 +194,21 @@ class BagSource:
             )
         return f"{head}{extra}; repair it with: bag_reindex {self.path}"
 
-    def fall_back(self) -> None:
-        """Switch to the recovered messages (the index failed part-way)."""
-        from . import recovery as rc
-
-        if self.reader is not None:
-            self.reader.close()
-        try:
-            rec = rc.recover(self.path)
-        except rc.RecoveryError as exc:
-            raise BagError(str(exc)) from None
-        self.__init__(self.path, None, rec)
-
     def close(self) -> None:
         if self.reader is not None:
             self.reader.close()
 
 
-def _sqlite_unfinalised(file: Path) -> bool:
-    """A rosbag2 sqlite3 file that was not closed: hot journal, cut, or no end metadata."""
-    import sqlite3
-
+def _recovered(path: Path) -> BagSource:
+    """The bag read from its storage file's complete messages; BagError if none can be."""
     from . import recovery as rc
 
-    if rc._hot_side_file(file):
-        return True
     try:
-        head = file.open("rb").read(100)
-        if len(head) < 100:
-            return True
-        page = struct.unpack_from(">H", head, 16)[0]
-        page = 65536 if page == 1 else page
-        pages = struct.unpack_from(">I", head, 28)[0]
-        if file.stat().st_size < pages * page:
-            return True
-        con = sqlite3.connect(f"file:{file}?immutable=1", uri=True)
-        try:
-            names = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
-            if "metadata" in names:
-                return con.execute("SELECT count(*) FROM metadata").fetchone()[0] == 0
-        finally:
-            con.close()
-    except Exception:
-        return True
-    return False
+        return BagSource(path, None, rc.recover(path))
+    except rc.RecoveryError as exc:
+        raise BagError(str(exc)) from None
+    except OSError as exc:
+        raise BagError(f"{path}: cannot read: {exc.strerror}") from None
 
 
 def open_bag(path: str | Path) -> BagSource:
@@ -264,7 +223,7 @@ def open_bag(path: str | Path) -> BagSource:
     if not recover:
         try:
             db3 = [p for p in path.iterdir() if p.suffix == ".db3"]
-            recover = len(db3) == 1 and _sqlite_unfinalised(db3[0])
+            recover = len(db3) == 1 and rc.db3_unfinalised(db3[0])
         except OSError:
             recover = False
     if not recover:
@@ -283,12 +242,7 @@ def open_bag(path: str | Path) -> BagSource:
             rc.storage_file(path)
         except rc.RecoveryError:
             raise BagError(f"{path}: not a rosbag2 bag (no metadata.yaml)") from None
-    try:
-        return BagSource(path, None, rc.recover(path))
-    except rc.RecoveryError as exc:
-        raise BagError(str(exc)) from None
-    except OSError as exc:
-        raise BagError(f"{path}: cannot read: {exc.strerror}") from None
+    return _recovered(path)
 
 
 def read_samples(
@@ -315,7 +269,8 @@ def read_samples(
         except Exception as exc:
             if source.reader is None:
                 raise BagError(f"{path}: corrupt bag: {_one_line(exc)}") from None
-        source.fall_back()  # the index broke part-way: read what is complete
+        source.close()
+        source = _recovered(path)  # the index broke part-way: read what is complete
         return _read(source, path, t0, topics or {}, joint)
     except BagError:
         raise
@@ -505,6 +460,19 @@ def _decode(by_topic: dict[str, list], path: Path, joint: str | None = None) -> 
     )
 
 
+def _rows_of(raws: list, idx: np.ndarray, length: int) -> np.ndarray:
+    """The serialized messages raws[idx], all ``length`` bytes long, as uint8 rows."""
+    buf = np.frombuffer(b"".join(bytes(raws[k]) for k in idx), dtype=np.uint8)
+    return buf.reshape(idx.shape[0], length)
+
+
+def _header_stamps(rows: np.ndarray) -> np.ndarray:
+    """Stamps [ns] of CDR rows that start with std_msgs/Header (as header_stamp_ns)."""
+    sec = rows[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64)
+    nsec = rows[:, 8:12].copy().view("<u4")[:, 0].astype(np.int64)
+    return sec * 1_000_000_000 + nsec
+
+
 def _joint_layout(raw: bytes) -> tuple[np.ndarray, int, int] | None:
     """Where a serialized JointState keeps what fixes its layout, and its velocities.
 
@@ -575,14 +543,11 @@ def truth_arrays(raws: list, joint: str | None, path: Path) -> tuple[np.ndarray,
             slow.extend(idx.tolist())
             continue
         structure, v_data, _ = lay
-        buf = np.frombuffer(b"".join(bytes(raws[k]) for k in idx), dtype=np.uint8)
-        buf = buf.reshape(idx.shape[0], length)
+        buf = _rows_of(raws, idx, length)
         same = np.all(buf[:, structure] == buf[0, structure], axis=1)
         rows = buf[same]
         k = idx[same]
-        sec = rows[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64)
-        nsec = rows[:, 8:12].copy().view("<u4")[:, 0].astype(np.int64)
-        ns[k] = sec * 1_000_000_000 + nsec
+        ns[k] = _header_stamps(rows)
         off = v_data + 8 * index
         w[k] = rows[:, off : off + 8].copy().view("<f8")[:, 0]
         slow.extend(idx[~same].tolist())
@@ -725,11 +690,8 @@ def _vectors(raws: list) -> tuple[np.ndarray, np.ndarray, float | None]:
                 xyz[k] = (m.vector.x, m.vector.y, m.vector.z)
                 phase[k] = m.header.frame_id.endswith("abc")
             continue
-        buf = np.frombuffer(b"".join(bytes(raws[k]) for k in idx), dtype=np.uint8)
-        buf = buf.reshape(idx.shape[0], int(length))
-        sec = buf[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64)
-        nsec = buf[:, 8:12].copy().view("<u4")[:, 0].astype(np.int64)
-        ns[idx] = sec * 1_000_000_000 + nsec
+        buf = _rows_of(raws, idx, int(length))
+        ns[idx] = _header_stamps(buf)
         xyz[idx] = buf[:, off : off + 24].copy().view("<f8")
         if flen >= 4:  # the last three characters before the NUL
             tail = buf[:, 16 + flen - 4 : 16 + flen - 1]

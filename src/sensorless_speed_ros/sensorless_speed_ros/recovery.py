@@ -209,13 +209,11 @@ def scan_mcap(file: Path) -> Recovery:
     if finalised:
         used = len(data)
     topics = []
-    known = set()
     for cid, (sid, topic, encoding, qos) in sorted(st.channels.items()):
         name, _enc, text = st.schemas.get(sid, ("", "", ""))
         topics.append(
             RecoveredTopic(cid, topic, name, encoding or "cdr", qos, st.hashes.get(topic, ""), text)
         )
-        known.add(cid)
     return _finish("mcap", file, topics, st.messages, len(data), used, finalised)
 
 
@@ -340,6 +338,37 @@ def _rolled_back_copy(file: Path, tmp: Path) -> Path:
     return copy
 
 
+def _sqlite_header(head: bytes) -> tuple[int, int]:
+    """(page size, pages the header declares) of an sqlite3 file's first 100 bytes."""
+    (page_size,) = struct.unpack_from(">H", head, 16)
+    (pages,) = struct.unpack_from(">I", head, 28)
+    return (65536 if page_size == 1 else page_size), pages
+
+
+def db3_unfinalised(file: Path) -> bool:
+    """A rosbag2 sqlite3 file that was not closed: hot journal, cut, or no end metadata."""
+    if _hot_side_file(file):
+        return True
+    try:
+        with file.open("rb") as f:
+            head = f.read(100)
+        if len(head) < 100:
+            return True
+        page_size, pages = _sqlite_header(head)
+        if file.stat().st_size < pages * page_size:
+            return True
+        con = sqlite3.connect(f"file:{file}?immutable=1", uri=True)
+        try:
+            names = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+            if "metadata" in names:
+                return con.execute("SELECT count(*) FROM metadata").fetchone()[0] == 0
+        finally:
+            con.close()
+    except Exception:
+        return True
+    return False
+
+
 def _hot_side_file(file: Path) -> bool:
     return any(
         (s := file.with_name(file.name + suffix)).is_file() and s.stat().st_size > 0
@@ -369,11 +398,9 @@ def _scan_db3_file(file: Path, total: int) -> Recovery:
     data = file.read_bytes()
     if len(data) < 100 or data[:16] != _SQLITE_MAGIC:
         raise RecoveryError(f"{file}: not an sqlite3 file (header missing); nothing recoverable")
-    (page_size,) = struct.unpack_from(">H", data, 16)
-    page_size = 65536 if page_size == 1 else page_size
+    page_size, header_pages = _sqlite_header(data)
     usable = page_size - data[20]
     npages = len(data) // page_size
-    (header_pages,) = struct.unpack_from(">I", data, 28)
     topics: dict[int, RecoveredTopic] = {}
     defs: dict[str, tuple[str, str]] = {}
     messages: dict[int, tuple[int, int, bytes]] = {}

@@ -131,6 +131,15 @@ class Counters:
     unexcited: int = 0
     resets: int = 0
 
+    def add(self, n: int, nonfinite: int, bad_stamp: int, excited: int) -> None:
+        """Count a group of n samples by what became of them."""
+        accepted = n - nonfinite - bad_stamp
+        self.samples_in += n
+        self.accepted += accepted
+        self.nonfinite += nonfinite
+        self.bad_stamp += bad_stamp
+        self.unexcited += accepted - excited
+
 
 class SpeedEstimator(ABC):
     """Base class: subclasses provide the regression and its normalisation.
@@ -338,12 +347,7 @@ class SpeedEstimator(ABC):
             n_excited=n_exc,
             variance_series=var_series,
         )
-        cnt = self.counters
-        cnt.samples_in += n
-        cnt.accepted += n_acc
-        cnt.nonfinite += n - n_finite
-        cnt.bad_stamp += n_finite - n_acc
-        cnt.unexcited += n_acc - n_exc
+        self.counters.add(n, n - n_finite, n_finite - n_acc, n_exc)
         return out
 
     def _update_small(self, t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray) -> EstimateBatch:
@@ -394,13 +398,7 @@ class SpeedEstimator(ABC):
             var_series[k] = self.variance
         om = np.array(omega)
         ps_a, ph_a = np.array(psi), np.array(phi)
-        n_acc = n - n_nonfinite - n_bad
-        cnt = self.counters
-        cnt.samples_in += n
-        cnt.accepted += n_acc
-        cnt.nonfinite += n_nonfinite
-        cnt.bad_stamp += n_bad
-        cnt.unexcited += n_acc - n_exc
+        self.counters.add(n, n_nonfinite, n_bad, n_exc)
         return EstimateBatch(
             t=t,
             omega_hat=om,

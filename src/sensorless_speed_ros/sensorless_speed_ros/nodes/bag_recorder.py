@@ -134,7 +134,6 @@ class BagRecorderNode(SuiteNode):
             )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._diagnostics, clock=steady)
-        self.failed = False
         self._period = float(period)
         self._cp_wall = time.monotonic()
         #: per topic, the stamp of its first message since the last checkpoint
@@ -185,7 +184,7 @@ class BagRecorderNode(SuiteNode):
 
     def _fail(self, exc: Exception) -> None:
         """A write failed (disk full, I/O error): stop recording, keep what is on disk."""
-        self.closed = self.done = self.failed = True
+        self.closed = self.done = True
         self.exit_code = 2
         why = getattr(exc, "strerror", None) or exc
         self.get_logger().error(
@@ -222,7 +221,6 @@ class BagRecorderNode(SuiteNode):
                 self.writer.close()
                 bg.fsync_dir(self.path)
             except WRITE_ERRORS as exc:
-                self.closed = False
                 self._fail(exc)
                 return
             self.get_logger().info(f"bag closed: {self.count} messages in {self.path}")
