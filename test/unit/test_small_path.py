@@ -155,3 +155,22 @@ def test_session_counts_and_estimates_the_same_on_both_paths(method, monkeypatch
     ):
         assert getattr(fast, key) == getattr(ref, key), key
     assert fast.resets == 1
+
+
+@pytest.fixture(scope="module")
+def ipm_pwm_run():
+    """The salient 2.2-kW IPM under FOC with PWM, dead time and ADC quantisation: idle
+    at almost zero current, a load step, a speed step (config/foc_idle_load_step_ipm)."""
+    from test_excitation import _foc_case
+
+    s, motor = _foc_case("foc_idle_load_step_ipm")
+    n = min(s.t.shape[0], 12000)  # idle and the load step
+    return s.t[:n], s.i_ab[:n], s.v_ab[:n], motor
+
+
+@pytest.mark.parametrize("method", list(ESTIMATORS))
+def test_small_groups_equal_the_array_path_on_a_pwm_drive(ipm_pwm_run, method):
+    t, i_ab, v_ab, motor = ipm_pwm_run
+    fast, _ = _run_both(method, motor, t, i_ab, v_ab, seed=7)
+    # the idle period left samples unexcited on both paths alike (checked per group)
+    assert fast.counters.unexcited > 0 or method == "flux_pll"
