@@ -17,6 +17,7 @@ Conventions (used by the demo, speed_validate and the README tables):
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -123,6 +124,120 @@ def summarize(
         excitation=float(np.mean(phi2)) if t.shape[0] else 0.0,
         excitation_final=final_mean(t, phi2, window) if t.shape[0] else 0.0,
     )
+
+
+#: One chunk of a record: t [s], omega_hat, omega (or None) and phi (or None).
+Chunk = tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]
+
+
+def summarize_chunks(
+    passes: Callable[[], Iterable[Chunk]],
+    change_times: list[float] | None = None,
+    window: float = 1.0,
+    band: float = 0.02,
+) -> Metrics:
+    """:func:`summarize` of a record too long for memory, read in chunks.
+
+    ``passes()`` returns a fresh iterator over the record's chunks in order
+    (it is called four times: totals, then the final window and the segments'
+    ends, then each segment's final mean, then the band check). The result
+    equals :func:`summarize` on the concatenated record up to the rounding of
+    the sums (chunked instead of pairwise).
+    """
+    # pass 1: count, first and last time, totals
+    n, t_first, t_last = 0, None, None
+    err2 = phi2 = 0.0
+    has_truth = False
+    for t, w_hat, omega, phi in passes():
+        if t.shape[0] == 0:
+            continue
+        if t_first is None:
+            t_first = float(t[0])
+        t_last = float(t[-1])
+        n += t.shape[0]
+        if omega is not None:
+            has_truth = True
+            e = omega - w_hat
+            err2 += float(np.dot(e, e))
+        if phi is not None:
+            phi2 += float(np.dot(phi, phi))
+    if n == 0:
+        return summarize(np.zeros(0), np.zeros(0), None if not has_truth else np.zeros(0))
+    changes = sorted(c for c in (change_times or [t_first]) if t_first <= c <= t_last) or [t_first]
+    bounds = np.array([*changes, np.inf])
+    k_seg = len(changes)
+    # pass 2: sums over the final window; each segment's first and last time
+    fin = np.zeros(4)  # count, sum omega_hat, sum omega, sum phi^2
+    seg_first = np.full(k_seg, np.nan)
+    seg_last = np.full(k_seg, np.nan)
+    for t, w_hat, omega, phi in passes():
+        sel = t >= t_last - window
+        fin += (
+            np.count_nonzero(sel),
+            np.sum(w_hat[sel]),
+            np.sum(omega[sel]) if omega is not None else 0.0,
+            np.dot(phi[sel], phi[sel]) if phi is not None else 0.0,
+        )
+        for k, idx in _segments(t, bounds):
+            if np.isnan(seg_first[k]):
+                seg_first[k] = t[idx[0]]
+            seg_last[k] = t[idx[-1]]
+    win = np.minimum(window, 0.5 * (seg_last - seg_first))
+    # pass 3: each segment's final mean (over its last ``win`` seconds)
+    seg_sum = np.zeros(k_seg)
+    seg_n = np.zeros(k_seg)
+    for t, w_hat, _omega, _phi in passes():
+        for k, idx in _segments(t, bounds):
+            x = w_hat[idx][t[idx] >= seg_last[k] - win[k]]
+            seg_sum[k] += np.sum(x)
+            seg_n[k] += x.shape[0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        final = seg_sum / seg_n
+    # pass 4: the last sample outside the band, and the time of the sample after it
+    seen_out = np.zeros(k_seg, dtype=bool)
+    after = np.full(k_seg, np.nan)  # NaN: nothing yet after the last outside sample
+    for t, w_hat, _omega, _phi in passes():
+        for k, idx in _segments(t, bounds):
+            xs = w_hat[idx]
+            outside = np.abs(xs - final[k]) > band * abs(final[k])
+            if outside.any():
+                last = int(np.flatnonzero(outside)[-1])
+                seen_out[k] = True
+                after[k] = t[idx[last + 1]] if last + 1 < idx.shape[0] else np.nan
+            elif seen_out[k] and np.isnan(after[k]):
+                after[k] = t[idx[0]]
+    st: list[float | None] = []
+    for k in range(k_seg):
+        if np.isnan(seg_first[k]):
+            st.append(None)
+        elif not seen_out[k]:
+            st.append(0.0)
+        elif np.isnan(after[k]) or after[k] > seg_last[k] - win[k]:
+            st.append(None)
+        else:
+            st.append(float(after[k] - changes[k]))
+    settle = None if not st or any(s is None for s in st) else float(max(st))
+    w_hat_f = float(fin[1] / fin[0])
+    w_f = float(fin[2] / fin[0]) if has_truth else None
+    return Metrics(
+        samples=n,
+        omega_true_final=w_f,
+        omega_hat_final=w_hat_f,
+        final_error=None if w_f is None else w_f - w_hat_f,
+        rms_error=float(np.sqrt(err2 / n)) if has_truth else None,
+        settling_time_s=settle,
+        settling_times_s=st,
+        excitation=phi2 / n,
+        excitation_final=float(fin[3] / fin[0]),
+    )
+
+
+def _segments(t: np.ndarray, bounds: np.ndarray):
+    """(segment k, indices into t) of the samples in [bounds[k], bounds[k+1])."""
+    k = np.searchsorted(bounds, t, side="right") - 1
+    valid = k >= 0
+    for seg in np.unique(k[valid]).tolist():
+        yield seg, np.flatnonzero(k == seg)
 
 
 def _fmt(value: float | None, spec: str) -> str:

@@ -245,6 +245,10 @@ def open_bag(path: str | Path) -> BagSource:
     return _recovered(path)
 
 
+class IndexBroken(Exception):
+    """The bag's index failed part-way through reading: read it again, recovered."""
+
+
 def read_samples(
     path: str | Path, topics: dict[str, str] | None = None, joint: str | None = None
 ) -> BagSamples:
@@ -256,28 +260,65 @@ def read_samples(
     when the truth message carries several. A Vector3Stamped whose frame_id
     ends in ``abc`` holds phase values (Clarke-transformed here, as live).
     A bag that was never closed (a crashed recorder) or was cut is read from
-    its complete messages; ``BagSamples.warning`` then says so.
+    its complete messages; ``BagSamples.warning`` then says so. The whole
+    recording is held in memory: :func:`stream_samples` reads it in chunks.
     """
-    path = Path(path)
-    t0 = time.perf_counter()
-    source = open_bag(path)
+    stream = stream_samples(path, topics, joint)
     try:
         try:
-            return _read(source, path, t0, topics or {}, joint)
-        except BagError:
-            raise
-        except Exception as exc:
-            if source.reader is None:
-                raise BagError(f"{path}: corrupt bag: {_one_line(exc)}") from None
-        source.close()
-        source = _recovered(path)  # the index broke part-way: read what is complete
-        return _read(source, path, t0, topics or {}, joint)
-    except BagError:
-        raise
-    except Exception as exc:
-        raise BagError(f"{path}: corrupt or truncated bag: {_one_line(exc)}") from None
+            return _collect(stream)
+        except IndexBroken:
+            stream.close()
+            stream = stream_samples(path, topics, joint, recovered=True)
+            return _collect(stream)
     finally:
+        stream.close()
+
+
+def _collect(stream: SampleStream) -> BagSamples:
+    parts: list[tuple] = []
+    t_ns, t_w = [], []
+    for item in stream.items():
+        if item[0] == "truth":
+            t_ns.append(item[1])
+            t_w.append(item[2])
+        else:
+            parts.append(item[1:])
+    ns, i_ab, v_ab = (np.concatenate(x) for x in zip(*parts))
+    if stream.mixed:  # pairs and batches both: one timeline
+        order = np.argsort(ns, kind="stable")
+        ns, i_ab, v_ab = ns[order], i_ab[order], v_ab[order]
+    return BagSamples(
+        ns=ns,
+        i_ab=i_ab,
+        v_ab=v_ab,
+        truth_ns=np.concatenate(t_ns) if t_ns else np.zeros(0, np.int64),
+        truth_omega=np.concatenate(t_w) if t_w else np.zeros(0),
+        **stream.summary(),
+    )
+
+
+def stream_samples(
+    path: str | Path,
+    topics: dict[str, str] | None = None,
+    joint: str | None = None,
+    recovered: bool = False,
+) -> SampleStream:
+    """A bag's measurements and truth in chunks (:class:`SampleStream`); raises BagError.
+
+    As :func:`read_samples` (same topics, roles, pairing, decoding), but
+    :meth:`SampleStream.items` hands out the samples and truth chunk by chunk
+    in recording order, holding a bounded number of messages at a time.
+    ``recovered`` reads the storage file's complete messages without the index
+    (after :class:`IndexBroken`).
+    """
+    path = Path(path)
+    source = _recovered(path) if recovered else open_bag(path)
+    try:
+        return SampleStream(source, path, topics or {}, joint)
+    except BaseException:
         source.close()
+        raise
 
 
 def _one_line(exc: BaseException) -> str:
@@ -285,65 +326,276 @@ def _one_line(exc: BaseException) -> str:
     return (text[0] if text else type(exc).__name__)[:200]
 
 
-def _read(
-    reader: BagSource, path: Path, t0: float, roles: dict[str, str], joint: str | None
-) -> BagSamples:
-    by_topic: dict[str, list] = {}
-    remapped = {bag_name(roles[r]): ROLES[r] for r in roles}
-    wanted = {
-        bag_name(t): t
-        for t in (cv.TOPIC_CURRENT, cv.TOPIC_VOLTAGE, cv.TOPIC_SAMPLES, cv.TOPIC_TRUTH)
-        if not any(ROLES[r] == t for r in roles)
-    }
-    conns = []
-    ignored = []
-    for c in reader.connections:
-        short = remapped.get(bag_name(c.topic)) or _match_topic(c.topic, wanted)
-        if short is not None and c.msgtype == SUITE_TOPICS[short]:
-            conns.append(c)
-            by_topic.setdefault(short, [])
-        else:
-            ignored.append(f"{c.topic} ({c.msgtype})")
-    for role, topic in roles.items():
-        if ROLES[role] not in by_topic:
-            found = ", ".join(f"{c.topic} ({c.msgtype})" for c in reader.connections)
-            raise BagError(
-                f"{path}: --topic {role}={topic}: no such topic of type "
-                f"{SUITE_TOPICS[ROLES[role]]} (the bag has {found or 'none'})"
-            )
-    has_pair = cv.TOPIC_CURRENT in by_topic and cv.TOPIC_VOLTAGE in by_topic
-    if not has_pair and cv.TOPIC_SAMPLES not in by_topic:
-        if cv.TOPIC_VOLTAGE in by_topic and cv.TOPIC_CURRENT not in by_topic:
-            raise BagError(f"{path}: motor/voltage_ab without motor/current_ab; no usable samples")
-        if cv.TOPIC_CURRENT not in by_topic:
-            raise BagError(
-                f"{path}: no usable topics (needs motor/current_ab + motor/voltage_ab, "
-                f"motor/current_ab alone, or motor/samples_ab; name a foreign stack's with "
-                f"--topic ROLE=TOPIC); found {', '.join(ignored) or 'none'}"
-            )
-    total = sum(c.msgcount for c in conns)
-    done = 0
-    for conn, _ts, raw in reader.messages(connections=conns):
-        by_topic[remapped.get(bag_name(conn.topic)) or _match_topic(conn.topic, wanted)].append(raw)
-        done += 1
-        if done % 20000 == 0:
-            _progress(done, total, t0)
-    _progress(total, total, t0)
-    try:
-        out = _decode(by_topic, path, joint)
-    except BagError as exc:
-        if reader.recovery is None:
+#: A decoding step takes this many messages, or this many bytes, at most.
+CHUNK_MESSAGES = 16384
+CHUNK_BYTES = 8 << 20
+
+
+class SampleStream:
+    """The measurement and truth topics of an open bag, read in chunks.
+
+    The topic checks run at construction (BagError for a bag without usable
+    topics); :meth:`items` then yields ``("samples", ns, i_ab, v_ab)`` and
+    ``("truth", ns, omega)`` in recording order, and :meth:`summary` says what
+    was found (counts of unpaired samples, malformed batches, messages...).
+    """
+
+    def __init__(self, source: BagSource, path: Path, roles: dict[str, str], joint: str | None):
+        self.source_bag = source
+        self.path = path
+        self.joint = joint
+        self.t0 = time.perf_counter()
+        self.read_s = 0.0  # opening included below
+        self._short: dict[int, str] = {}
+        remapped = {bag_name(roles[r]): ROLES[r] for r in roles}
+        wanted = {
+            bag_name(t): t
+            for t in (cv.TOPIC_CURRENT, cv.TOPIC_VOLTAGE, cv.TOPIC_SAMPLES, cv.TOPIC_TRUTH)
+            if not any(ROLES[r] == t for r in roles)
+        }
+        self.conns = []
+        self.ignored: list[str] = []
+        for c in source.connections:
+            short = remapped.get(bag_name(c.topic)) or _match_topic(c.topic, wanted)
+            if short is not None and c.msgtype == SUITE_TOPICS[short]:
+                self.conns.append(c)
+                self._short[c.id] = short
+            else:
+                self.ignored.append(f"{c.topic} ({c.msgtype})")
+        kinds = set(self._short.values())
+        for role, topic in roles.items():
+            if ROLES[role] not in kinds:
+                found = ", ".join(f"{c.topic} ({c.msgtype})" for c in source.connections)
+                raise BagError(
+                    f"{path}: --topic {role}={topic}: no such topic of type "
+                    f"{SUITE_TOPICS[ROLES[role]]} (the bag has {found or 'none'})"
+                )
+        has_pair = cv.TOPIC_CURRENT in kinds and cv.TOPIC_VOLTAGE in kinds
+        if not has_pair and cv.TOPIC_SAMPLES not in kinds:
+            if cv.TOPIC_VOLTAGE in kinds and cv.TOPIC_CURRENT not in kinds:
+                raise BagError(
+                    f"{path}: motor/voltage_ab without motor/current_ab; no usable samples"
+                )
+            if cv.TOPIC_CURRENT not in kinds:
+                raise BagError(
+                    f"{path}: no usable topics (needs motor/current_ab + motor/voltage_ab, "
+                    f"motor/current_ab alone, or motor/samples_ab; name a foreign stack's with "
+                    f"--topic ROLE=TOPIC); found {', '.join(self.ignored) or 'none'}"
+                )
+        self.kinds = kinds
+        self.current_only = cv.TOPIC_CURRENT in kinds and not (
+            cv.TOPIC_VOLTAGE in kinds or cv.TOPIC_SAMPLES in kinds
+        )
+        self.total = sum(c.msgcount for c in self.conns)
+        self.messages = 0
+        self.samples = 0
+        self.malformed = 0
+        self.zero = {cv.TOPIC_CURRENT: None, cv.TOPIC_VOLTAGE: None}
+        self.counts = {cv.TOPIC_CURRENT: 0, cv.TOPIC_VOLTAGE: 0, cv.TOPIC_SAMPLES: 0}
+        self.pairer = WindowPairer()
+        self._index: int | None = None
+        self._kinds_emitted: set[str] = set()
+        self.read_s = time.perf_counter() - self.t0
+
+    @property
+    def warning_line(self) -> str | None:
+        """One line when the bag was recovered (never closed, or cut), else None."""
+        return self.source_bag.warning()
+
+    @property
+    def mixed(self) -> bool:
+        """Pairs and batches both delivered samples (read_samples sorts them by stamp)."""
+        return len(self._kinds_emitted) > 1
+
+    @property
+    def label(self) -> str:
+        if self.current_only:
+            return "current only"
+        out = []
+        if cv.TOPIC_CURRENT in self.kinds or cv.TOPIC_VOLTAGE in self.kinds:
+            out.append("pairs")
+        if cv.TOPIC_SAMPLES in self.kinds:
+            out.append("batches")
+        return "+".join(out)
+
+    def items(self):
+        """Chunks of samples and truth in recording order (module docstring)."""
+        try:
+            resumed = time.perf_counter()
+            for item in self._items():  # read_s: the time spent here, not the consumer's
+                self.read_s += time.perf_counter() - resumed
+                yield item
+                resumed = time.perf_counter()
+            self.read_s += time.perf_counter() - resumed
+        except (BagError, IndexBroken):
             raise
-        rec = reader.recovery
-        raise BagError(
-            f"{exc} (recording not finalised: {len(rec.messages)} complete messages "
-            f"recovered, {rec.bytes_ignored} bytes ignored)"
-        ) from None
-    out.warning = reader.warning()
-    out.ignored_topics = ignored
-    out.messages = done
-    out.read_s = time.perf_counter() - t0
-    return out
+        except Exception as exc:
+            if self.source_bag.reader is not None:
+                raise IndexBroken(_one_line(exc)) from None
+            raise BagError(f"{self.path}: corrupt bag: {_one_line(exc)}") from None
+        self._check_end()
+
+    def _items(self):
+        pending: dict[str, list] = {}
+        size = 0
+        for conn, _ts, raw in self.source_bag.messages(connections=self.conns):
+            pending.setdefault(self._short[conn.id], []).append(raw)
+            self.messages += 1
+            size += len(raw)
+            if self.messages % CHUNK_MESSAGES == 0 or size >= CHUNK_BYTES:
+                yield from self._decode(pending, last=False)
+                pending, size = {}, 0
+                _progress(self.messages, self.total, self.t0)
+        yield from self._decode(pending, last=True)
+        _progress(self.total, self.total, self.t0)
+
+    def _decode(self, pending: dict[str, list], last: bool):
+        if pending.get(cv.TOPIC_TRUTH):
+            raws = pending[cv.TOPIC_TRUTH]
+            if self._index is None:
+                first = _deserialize_lenient(raws[0], SUITE_TOPICS[cv.TOPIC_TRUTH])
+                self._index = _joint_index(list(first.name), self.joint, self.path)
+            yield ("truth", *truth_arrays(raws, self.joint, self.path, self._index))
+        vec = {}
+        for topic in (cv.TOPIC_CURRENT, cv.TOPIC_VOLTAGE):
+            raws = pending.get(topic, [])
+            ns, xy, zero = _vectors(raws)
+            self.counts[topic] += ns.shape[0]
+            if zero is not None:
+                prev = self.zero[topic]
+                self.zero[topic] = zero if prev is None else max(prev, zero)
+            vec[topic] = (ns, xy)
+        if self.current_only:
+            ns, xy = vec[cv.TOPIC_CURRENT]
+            yield from self._emit("current", ns, xy, np.zeros_like(xy))
+        elif cv.TOPIC_CURRENT in self.kinds or cv.TOPIC_VOLTAGE in self.kinds:
+            pairs = self.pairer.push(*vec[cv.TOPIC_CURRENT], *vec[cv.TOPIC_VOLTAGE])
+            yield from self._emit("pairs", *pairs)
+            if last:
+                yield from self._emit("pairs", *self.pairer.finish())
+        if pending.get(cv.TOPIC_SAMPLES):
+            tables = []
+            for raw in pending[cv.TOPIC_SAMPLES]:
+                try:
+                    tables.append(batch_rows(raw))  # views on the messages: no copy yet
+                except cv.MalformedMessage:
+                    self.malformed += 1
+            if tables:
+                yield from self._emit("batches", *_fill_columns(tables))
+
+    def _emit(self, kind: str, ns: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray):
+        if ns.shape[0]:
+            self._kinds_emitted.add(kind)
+            self.samples += ns.shape[0]
+            yield "samples", ns, i_ab, v_ab
+
+    def _check_end(self) -> None:
+        n_i, n_v = self.counts[cv.TOPIC_CURRENT], self.counts[cv.TOPIC_VOLTAGE]
+        if not self.current_only and cv.TOPIC_SAMPLES not in self.kinds:
+            if n_i == 0 or n_v == 0:
+                have, miss = (
+                    ("motor/current_ab", "motor/voltage_ab")
+                    if n_i
+                    else ("motor/voltage_ab", "motor/current_ab")
+                )
+                self._fail(
+                    f"{self.path}: {have} has messages but {miss} has none; no usable samples"
+                )
+        if n_i and n_v and self.pairer.paired == 0 and not self.current_only:
+            self._fail(f"{self.path}: current and voltage stamps never match; inconsistent pairs")
+        if self.samples == 0:
+            self._fail(f"{self.path}: the measurement topics hold no usable samples")
+
+    def _fail(self, text: str) -> None:
+        rec = self.source_bag.recovery
+        if rec is not None:
+            text += (
+                f" (recording not finalised: {len(rec.messages)} complete messages "
+                f"recovered, {rec.bytes_ignored} bytes ignored)"
+            )
+        raise BagError(text)
+
+    def summary(self) -> dict:
+        """What BagSamples says beyond the arrays (after :meth:`items` is exhausted)."""
+        return {
+            "source": self.label,
+            "unpaired": self.pairer.unpaired(
+                self.counts[cv.TOPIC_CURRENT], self.counts[cv.TOPIC_VOLTAGE]
+            )
+            if not self.current_only
+            else 0,
+            "malformed": self.malformed,
+            "ignored_topics": self.ignored,
+            "read_s": self.read_s,
+            "messages": self.messages,
+            "inputs": "current" if self.current_only else "current+voltage",
+            "zero_current": self.zero[cv.TOPIC_CURRENT],
+            "zero_voltage": self.zero[cv.TOPIC_VOLTAGE],
+            "warning": self.source_bag.warning(),
+        }
+
+    def close(self) -> None:
+        self.source_bag.close()
+
+
+class WindowPairer:
+    """Exact-stamp pairing of current and voltage chunks, in the current's order.
+
+    Equal to :func:`pair_in_order` over the whole recording (the k-th current
+    with a stamp pairs with the k-th voltage with it) when every partner comes
+    within ``window`` messages of the other; a sample that waits longer is
+    dropped as unpaired, so memory stays bounded. A pair is handed out once no
+    earlier current still waits, which keeps the current's order.
+    """
+
+    def __init__(self, window: int = 400_000):
+        self.window = window
+        self.paired = 0
+        self.seen = 0  # messages pushed (both streams)
+        e = np.zeros(0, np.int64)
+        self._i = (e, np.zeros((0, 2)), e)  # waiting currents: ns, xy, arrival
+        self._v = (e, np.zeros((0, 2)), e)
+
+    def push(self, i_ns, i_xy, v_ns, v_xy) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Add chunks of currents and voltages; the pairs that can be handed out."""
+        arr_i = self.seen + np.arange(i_ns.shape[0])
+        self.seen += i_ns.shape[0]
+        arr_v = self.seen + np.arange(v_ns.shape[0])
+        self.seen += v_ns.shape[0]
+        a = tuple(np.concatenate(x) for x in zip(self._i, (i_ns, i_xy, arr_i)))
+        b = tuple(np.concatenate(x) for x in zip(self._v, (v_ns, v_xy, arr_v)))
+        return self._match(a, b, final=False)
+
+    def finish(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The pairs still held back, at the end of the recording."""
+        return self._match(self._i, self._v, final=True)
+
+    def _match(self, a, b, final: bool):
+        ii, vi = pair_in_order(a[0], b[0])
+        matched = np.zeros(a[0].shape[0], dtype=bool)
+        matched[ii] = True
+        waiting = ~matched & (a[2] >= self.seen - self.window)
+        hold = a[0].shape[0] if final or not waiting.any() else int(np.argmax(waiting))
+        out = ii < hold
+        keep_a = np.arange(a[0].shape[0]) >= hold
+        keep_a &= matched | waiting
+        used_b = np.zeros(b[0].shape[0], dtype=bool)
+        used_b[vi] = True
+        held_b = np.zeros(b[0].shape[0], dtype=bool)
+        held_b[vi[~out]] = True  # partners of held-back currents stay with them
+        keep_b = held_b | (~used_b & (b[2] >= self.seen - self.window))
+        if final:
+            keep_a[:] = False
+            keep_b[:] = False
+        self._i = tuple(x[keep_a] for x in a)
+        self._v = tuple(x[keep_b] for x in b)
+        ii, vi = ii[out], vi[out]
+        self.paired += ii.shape[0]
+        return a[0][ii], a[1][ii], b[1][vi]
+
+    def unpaired(self, n_current: int, n_voltage: int) -> int:
+        """Samples of either stream that found no partner (after :meth:`finish`)."""
+        return n_current + n_voltage - 2 * self.paired
 
 
 def _match_topic(name: str, wanted: dict[str, str]) -> str | None:
@@ -382,82 +634,6 @@ def pair_in_order(i_ns: np.ndarray, v_ns: np.ndarray) -> tuple[np.ndarray, np.nd
     _, ii, vi = np.intersect1d(a, b, assume_unique=True, return_indices=True)
     order = np.argsort(ii, kind="stable")
     return ii[order], vi[order]
-
-
-def _decode(by_topic: dict[str, list], path: Path, joint: str | None = None) -> BagSamples:
-    malformed = 0
-    parts_ns, parts_i, parts_v = [], [], []
-    source = []
-    unpaired = 0
-    inputs = "current+voltage"
-    zero_i = zero_v = None
-    if (
-        by_topic.get(cv.TOPIC_CURRENT)
-        and not by_topic.get(cv.TOPIC_VOLTAGE)
-        and not by_topic.get(cv.TOPIC_SAMPLES)
-    ):
-        # a drive that publishes no voltage: the current alone (v = 0), in order
-        i_ns, i_xy, zero_i = _vectors(by_topic[cv.TOPIC_CURRENT])
-        parts_ns.append(i_ns)
-        parts_i.append(i_xy)
-        parts_v.append(np.zeros_like(i_xy))
-        source.append("current only")
-        inputs = "current"
-    elif by_topic.get(cv.TOPIC_CURRENT) or by_topic.get(cv.TOPIC_VOLTAGE):
-        i_ns, i_xy, zero_i = _vectors(by_topic.get(cv.TOPIC_CURRENT, []))
-        v_ns, v_xy, zero_v = _vectors(by_topic.get(cv.TOPIC_VOLTAGE, []))
-        # Exact-stamp pairing, as the live node does, in recording order.
-        ii, vi = pair_in_order(i_ns, v_ns)
-        common = i_ns[ii]
-        unpaired = (i_ns.shape[0] - ii.shape[0]) + (v_ns.shape[0] - vi.shape[0])
-        if not by_topic.get(cv.TOPIC_SAMPLES) and (i_ns.shape[0] == 0 or v_ns.shape[0] == 0):
-            have, miss = (
-                ("motor/current_ab", "motor/voltage_ab")
-                if i_ns.shape[0]
-                else ("motor/voltage_ab", "motor/current_ab")
-            )
-            raise BagError(f"{path}: {have} has messages but {miss} has none; no usable samples")
-        if i_ns.shape[0] and v_ns.shape[0] and common.shape[0] == 0:
-            raise BagError(f"{path}: current and voltage stamps never match; inconsistent pairs")
-        parts_ns.append(common)
-        parts_i.append(i_xy[ii])
-        parts_v.append(v_xy[vi])
-        source.append("pairs")
-    if by_topic.get(cv.TOPIC_SAMPLES):
-        tables = []
-        for raw in by_topic[cv.TOPIC_SAMPLES]:
-            try:
-                tables.append(batch_rows(raw))  # views on the messages: no copy yet
-            except cv.MalformedMessage:
-                malformed += 1
-        if tables:
-            ns_b, i_b, v_b = _fill_columns(tables)
-            parts_ns.append(ns_b)
-            parts_i.append(i_b)
-            parts_v.append(v_b)
-        source.append("batches")
-    ns = np.concatenate(parts_ns) if parts_ns else np.zeros(0, np.int64)
-    i_ab = np.concatenate(parts_i) if parts_i else np.zeros((0, 2))
-    v_ab = np.concatenate(parts_v) if parts_v else np.zeros((0, 2))
-    if len(source) > 1:  # pairs and batches both: one timeline
-        order = np.argsort(ns, kind="stable")
-        ns, i_ab, v_ab = ns[order], i_ab[order], v_ab[order]
-    if ns.shape[0] == 0:
-        raise BagError(f"{path}: the measurement topics hold no usable samples")
-    t_ns, t_w = truth_arrays(by_topic.get(cv.TOPIC_TRUTH, []), joint, path)
-    return BagSamples(
-        ns=ns,
-        i_ab=i_ab,
-        v_ab=v_ab,
-        truth_ns=t_ns,
-        truth_omega=t_w,
-        source="+".join(source),
-        unpaired=unpaired,
-        malformed=malformed,
-        inputs=inputs,
-        zero_current=zero_i,
-        zero_voltage=zero_v,
-    )
 
 
 def _rows_of(raws: list, idx: np.ndarray, length: int) -> np.ndarray:
@@ -518,11 +694,13 @@ def _joint_layout(raw: bytes) -> tuple[np.ndarray, int, int] | None:
     return idx, pos, n_vel
 
 
-def truth_arrays(raws: list, joint: str | None, path: Path) -> tuple[np.ndarray, np.ndarray]:
+def truth_arrays(
+    raws: list, joint: str | None, path: Path, index: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Stamps [ns] and rotor speeds of serialized JointState messages, in their order.
 
-    The rotor's entry is chosen from the first message's names (see
-    :func:`_joint_index`); entries without a finite velocity are left out.
+    The rotor's entry is ``index``, else chosen from the first message's names
+    (see :func:`_joint_index`); entries without a finite velocity are left out.
     Messages that share one layout (the same length and structure bytes) are
     read in one numpy view; the others are deserialized one by one.
     """
@@ -531,8 +709,9 @@ def truth_arrays(raws: list, joint: str | None, path: Path) -> tuple[np.ndarray,
     w = np.full(n, np.nan)
     if n == 0:
         return ns, w
-    first = _deserialize_lenient(raws[0], SUITE_TOPICS[cv.TOPIC_TRUTH])
-    index = _joint_index(list(first.name), joint, path)
+    if index is None:
+        first = _deserialize_lenient(raws[0], SUITE_TOPICS[cv.TOPIC_TRUTH])
+        index = _joint_index(list(first.name), joint, path)
     lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=n)
     slow: list[int] = []
     for length in np.unique(lengths).tolist():

@@ -35,8 +35,7 @@ from sensorless_speed.regression import paper_steady_state_estimate
 from sensorless_speed.scenarios import constant, scenario_from_mapping
 from sensorless_speed.simulate import simulate
 
-from ..bag import read_samples
-from .speed_validate import load_settings, validate
+from .speed_validate import load_settings, run_bag
 
 BASE = constant(xi0=60.0, duration=20.0)
 TRUE = MotorParams()
@@ -175,19 +174,34 @@ def run_cases(
 
 
 def run_bags(bag_dir: Path, config_dir: Path, methods: list[str]) -> list[dict]:
+    """Every method on every bag, streamed as speed_validate does (its last run's metrics)."""
     rows = []
     for bag in sorted(p for p in bag_dir.iterdir() if (p / "metadata.yaml").is_file()):
         params = config_dir / f"{bag.name}.yaml"
         motor, est, changes = load_settings(params if params.is_file() else None)
-        samples = read_samples(bag)
-        _, estimates, t, omega = validate(samples, motor, est, methods, changes)
-        for method in methods:
-            c0 = time.perf_counter()
-            r = estimate(t, samples.i_ab, samples.v_ab, motor, est.with_method(method))
-            cpu = time.perf_counter() - c0
-            rows.append(
-                _row(f"bag {bag.name}", method, t, estimates[method], omega, r.phi, changes, cpu)
-            )
+        v, _ = run_bag(bag, {}, None, motor, est, list(methods), changes, False)
+        try:
+            for r in v.rows:
+                final, truth = r["final_error"], r["omega_true_final"]
+                rows.append(
+                    {
+                        "case": f"bag {bag.name}",
+                        "method": r["method"],
+                        "samples": r["samples"],
+                        "omega_true_final": truth,
+                        "omega_hat_final": r["omega_hat_final"],
+                        "final_error": final,
+                        "relative_error": abs(final) / abs(truth)
+                        if final is not None and truth
+                        else None,
+                        "rms_error": r["rms_error"],
+                        "settling_time_s": r["settling_time_s"],
+                        "noise_rms": v.tail_noise(r["method"]),
+                        "cpu_ns_per_sample": 1e9 * r["estimate_s"] / max(r["samples"], 1),
+                    }
+                )
+        finally:
+            v.close()
     return rows
 
 

@@ -33,18 +33,18 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
+import tempfile
 from pathlib import Path
 
 import numpy as np
 from sensorless_speed.config import load_params_file
 from sensorless_speed.estimators import ESTIMATORS, needs_voltage
-from sensorless_speed.metrics import format_table, summarize
+from sensorless_speed.metrics import format_table
 from sensorless_speed.params import EstimatorParams, MotorParams, ParameterError
 from sensorless_speed.scenarios import scenario_from_mapping
-from sensorless_speed.session import EstimationSession
+from sensorless_speed.validation import Validation, validate_stream
 
-from ..bag import BagError, BagSamples, read_samples
+from ..bag import BagError, BagSamples, IndexBroken, SampleStream, read_samples, stream_samples
 
 
 def load_settings(path: Path | None) -> tuple[MotorParams, EstimatorParams, list[float] | None]:
@@ -64,36 +64,9 @@ def load_settings(path: Path | None) -> tuple[MotorParams, EstimatorParams, list
     return motor, params, changes
 
 
-def _runs(ns: np.ndarray, jump_ns: int) -> list[int]:
-    """Start indices of the runs of a stamp sequence in recording order (jumps back)."""
-    if ns.shape[0] < 2:
-        return [0]
-    back = np.flatnonzero(np.diff(ns) < -jump_ns) + 1
-    return [0, *back.tolist()]
-
-
-def _truth_on(samples: BagSamples, t0_ns: int, starts: list[int], jump_ns: int):
-    """The truth interpolated onto the samples, run by run; (omega, inside) or (None, None)."""
-    if samples.truth_ns.shape[0] < 2:
-        return None, None
-    ns = samples.ns
-    t = (ns - t0_ns) / 1e9
-    truth_starts = _runs(samples.truth_ns, jump_ns)
-    if len(truth_starts) != len(starts):  # runs do not match: one timeline
-        truth_starts, starts = [0], [0]
-    omega = np.empty(ns.shape[0])
-    inside = np.zeros(ns.shape[0], dtype=bool)
-    bounds = [*starts, ns.shape[0]]
-    tbounds = [*truth_starts, samples.truth_ns.shape[0]]
-    for k in range(len(starts)):
-        sl = slice(bounds[k], bounds[k + 1])
-        tn = samples.truth_ns[tbounds[k] : tbounds[k + 1]]
-        tw = samples.truth_omega[tbounds[k] : tbounds[k + 1]]
-        tt = (tn - t0_ns) / 1e9
-        order = np.argsort(tt, kind="stable")
-        omega[sl] = np.interp(t[sl], tt[order], tw[order])
-        inside[sl] = (t[sl] >= tt.min()) & (t[sl] <= tt.max())
-    return omega, inside
+def _items(samples: BagSamples):
+    yield "truth", samples.truth_ns, samples.truth_omega
+    yield "samples", samples.ns, samples.i_ab, samples.v_ab
 
 
 def validate(
@@ -108,7 +81,8 @@ def validate(
     """Run each method over the samples; rows of metrics, estimates, t and omega.
 
     The samples go through the live node's EstimationSession in recording
-    order: outlier stamps are rejected and a confirmed jump of the stamps (a
+    order (:func:`sensorless_speed.validation.validate_stream`, in memory):
+    outlier stamps are rejected and a confirmed jump of the stamps (a
     restart, a loop) resets the estimator, as live. Metrics are computed on
     the last run (after the last reset), with its own time origin; ``resets``
     and ``runs`` in each row say how many there were. The truth is matched run
@@ -117,71 +91,119 @@ def validate(
     ``omega`` is the truth interpolated onto the sample times (held beyond its
     first and last stamp); ``t`` is seconds from the bag's first sample.
     """
-    t0_ns = int(samples.ns[0])
-    t = (samples.ns - t0_ns) / 1e9
-    rows, estimates = [], {}
-    omega = inside = None
-    for method in methods:
-        session = EstimationSession(motor, params.with_method(method), reset_jump_s=reset_jump_s)
-        session.estimator.track_variance = variances is not None
-        c0 = time.perf_counter()
-        out = session.process(samples.ns, samples.i_ab, samples.v_ab)
-        cpu = time.perf_counter() - c0
-        w_hat = out.batch.omega_hat
-        estimates[method] = w_hat
+    v = validate_stream(
+        _items(samples),
+        motor,
+        params,
+        methods,
+        change_times,
+        reset_jump_s=reset_jump_s,
+        variances=variances is not None,
+    )
+    try:
+        t, estimates, omega, var = v.arrays()
         if variances is not None:
-            variances[method] = out.batch.variance_series
-        starts = [0, *session.reset_at]
-        if omega is None:
-            omega, inside = _truth_on(samples, t0_ns, starts, int(reset_jump_s * 1e9))
-        seg = slice(starts[-1], None)
-        t_seg = (samples.ns[seg] - samples.ns[starts[-1]]) / 1e9
-        if omega is not None:
-            keep = inside[seg]
-            m = summarize(
-                t_seg[keep],
-                w_hat[seg][keep],
-                omega[seg][keep],
-                out.batch.phi[seg][keep],
-                change_times,
+            variances.update(var)
+        return v.rows, estimates, t, omega
+    finally:
+        v.close()
+
+
+def _notes(stream: SampleStream, summary: dict | None) -> None:
+    """The notes on what the bag holds: before the run (``summary`` None) or after it."""
+    if summary is None:
+        if stream.current_only:
+            print("note: inputs: current only (no voltage in the bag)", file=sys.stderr)
+        for note in stream.ignored:
+            print(f"note: ignoring topic {note}", file=sys.stderr)
+        return
+    for label, key in (("current", "zero_current"), ("voltage", "zero_voltage")):
+        if summary[key] is not None:
+            print(
+                f"note: phase {label}s (abc): largest zero-sequence part {summary[key]:.3g}",
+                file=sys.stderr,
             )
-        else:
-            m = summarize(t_seg, w_hat[seg], None, out.batch.phi[seg], change_times)
-        row = {"method": method, **m.as_dict()}
-        row.update(
-            {
-                "samples": int(t.shape[0]),
-                "samples_rejected": session.samples_rejected,
-                "stamps_outlier": session.stamps_outlier,
-                "resets": session.resets,
-                "runs": len(starts),
-                "estimate_s": cpu,
-            }
+    if summary["unpaired"]:
+        print(
+            f"note: {summary['unpaired']} current/voltage samples without a partner were skipped",
+            file=sys.stderr,
         )
-        rows.append(row)
-    return rows, estimates, t, omega
+    if summary["malformed"]:
+        print(f"note: {summary['malformed']} malformed batches were skipped", file=sys.stderr)
 
 
-def write_csv(
+def run_bag(
     path: Path,
-    t: np.ndarray,
-    omega: np.ndarray | None,
-    estimates: dict[str, np.ndarray],
-    variances: dict[str, np.ndarray],
-) -> None:
-    """One row per sample: t, omega (empty where unknown), omega_hat_<m>, variance_<m>."""
-    cols = {"t": t, "omega": np.full(t.shape, np.nan) if omega is None else omega}
-    for m, w in estimates.items():
-        cols[f"omega_hat_{m}"] = w
-        cols[f"variance_{m}"] = variances[m]
-    text = [np.char.mod("%.17g", np.asarray(c, dtype=float)) for c in cols.values()]
-    text = [
-        np.where(np.isnan(np.asarray(c, dtype=float)), "", s) for c, s in zip(cols.values(), text)
-    ]
-    lines = [",".join(cols)]
-    lines += [",".join(row) for row in zip(*(s.tolist() for s in text))]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines) + "\n")
+    roles: dict[str, str],
+    joint: str | None,
+    motor: MotorParams,
+    params: EstimatorParams,
+    methods: list[str],
+    changes: list[float] | None,
+    variances: bool,
+) -> tuple[Validation, dict]:
+    """Stream a bag through the methods (columns spilled to the temp folder).
+
+    Returns the :class:`Validation` (close it) and the stream's summary. A bag
+    whose index breaks part-way is read again from its complete messages; a
+    bag that mixes pairs and batches is read whole (they are sorted by stamp).
+    """
+    spill = tempfile.gettempdir()
+    stream = stream_samples(path, roles, joint)
+    try:
+        _check_methods(stream, methods)
+        _notes(stream, None)
+        if stream.label == "pairs+batches":  # one timeline, sorted by stamp: read whole
+            samples = read_samples(path, roles, joint)
+            v = validate_stream(
+                _items(samples),
+                motor,
+                params,
+                methods,
+                changes,
+                variances=variances,
+                directory=spill,
+            )
+            if samples.warning:
+                print(f"warning: {samples.warning}", file=sys.stderr)
+            return v, {k: getattr(samples, k) for k in stream.summary()}
+        for attempt in (0, 1):
+            try:
+                v = validate_stream(
+                    stream.items(),
+                    motor,
+                    params,
+                    methods,
+                    changes,
+                    variances=variances,
+                    directory=spill,
+                )
+                break
+            except IndexBroken:
+                if attempt:
+                    raise
+                stream.close()
+                stream = stream_samples(path, roles, joint, recovered=True)
+        if stream.warning_line:  # after the run: a bag with nothing usable gets one line
+            print(f"warning: {stream.warning_line}", file=sys.stderr)
+        return v, stream.summary()
+    finally:
+        stream.close()
+
+
+def _check_methods(stream: SampleStream, methods: list[str]) -> None:
+    """Drop (with a note) or refuse the methods that need a voltage the bag lacks."""
+    if not stream.current_only:
+        return
+    need = [m for m in methods if needs_voltage(m)]
+    if need and len(need) == len(methods):
+        raise BagError(
+            f"{stream.path}: current without voltage; method {need[0]} needs "
+            "the voltage (frequency and frequency_rls run on the current alone)"
+        )
+    if need:
+        print(f"note: no voltage in the bag: skipping {', '.join(need)}", file=sys.stderr)
+        methods[:] = [m for m in methods if not needs_voltage(m)]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -233,82 +255,59 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     try:
-        samples = read_samples(args.bag, roles, args.joint)
+        v, summary = run_bag(
+            args.bag, roles, args.joint, motor, params, methods, changes, bool(args.csv)
+        )
     except BagError as exc:
         print(f"speed_validate: {exc}", file=sys.stderr)
         return 2
-    if samples.warning:
-        print(f"warning: {samples.warning}", file=sys.stderr)
-    if samples.inputs == "current":
-        need = [m for m in methods if needs_voltage(m)]
-        if need and len(need) == len(methods):
-            print(
-                f"speed_validate: {args.bag}: current without voltage; method {need[0]} needs "
-                "the voltage (frequency and frequency_rls run on the current alone)",
-                file=sys.stderr,
-            )
-            return 2
-        if need:
-            print(f"note: no voltage in the bag: skipping {', '.join(need)}", file=sys.stderr)
-            methods = [m for m in methods if not needs_voltage(m)]
-        print("note: inputs: current only (no voltage in the bag)", file=sys.stderr)
-    for label, z in (("current", samples.zero_current), ("voltage", samples.zero_voltage)):
-        if z is not None:
-            print(
-                f"note: phase {label}s (abc): largest zero-sequence part {z:.3g}", file=sys.stderr
-            )
-    for note in samples.ignored_topics:
-        print(f"note: ignoring topic {note}", file=sys.stderr)
-    if samples.unpaired:
+    try:
+        _notes_after(v, summary)
+        rows = v.rows
+        est_s = sum(r["estimate_s"] for r in rows)
         print(
-            f"note: {samples.unpaired} current/voltage samples without a partner were skipped",
+            f"{args.bag}: {v.samples} samples ({summary['source']}), "
+            f"{summary['messages']} messages read in {summary['read_s']:.2f} s, "
+            f"{len(methods)} method(s) estimated in {est_s:.2f} s",
             file=sys.stderr,
         )
-    if samples.malformed:
-        print(f"note: {samples.malformed} malformed batches were skipped", file=sys.stderr)
-    if samples.truth_ns.shape[0] < 2:
+        print(format_table(rows))
+        if args.json:
+            keep = (
+                "method",
+                "samples",
+                "omega_true_final",
+                "omega_hat_final",
+                "final_error",
+                "rms_error",
+                "settling_time_s",
+                "settling_times_s",
+                "excitation",
+                "samples_rejected",
+                "stamps_outlier",
+                "resets",
+                "runs",
+            )
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(
+                json.dumps([{k: r[k] for k in keep} for r in rows], indent=2) + "\n"
+            )
+        if args.csv:
+            n = v.write_csv(args.csv)
+            print(f"wrote {args.csv} ({n} rows)", file=sys.stderr)
+        if args.plot:
+            v.plot(args.plot, title=str(args.bag))
+    finally:
+        v.close()
+    return 0
+
+
+def _notes_after(v: Validation, summary: dict) -> None:
+    _notes(None, summary)
+    if v.truth_cols is None:
         print(
             "note: no truth (motor/joint_state) in the bag: error metrics are null", file=sys.stderr
         )
-    variances: dict[str, np.ndarray] | None = {} if args.csv else None
-    rows, estimates, t, omega = validate(samples, motor, params, methods, changes, variances)
-    est_s = sum(r["estimate_s"] for r in rows)
-    print(
-        f"{args.bag}: {samples.ns.shape[0]} samples ({samples.source}), "
-        f"{samples.messages} messages read in {samples.read_s:.2f} s, "
-        f"{len(methods)} method(s) estimated in {est_s:.2f} s",
-        file=sys.stderr,
-    )
-    print(format_table(rows))
-    if args.json:
-        keep = (
-            "method",
-            "samples",
-            "omega_true_final",
-            "omega_hat_final",
-            "final_error",
-            "rms_error",
-            "settling_time_s",
-            "settling_times_s",
-            "excitation",
-            "samples_rejected",
-            "stamps_outlier",
-            "resets",
-            "runs",
-        )
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps([{k: r[k] for k in keep} for r in rows], indent=2) + "\n")
-    if args.csv:
-        if omega is not None:  # the truth is known only within its own time span
-            span = (samples.ns >= samples.truth_ns.min()) & (samples.ns <= samples.truth_ns.max())
-            omega = np.where(span, omega, np.nan)
-        write_csv(args.csv, t, omega, estimates, variances)
-        print(f"wrote {args.csv} ({t.shape[0]} rows)", file=sys.stderr)
-    if args.plot:
-        from sensorless_speed.plots import plot_estimates
-
-        plot_estimates(args.plot, t, estimates, omega, title=str(args.bag))
-    return 0
 
 
 if __name__ == "__main__":
