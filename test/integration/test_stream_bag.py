@@ -77,7 +77,7 @@ def test_window_pairer_equals_whole_record_pairing(seed, n, runs, drop, swap, si
 @given(seed=st.integers(0, 2**31), window=st.integers(1, 200), size=st.integers(1, 100))
 def test_a_small_window_bounds_memory_and_keeps_exact_pairs_in_order(seed, window, size):
     i_ns, v_ns = _streams(seed, 500, 2, 0.2, 0.1)
-    ns, i, v, p = _push_all(i_ns, v_ns, size, size, window)  # asserts the bound on the way
+    ns, i, v, _ = _push_all(i_ns, v_ns, size, size, window)  # asserts the bound on the way
     np.testing.assert_array_equal(i[:, 1], ns)  # exact stamps
     np.testing.assert_array_equal(v[:, 1], ns)
     assert np.all(np.diff(i[:, 0]) > 0)  # in the current's order, each current once

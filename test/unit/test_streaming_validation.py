@@ -14,11 +14,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from sensorless_speed import validation as val
 from sensorless_speed.columns import Columns
 from sensorless_speed.metrics import summarize, summarize_chunks
 from sensorless_speed.params import EstimatorParams, MotorParams
 from synthetic import aligned_signals
+
+from sensorless_speed import validation as val
 
 
 def _passes(t, w, om, phi, size):
@@ -221,7 +222,7 @@ def test_stream_equals_memory_whatever_the_input_pieces(record, tmp_path, monkey
 
 
 def test_truth_is_matched_run_by_run(record, monkeypatch):
-    rows, (t, est, om, _) = _run(record, 4000, None, monkeypatch)
+    rows, (_, _, om, _) = _run(record, 4000, None, monkeypatch)
     parts = record[0]
     n0 = parts[0][0].shape[0]
     # run 1 compares with 20 rad/s, run 2 with 14: never the other run's truth (the
