@@ -1,7 +1,10 @@
-"""Core benchmarks: estimator array path vs per-sample loops, and the simulator.
+"""Core benchmarks: estimator numpy path and compiled kernel vs per-sample loops; simulator.
 
-The three implementations do the same work (input checks, regression, exact-step
-law, running variance, residual) and are checked to agree before timing.
+The implementations do the same work (input checks, regression, exact-step or
+RLS law, running variance, residual) and are checked to agree before timing:
+the numpy array path (kernel off), the numba kernel (sensorless_speed.kernels),
+plain-Python loops (test/reference_loops.py, paper and frequency) and C loops
+(ref_loops.c, cc -O2, every method).
 
 All figures of one run are measured side by side on the same data, so their
 ratios are meaningful on a shared, noisy machine; absolute numbers are not.
@@ -24,7 +27,6 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 from reference_loops import frequency_loop, paper_loop  # noqa: E402
-from sensorless_speed.estimators import estimate  # noqa: E402
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams  # noqa: E402
 from sensorless_speed.scenarios import paper_step  # noqa: E402
 from sensorless_speed.simulate import simulate  # noqa: E402
@@ -53,13 +55,53 @@ def compiled_loops():
     )
     so = ctypes.CDLL(str(lib))
     dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
-    so.paper_loop.argtypes = [ctypes.c_long, dp, dp, dp] + [ctypes.c_double] * 7 + [dp, dp]
-    so.frequency_loop.argtypes = [ctypes.c_long, dp, dp, dp] + [ctypes.c_double] * 6 + [dp, dp]
-    so.paper_loop.restype = so.frequency_loop.restype = ctypes.c_double
+    head = [ctypes.c_long, dp, dp, dp]
+    for name, n_double in (
+        ("paper_loop", 7),
+        ("frequency_loop", 6),
+        ("paper_rls_loop", 8),
+        ("frequency_rls_loop", 7),
+        ("flux_pll_loop", 10),
+    ):
+        fn = getattr(so, name)
+        fn.argtypes = head + [ctypes.c_double] * n_double + [dp, dp]
+        fn.restype = ctypes.c_double
     return so
 
 
+def _c_args(method: str, motor: MotorParams, p: EstimatorParams) -> tuple[str, tuple]:
+    """The C loop of a method and its parameters (ref_loops.c)."""
+    if method == "paper":
+        return "paper_loop", (
+            motor.L,
+            motor.lambda_m,
+            float(motor.n_p),
+            p.gain,
+            0.0,
+            p.min_snr,
+            1.0,
+        )
+    if method == "frequency":
+        return "frequency_loop", (float(motor.n_p), p.gain, p.filter_T, 0.0, p.min_snr, 1.0)
+    if method == "paper_rls":
+        args = (motor.L, motor.lambda_m, float(motor.n_p), p.forgetting_tau, p.rls_prior)
+        return "paper_rls_loop", (*args, 0.0, p.min_snr, 1.0)
+    if method == "frequency_rls":
+        args = (float(motor.n_p), p.forgetting_tau, p.rls_prior, p.filter_T)
+        return "frequency_rls_loop", (*args, 0.0, p.min_snr, 1.0)
+    args = (motor.L, motor.R, motor.lambda_m, motor.Ld - motor.Lq, float(motor.n_p), p.gain)
+    return "flux_pll_loop", (*args, p.observer_rate, p.pll_bandwidth, 0.0, 1.0)
+
+
+METHODS = ("paper", "frequency", "paper_rls", "frequency_rls", "flux_pll")
+
+
 def bench_estimators(n_samples: int = 2_000_000, n_loop: int = 200_000) -> list[dict]:
+    """numpy array path, compiled kernel, Python loop and C loop of every method."""
+    from sensorless_speed.estimators import make_estimator
+
+    from sensorless_speed import kernels
+
     motor = MotorParams()
     s = simulate(paper_step(step_time=4.0, duration=20.0), motor, DriveParams())
     reps = -(-n_samples // len(s.t))
@@ -73,40 +115,51 @@ def bench_estimators(n_samples: int = 2_000_000, n_loop: int = 200_000) -> list[
         np.ascontiguousarray(v_ab[:n_samples]),
     )
     so = compiled_loops()
+    kernels.warm_up()
     rows = []
-    for method in ("paper", "frequency"):
+
+    def run(p, kernel: bool):
+        e = make_estimator(motor, p)
+        e.kernel = kernel
+        return e.update(t, i_ab, v_ab)
+
+    for method in METHODS:
         p = EstimatorParams(method=method)
-        t_arr = best(lambda p=p: estimate(t, i_ab, v_ab, motor, p))
-        ts, il, vl = t[:n_loop].tolist(), i_ab[:n_loop].tolist(), v_ab[:n_loop].tolist()
-        if method == "paper":
-            loop = lambda: paper_loop(ts, il, vl, motor.L, motor.lambda_m, motor.n_p, p.gain)
-        else:
-            loop = lambda: frequency_loop(ts, il, vl, motor.n_p, p.gain, p.filter_T)
-        t_loop = best(loop, 2) * n_samples / n_loop
+        t_arr = best(lambda p=p: run(p, False))
+        t_ker = best(lambda p=p: run(p, True)) if kernels.enabled() else None
+        t_loop = None
+        if method in ("paper", "frequency"):
+            ts, il, vl = t[:n_loop].tolist(), i_ab[:n_loop].tolist(), v_ab[:n_loop].tolist()
+            if method == "paper":
+                loop = lambda: paper_loop(ts, il, vl, motor.L, motor.lambda_m, motor.n_p, p.gain)
+            else:
+                loop = lambda: frequency_loop(ts, il, vl, motor.n_p, p.gain, p.filter_T)
+            t_loop = best(loop, 2) * n_samples / n_loop
         t_c = None
         if so is not None:
             out = np.empty(n_samples)
             res = np.empty(n_samples)
-            if method == "paper":
-                args = (motor.L, motor.lambda_m, float(motor.n_p), p.gain, 0.0, p.min_snr, 1.0)
-                c = lambda: so.paper_loop(n_samples, t, i_ab, v_ab, *args, out, res)
-            else:
-                args = (float(motor.n_p), p.gain, p.filter_T, 0.0, p.min_snr, 1.0)
-                c = lambda: so.frequency_loop(n_samples, t, i_ab, v_ab, *args, out, res)
+            name, args = _c_args(method, motor, p)
+            fn = getattr(so, name)
+            c = lambda fn=fn, args=args: fn(n_samples, t, i_ab, v_ab, *args, out, res)
             t_c = best(c)
             var_c = c()
-            ref = estimate(t, i_ab, v_ab, motor, p)
-            assert np.allclose(out, ref.omega_hat, rtol=1e-9, atol=1e-9), "C loop disagrees"
-            assert np.isclose(var_c, ref.variance, rtol=1e-6), "C loop variance disagrees"
+            ref = run(p, False)
+            assert np.allclose(out, ref.omega_hat, rtol=1e-9, atol=1e-9), f"C {method} disagrees"
+            assert np.isclose(var_c, ref.variance, rtol=1e-6), f"C {method} variance disagrees"
+            if t_ker is not None:
+                k = run(p, True)
+                assert np.allclose(k.omega_hat, ref.omega_hat, rtol=1e-12, atol=1e-12)
         rows.append(
             {
                 "method": method,
                 "samples": n_samples,
                 "array_Msps": n_samples / t_arr / 1e6,
-                "python_loop_Msps": n_samples / t_loop / 1e6,
+                "kernel_Msps": None if t_ker is None else n_samples / t_ker / 1e6,
+                "python_loop_Msps": None if t_loop is None else n_samples / t_loop / 1e6,
                 "compiled_loop_Msps": None if t_c is None else n_samples / t_c / 1e6,
-                "array_over_python_loop": t_loop / t_arr,
                 "array_over_compiled": None if t_c is None else t_c / t_arr,
+                "kernel_over_compiled": None if t_c is None or t_ker is None else t_c / t_ker,
             }
         )
     return rows
@@ -176,18 +229,21 @@ def bench_small_groups(n: int = 3000) -> list[str]:
 
 def main() -> list[str]:
     lines = [
-        "### Core: estimator array path (best of 5, same data, one run)",
+        "### Core: estimators on 2 M samples (best of 5, same data, one run)",
         "",
-        "| method | array [Msamples/s] | Python loop [Msamples/s] | compiled C loop "
-        "[Msamples/s] | array / Python loop | array / C loop |",
-        "|---|---|---|---|---|---|",
+        "| method | numpy array path [Msamples/s] | compiled kernel [Msamples/s] | Python loop "
+        "[Msamples/s] | C loop [Msamples/s] | numpy / C | kernel / C |",
+        "|---|---|---|---|---|---|---|",
     ]
+
+    def f(x, spec):
+        return "n/a" if x is None else format(x, spec)
+
     for r in bench_estimators():
-        c = "n/a" if r["compiled_loop_Msps"] is None else f"{r['compiled_loop_Msps']:.1f}"
-        rc = "n/a" if r["array_over_compiled"] is None else f"{r['array_over_compiled']:.2f}"
         lines.append(
-            f"| {r['method']} | {r['array_Msps']:.1f} | {r['python_loop_Msps']:.2f} | "
-            f"{c} | {r['array_over_python_loop']:.0f}x | {rc} |"
+            f"| {r['method']} | {r['array_Msps']:.1f} | {f(r['kernel_Msps'], '.1f')} | "
+            f"{f(r['python_loop_Msps'], '.2f')} | {f(r['compiled_loop_Msps'], '.1f')} | "
+            f"{f(r['array_over_compiled'], '.2f')} | {f(r['kernel_over_compiled'], '.2f')} |"
         )
     sim = bench_simulator()
     lines += [

@@ -1,7 +1,8 @@
 """Peak memory and time of speed_validate on long bags of batches (5 M and 50 M samples).
 
 The bags are generated here (not shipped): 20 kHz samples in batches of 1000
-(motor/samples_ab) and the truth at 1 kHz (motor/joint_state), a steady
+(motor/samples_ab), and per-sample pairs (motor/current_ab + voltage_ab) for
+the pairing path, with the truth at 1 kHz (motor/joint_state), a steady
 operating point of the Table 1 motor with the paper's assumption exact
 (test/synthetic.py), so the estimates have something to converge to. Messages
 are written from serialized templates whose stamp and data bytes are patched
@@ -13,7 +14,7 @@ messages off the file (rosbags, no decoding) against the streaming read alone
 (decode + pairing, no estimation), and the in-memory read (read_samples) with
 its RSS for contrast.
 
-    python test/bench/bench_stream.py [--sizes 5e6 50e6]
+    python test/bench/bench_stream.py [--sizes 5e6 50e6] [--pairs 2e6]
 """
 
 from __future__ import annotations
@@ -37,8 +38,46 @@ BATCH = 1000
 TRUTH_EVERY = 20  # samples per truth message: 1 kHz
 
 
+def write_pairs_bag(path: Path, n: int) -> float:
+    """A bag of n per-sample pairs (and the truth at 1 kHz); returns the seconds it took."""
+    from rclpy.serialization import serialize_message
+    from sensorless_speed.params import MotorParams
+    from synthetic import aligned_signals
+
+    from sensorless_speed_ros import bag as bg
+    from sensorless_speed_ros import convert as cv
+
+    t0 = time.perf_counter()
+    w = bg.open_writer(path)
+    ci = bg.add_topic(w, cv.TOPIC_CURRENT, bg.SUITE_TOPICS[cv.TOPIC_CURRENT])
+    cvv = bg.add_topic(w, cv.TOPIC_VOLTAGE, bg.SUITE_TOPICS[cv.TOPIC_VOLTAGE])
+    ct = bg.add_topic(w, cv.TOPIC_TRUTH, bg.SUITE_TOPICS[cv.TOPIC_TRUTH])
+    tmpl = bytearray(serialize_message(cv.vector3_stamped(0, 0.0, 0.0)))
+    tmpl_t = bytearray(serialize_message(cv.joint_state_msg(0, 1.5, 2.5, 3.5)))
+    vel_at = bytes(tmpl_t).index(np.float64(2.5).tobytes())
+    omega = 20.0
+    for a in range(0, n, 100_000):
+        k = np.arange(a, min(a + 100_000, n))
+        t = k / RATE
+        i_ab, v_ab = aligned_signals(MotorParams(), omega, 2.0, t)
+        ns = np.rint(t * 1e9).astype(np.int64)
+        stamps = np.column_stack((ns // 10**9, ns % 10**9)).astype("<u4")
+        for j in range(k.shape[0]):
+            stamp = stamps[j].tobytes()
+            for conn, xy in ((ci, i_ab[j]), (cvv, v_ab[j])):
+                tmpl[4:12] = stamp
+                tmpl[-24:-8] = xy.tobytes()
+                w.write(conn, int(ns[j]), bytes(tmpl))
+            if k[j] % TRUTH_EVERY == 0:
+                tmpl_t[4:12] = stamp
+                tmpl_t[vel_at : vel_at + 8] = np.float64(omega).tobytes()
+                w.write(ct, int(ns[j]), bytes(tmpl_t))
+    w.close()
+    return time.perf_counter() - t0
+
+
 def write_bag(path: Path, n: int) -> float:
-    """A bag of n samples; returns the seconds it took."""
+    """A bag of n samples in batches; returns the seconds it took."""
     from rclpy.serialization import serialize_message
     from sensorless_speed.params import MotorParams
     from synthetic import aligned_signals
@@ -119,7 +158,7 @@ def child(mode: str, bag: Path, *args: str) -> dict:
     return out
 
 
-def main(sizes=(5_000_000, 50_000_000)) -> list[str]:
+def main(sizes=(5_000_000, 50_000_000), pairs=(2_000_000,)) -> list[str]:
     lines = [
         "### speed_validate on long bags of batches (20 kHz, 1000 samples a message, "
         "truth at 1 kHz)",
@@ -159,12 +198,25 @@ def main(sizes=(5_000_000, 50_000_000)) -> list[str]:
                 ]
             for f in bag.iterdir():
                 f.unlink()
+        for n in pairs:
+            bag = Path(d) / f"p{n}"
+            gen_s = write_pairs_bag(bag, int(n))
+            mb = sum(f.stat().st_size for f in bag.iterdir()) / 2**20
+            print(f"  wrote {n:.0f} pairs ({mb:.0f} MB) in {gen_s:.0f} s", file=sys.stderr)
+            r = child("validate", bag, "paper")
+            mem = child("memory-read", bag)
+            lines.append(
+                f"| {n / 1e6:g} M, per-sample pairs | {mb:.0f} | paper | {r['s']:.1f} "
+                f"| {r['rss_mb']:.0f} (whole-bag read_samples alone: {mem['rss_mb']:.0f}) |"
+            )
+            print(f"  {lines[-1]}", file=sys.stderr, flush=True)
     return lines + read_lines
 
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", nargs="+", type=float, default=[5e6, 50e6])
+    ap.add_argument("--pairs", nargs="*", type=float, default=[2e6])
     a = ap.parse_args()
     os.environ.setdefault("PYTHONUNBUFFERED", "1")
-    print("\n".join(main(tuple(int(x) for x in a.sizes))))
+    print("\n".join(main(tuple(int(x) for x in a.sizes), tuple(int(x) for x in a.pairs))))

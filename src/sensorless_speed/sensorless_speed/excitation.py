@@ -100,6 +100,21 @@ class NoiseFloor:
             self._x2, self._x1 = self._x1, complex(x[-1])
         return out
 
+    def pack(self, st, o: int) -> None:
+        """The state into 8 slots of a kernel state vector from ``o`` (:mod:`.kernels`)."""
+        stored = 0 if self._x1 is None else (1 if self._x2 is None else 2)
+        x1 = self._x1 or 0j
+        x2 = self._x2 or 0j
+        st[o : o + 8] = (x1.real, x1.imag, x2.real, x2.imag, stored, *_ri(self._acc), self._count)
+
+    def unpack(self, st, o: int) -> None:
+        """The state back from the slots :meth:`pack` wrote."""
+        stored = int(st[o + 4])
+        self._x1 = complex(float(st[o]), float(st[o + 1])) if stored >= 1 else None
+        self._x2 = complex(float(st[o + 2]), float(st[o + 3])) if stored >= 2 else None
+        self._acc = complex(float(st[o + 5]), float(st[o + 6]))
+        self._count = int(st[o + 7])
+
     def step(self, dt: float, x: complex) -> float:
         """:meth:`update` for one sample, in plain floats (IEEE results, no exceptions)."""
         est = math.inf
@@ -124,3 +139,7 @@ class NoiseFloor:
             self._count = min(count, WARM_UP)
         self._x2, self._x1 = self._x1, x
         return est
+
+
+def _ri(z: complex) -> tuple[float, float]:
+    return z.real, z.imag

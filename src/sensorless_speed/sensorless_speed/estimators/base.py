@@ -41,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import kernels as _kernels
 from ..params import EstimatorParams, MotorParams
 from ..recurrence import linear_recurrence
 
@@ -161,6 +162,9 @@ class SpeedEstimator(ABC):
     #: Take the per-sample float path for groups of at most SMALL samples
     #: (False forces the array path, as the equality tests do).
     small_path: bool = True
+    #: Run groups through the compiled kernel (:mod:`sensorless_speed.kernels`)
+    #: when numba is there (False forces the numpy and float paths).
+    kernel: bool = True
 
     def __init__(self, motor: MotorParams, params: EstimatorParams):
         self.motor = motor
@@ -231,6 +235,8 @@ class SpeedEstimator(ABC):
                 f"t, i_ab and v_ab must have the same length, got {n}, "
                 f"{i_ab.shape[0]}, {v_ab.shape[0]}"
             )
+        if n and self.kernel and _kernels.enabled() and (n > SMALL or not self.small_path):
+            return self._update_kernel(t, i_ab, v_ab)
         if 0 < n <= SMALL and self.small_path:
             return self._update_small(t, i_ab, v_ab)
         if n <= CHUNK:
@@ -349,6 +355,49 @@ class SpeedEstimator(ABC):
         )
         self.counters.add(n, n - n_finite, n_finite - n_acc, n_exc)
         return out
+
+    # -- compiled kernel ------------------------------------------------------
+    def _pack(self, st: np.ndarray) -> None:
+        """Write the method's state into the kernel's state vector (subclasses extend)."""
+        st[_kernels.OMEGA] = self.omega_hat
+        st[_kernels.VAR] = self.variance
+        st[_kernels.LAST_T] = math.nan if self.last_t is None else self.last_t
+
+    def _unpack(self, st: np.ndarray) -> None:
+        """Read the state back after the kernel ran (subclasses extend)."""
+        self.omega_hat = float(st[_kernels.OMEGA])
+        self.variance = float(st[_kernels.VAR])
+        last = float(st[_kernels.LAST_T])
+        self.last_t = None if math.isnan(last) else last
+
+    def _update_kernel(self, t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray) -> EstimateBatch:
+        """:meth:`_update_small` compiled: the same per-sample steps, for any group size."""
+        n = t.shape[0]
+        st = np.zeros(_kernels.STATE)
+        self._pack(st)
+        key = (self.motor, self.params, self.method)
+        if getattr(self, "_kparams_key", None) != key:
+            self._kparams = _kernels.params_vector(self.motor, self.params, self.method)
+            self._kparams_key = key
+        om, ps, ph, acc, exc, var, n_nf, n_bad, n_exc = _kernels.run(
+            t, i_ab, v_ab, st, self._kparams
+        )
+        self._unpack(st)
+        self.counters.add(n, n_nf, n_bad, n_exc)
+        return EstimateBatch(
+            t=t,
+            omega_hat=om,
+            psi=ps,
+            phi=ph,
+            residual=ps - om * ph,
+            variance=self.variance,
+            accepted=acc,
+            excited=exc,
+            n_nonfinite=n_nf,
+            n_bad_stamp=n_bad,
+            n_excited=n_exc,
+            variance_series=var if self.track_variance else None,
+        )
 
     def _update_small(self, t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray) -> EstimateBatch:
         """:meth:`_update_chunk` for a few samples, one after the other in plain floats.

@@ -41,6 +41,7 @@ import math
 
 import numpy as np
 
+from .. import kernels
 from .base import SpeedEstimator
 
 
@@ -55,6 +56,31 @@ class FluxPLLEstimator(SpeedEstimator):
         self._prev: tuple[complex, complex] | None = None  # (i, v) of the last sample
         self._theta = 0.0
         self._w_pll = self.motor.n_p * self.omega_hat
+
+    def _pack(self, st) -> None:
+        super()._pack(st)
+        x, prev = self._x, self._prev
+        st[kernels.FLUX_X : kernels.FLUX_X + 3] = (
+            (0.0, 0.0, 0.0) if x is None else (x.real, x.imag, 1.0)
+        )
+        o = kernels.FLUX_PREV
+        if prev is None:
+            st[o : o + 5] = (0.0, 0.0, 0.0, 0.0, 0.0)
+        else:
+            st[o : o + 5] = (prev[0].real, prev[0].imag, prev[1].real, prev[1].imag, 1.0)
+        st[kernels.THETA], st[kernels.W_PLL] = self._theta, self._w_pll
+
+    def _unpack(self, st) -> None:
+        super()._unpack(st)
+        o = kernels.FLUX_X
+        self._x = complex(float(st[o]), float(st[o + 1])) if st[o + 2] != 0.0 else None
+        o = kernels.FLUX_PREV
+        self._prev = (
+            (complex(float(st[o]), float(st[o + 1])), complex(float(st[o + 2]), float(st[o + 3])))
+            if st[o + 4] != 0.0
+            else None
+        )
+        self._theta, self._w_pll = float(st[kernels.THETA]), float(st[kernels.W_PLL])
 
     def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         # nonlinear: no array form; the array path runs the per-sample step

@@ -31,6 +31,7 @@ import math
 
 import numpy as np
 
+from .. import kernels
 from ..excitation import NoiseFloor
 from ..regression import frequency_regression, lowpass
 from .base import SpeedEstimator
@@ -49,6 +50,26 @@ class FrequencyEstimator(SpeedEstimator):
             "i": NoiseFloor(p.noise_tau, p.min_current),
             "v": NoiseFloor(p.noise_tau, p.min_voltage),
         }
+
+    def _pack(self, st) -> None:
+        super()._pack(st)
+        for key, zo, no in (
+            ("i", kernels.ZF_I, kernels.NOISE_A),
+            ("v", kernels.ZF_V, kernels.NOISE_B),
+        ):
+            z = self._z_f[key]
+            st[zo : zo + 3] = (0.0, 0.0, 0.0) if z is None else (z.real, z.imag, 1.0)
+            self._noise[key].pack(st, no)
+
+    def _unpack(self, st) -> None:
+        super()._unpack(st)
+        for key, zo, no in (
+            ("i", kernels.ZF_I, kernels.NOISE_A),
+            ("v", kernels.ZF_V, kernels.NOISE_B),
+        ):
+            have = st[zo + 2] != 0.0
+            self._z_f[key] = complex(float(st[zo]), float(st[zo + 1])) if have else None
+            self._noise[key].unpack(st, no)
 
     def _channel(
         self, key: str, dt: np.ndarray, safe_dt: np.ndarray, z: np.ndarray

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from .. import kernels
 from ..excitation import NoiseFloor
 from ..regression import paper_regression
 from .base import SpeedEstimator
@@ -29,6 +30,16 @@ class PaperEstimator(SpeedEstimator):
         p = self.params
         self._noise_i = NoiseFloor(p.noise_tau, p.min_current)
         self._noise_v = NoiseFloor(p.noise_tau, p.min_voltage)
+
+    def _pack(self, st) -> None:
+        super()._pack(st)
+        self._noise_i.pack(st, kernels.NOISE_A)
+        self._noise_v.pack(st, kernels.NOISE_B)
+
+    def _unpack(self, st) -> None:
+        super()._unpack(st)
+        self._noise_i.unpack(st, kernels.NOISE_A)
+        self._noise_v.unpack(st, kernels.NOISE_B)
 
     def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         psi, phi = paper_regression(i1, i2, v1, v2, self.motor)

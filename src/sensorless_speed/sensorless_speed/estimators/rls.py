@@ -36,6 +36,7 @@ import math
 
 import numpy as np
 
+from .. import kernels
 from ..recurrence import linear_recurrence
 from .frequency import FrequencyEstimator
 from .paper import PaperEstimator
@@ -49,6 +50,17 @@ class RLSMixin:
         d0 = self.params.rls_prior
         self._info = complex(d0 * self.omega_hat, d0)  # Num + j Den
         self._log_s: float | None = None  # ln S, the running geometric mean of phi^2
+
+    def _pack(self, st) -> None:
+        super()._pack(st)
+        st[kernels.INFO], st[kernels.INFO + 1] = self._info.real, self._info.imag
+        st[kernels.LOG_S] = math.nan if self._log_s is None else self._log_s
+
+    def _unpack(self, st) -> None:
+        super()._unpack(st)
+        self._info = complex(float(st[kernels.INFO]), float(st[kernels.INFO + 1]))
+        log_s = float(st[kernels.LOG_S])
+        self._log_s = None if math.isnan(log_s) else log_s
 
     def _law(self, dt, target, g, excited, phi) -> np.ndarray:
         p = self.params

@@ -1,0 +1,426 @@
+"""Compiled per-sample kernels of the estimators (numba), equal to the float path.
+
+Every method's per-sample step (:meth:`SpeedEstimator._update_small`: input
+checks, stamp order, regression, noise floors, gradient or RLS law, running
+variance) compiled by numba into one loop over the samples. The loop is the
+same arithmetic in the same order as the plain-float path, so the kernel
+equals it to rounding (tested to 1e-12, bad input included); both equal the
+numpy array path, which stays the reference and the fallback.
+
+The estimator's state goes in and out as one float64 vector (:data:`STATE`
+slots, filled by each class's ``_pack``/``_unpack``); parameters as another
+(:data:`PARAM` slots). ``None`` states (no sample yet) are NaN or a flag 0.
+
+Compilation is cached on disk (``cache=True``) and done by :func:`warm_up`,
+which the live node calls at start-up, before it subscribes: no first-sample
+JIT delay. ``SENSORLESS_KERNEL=numpy`` (environment) or
+``SpeedEstimator.kernel = False`` turns the kernel off; without numba it is off.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+try:  # numba is optional: without it every method runs its numpy/float paths
+    from numba import njit
+except ImportError:  # pragma: no cover - exercised where numba is absent
+    njit = None
+
+#: State slots (float64 vector) shared by all methods.
+OMEGA, VAR, LAST_T = 0, 1, 2
+NOISE_A, NOISE_B = 3, 11  # NoiseFloor: x1 (re, im), x2 (re, im), stored, acc (re, im), count
+ZF_I, ZF_V = 19, 22  # filtered current/voltage (re, im, have) [frequency]
+INFO, LOG_S = 25, 27  # RLS Num + j Den (re, im); ln S (NaN: none yet)
+FLUX_X, FLUX_PREV, THETA, W_PLL = 28, 31, 36, 37  # flux_pll observer
+STATE = 38
+
+#: Parameter slots.
+(
+    P_GAIN,
+    P_VAR_TAU,
+    P_THR,
+    P_NOISE_TAU,
+    P_FLOOR_I2,
+    P_FLOOR_V2,
+    P_L,
+    P_LAMBDA,
+    P_NP,
+    P_FILTER_T,
+    P_FORGET_TAU,
+    P_R,
+    P_LD,
+    P_LQ,
+    P_OBS_RATE,
+    P_PLL_BW,
+    P_RLS,
+    P_METHOD,
+) = range(18)
+PARAM = 18
+PAPER, FREQUENCY, FLUX_PLL = 0, 1, 2
+METHOD_CODES = {
+    "paper": (PAPER, 0.0),
+    "paper_rls": (PAPER, 1.0),
+    "frequency": (FREQUENCY, 0.0),
+    "frequency_rls": (FREQUENCY, 1.0),
+    "flux_pll": (FLUX_PLL, 0.0),
+}
+
+MAX_INPUT = 1e12
+MAX_SPEED = 1e9
+MAX_STEP = 1e6
+WARM_UP = 32
+EXP_GAMMA = 1.7810724179901979
+
+
+def enabled() -> bool:
+    """numba is there and the environment does not ask for the numpy path."""
+    return njit is not None and os.environ.get("SENSORLESS_KERNEL", "numba") != "numpy"
+
+
+def params_vector(motor, params, method: str) -> np.ndarray:
+    """The PARAM vector of a motor, estimator parameters and method."""
+    code, rls = METHOD_CODES[method]
+    p = np.zeros(PARAM)
+    p[P_GAIN] = params.gain
+    p[P_VAR_TAU] = params.variance_tau
+    p[P_THR] = params.min_snr**2
+    p[P_NOISE_TAU] = params.noise_tau
+    p[P_FLOOR_I2] = params.min_current * params.min_current
+    p[P_FLOOR_V2] = params.min_voltage * params.min_voltage
+    p[P_L], p[P_LAMBDA], p[P_NP], p[P_R] = motor.L, motor.lambda_m, motor.n_p, motor.R
+    p[P_LD], p[P_LQ] = motor.Ld, motor.Lq
+    p[P_FILTER_T] = params.filter_T
+    p[P_FORGET_TAU] = params.forgetting_tau
+    p[P_OBS_RATE] = params.observer_rate
+    p[P_PLL_BW] = params.pll_bandwidth
+    p[P_RLS] = rls
+    p[P_METHOD] = code
+    return p
+
+
+def _pymax(a, b):
+    """Python's max(a, b) for floats (a NaN first argument wins, a NaN second loses)."""
+    return b if b > a else a
+
+
+def _cmul(ar, ai, br, bi):
+    """Python's complex product (a float operand is promoted to x + 0j first)."""
+    return ar * br - ai * bi, ar * bi + ai * br
+
+
+def _noise(ns, dt, xr, xi, tau, floor2):
+    """NoiseFloor.step: (estimate, new state); state (x1 re, im, x2 re, im, stored, acc
+    re, im, count)."""
+    x1r, x1i, x2r, x2i, stored, accr, acci, count = ns
+    est = math.inf
+    if stored >= 2.0:
+        tr, ti = _cmul(2.0, 0.0, x1r, x1i)
+        d2r = xr - tr + x2r
+        d2i = xi - ti + x2i
+        e = _pymax((d2r * d2r + d2i * d2i) * (1.0 / 6.0), floor2)
+        w = 1.0 - math.exp(-_pymax(dt, 0.0) / tau)
+        log_e = math.log(e) if e > 0.0 else -math.inf
+        ar, ai = _cmul(1.0 - w, 0.0, accr, acci)
+        br, bi = _cmul(w, 0.0, log_e, 1.0)
+        accr = ar + br
+        acci = ai + bi
+        count += 1.0
+        if count >= WARM_UP:
+            if acci != 0.0:
+                r = accr / acci
+            elif accr == 0.0:
+                r = math.nan
+            else:
+                r = math.copysign(math.inf, accr)
+            est = _pymax(math.exp(r) * EXP_GAMMA, floor2)  # NaN stays NaN, as np.maximum
+        count = min(count, float(WARM_UP))
+    else:
+        stored += 1.0
+    return est, (xr, xi, x1r, x1i, stored, accr, acci, count)
+
+
+def _paper_regress(na, nb, dt, i1, i2, v1, v2, lam, ind, n_p, thr, tau, fl_i2, fl_v2):
+    a_i = math.sqrt(i1 * i1 + i2 * i2)
+    a_v = math.sqrt(v1 * v1 + v2 * v2)
+    s = i2 * v1 - i1 * v2
+    if a_i > 0 and a_v > 0:
+        psi = s / a_i
+        phi = psi / a_v
+    else:
+        psi = 0.0
+        phi = 0.0
+    phi = (phi * lam - a_i * ind) * n_p
+    n_i, na = _noise(na, dt, i1, i2, tau, fl_i2)
+    n_v, nb = _noise(nb, dt, v1, v2, tau, fl_v2)
+    excited = (i1 * i1 + i2 * i2) > thr * n_i and (v1 * v1 + v2 * v2) > thr * n_v
+    return psi, phi, excited, na, nb
+
+
+def _channel(zf, ns, dt, safe_dt, zr, zi, filter_t, n_p, thr, tau, floor2):
+    """FrequencyEstimator._channel_step: (rate, SNR, filter state, noise state)."""
+    fresh = zf[2] == 0.0
+    if fresh:
+        z0r, z0i = zr, zi
+    else:
+        z0r, z0i = zf[0], zf[1]
+    h = min(dt, 1e6)
+    a = math.exp(-h / filter_t)
+    ar, ai = _cmul(a, 0.0, z0r, z0i)
+    br, bi = _cmul(1.0 - a, 0.0, zr, zi)
+    zfr, zfi = ar + br, ai + bi
+    wr, wi = _cmul(zfr, zfi, z0r, -z0i)  # z_f conj(z0)
+    phi = math.hypot(wr, wi)
+    psi = phi * math.atan2(wi, wr) / (n_p * safe_dt)
+    noise, ns = _noise(ns, dt, zr, zi, tau, floor2)
+    present = (zr * zr + zi * zi) > thr * noise
+    snr = 0.0
+    if present and not fresh:
+        den = noise * ((1.0 - a) / (1.0 + a))
+        if den != 0.0:
+            snr = phi / den
+        else:
+            snr = math.nan if phi == 0.0 else math.inf
+    rate = psi / (phi if phi > 0 else 1.0)
+    return rate, snr, (zfr, zfi, 1.0), ns
+
+
+def _flux(fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p):
+    """FluxPLLEstimator._regress_step on the state (x re, im, have, prev i re, im, v re,
+    im, have, theta, w_pll); a degenerate flux restarts the observer."""
+    xr, xi, xh, pir, pii, pvr, pvi, ph, th, wp = fx
+    if xh == 0.0 or ph == 0.0 or dt <= 0.0:
+        if xh == 0.0:
+            xr, xi, xh = ind * i1 + lam, ind * i2, 1.0
+        return 0.0, 0.0, False, (xr, xi, xh, i1, i2, v1, v2, 1.0, th, wp)
+    h = 0.5 * dt
+    xr = xr + h * ((pvr - res * pir) + (v1 - res * i1))
+    xi = xi + h * ((pvi - res * pii) + (v2 - res * i2))
+    er = xr - ind * i1
+    ei = xi - ind * i2
+    r2 = er * er + ei * ei
+    if not r2 > 0.0:
+        return 0.0, 0.0, False, (xr, xi, xh, i1, i2, v1, v2, 1.0, th, wp)
+    dead = (xr, xi, 0.0, i1, i2, v1, v2, 0.0, th, wp)
+    i_d = (i1 * er + i2 * ei) / math.sqrt(r2)
+    lam_a = _pymax(lam + ld_lq * i_d, 0.1 * lam)
+    lam2 = lam_a * lam_a
+    den = r2 + (lam2 - r2) * math.exp(-rate_obs * dt)
+    if den == 0.0:
+        return 0.0, 0.0, False, dead
+    r2_new = lam2 * r2 / den
+    ratio = r2_new / r2
+    if ratio < 0.0:
+        return 0.0, 0.0, False, dead
+    sc = math.sqrt(ratio)
+    er *= sc
+    ei *= sc
+    if math.isinf(th) or r2_new == 0.0:
+        return 0.0, 0.0, False, dead
+    # (eta exp(-j theta)).imag / |eta|
+    err = (ei * math.cos(th) - er * math.sin(th)) / math.sqrt(r2_new)
+    w = wp + wn * wn * err * dt
+    th = (th + (w + 2.0 * wn * err) * dt) % (2.0 * math.pi)
+    return w / n_p, 1.0, True, (ind * i1 + er, ind * i2 + ei, 1.0, i1, i2, v1, v2, 1.0, th, w)
+
+
+def _law(omega, info_r, info_i, log_s, rls, gain, forget, dt, psi, phi, floor):
+    """_law_step with _law_scalar (plain or RLS): (omega, excited, target, RLS state)."""
+    excited = False
+    target = 0.0
+    g = 0.0
+    if floor and phi != 0.0:
+        tg = psi / phi
+        gg = gain * (phi * phi)
+        if abs(tg) < MAX_SPEED and math.isfinite(gg):
+            excited, target, g = True, tg, gg
+    if not rls:
+        one_minus_decay = -math.expm1(-(g * dt))
+        return (
+            (1.0 - one_minus_decay) * omega + one_minus_decay * target,
+            excited,
+            target,
+            (
+                info_r,
+                info_i,
+                log_s,
+            ),
+        )
+    a = math.exp(-dt / forget) if excited else 1.0
+    # RLSMixin._weight_step
+    phi2 = phi * phi if excited else 1.0
+    if phi2 == 1.0 and (math.isnan(log_s) or log_s == 0.0):
+        if excited:
+            log_s = 0.0
+        w = 1.0 if excited else 0.0
+    elif not excited:
+        w = 0.0
+    else:
+        log_p = math.log(phi2) if phi2 > 0.0 else -math.inf
+        if math.isnan(log_s):
+            log_s = log_p
+        else:
+            b = math.exp(-dt / (0.25 * forget))
+            log_s = b * log_s + (1.0 - b) * log_p
+        w = math.exp(log_p - log_s)
+    # a * info + (w * target + 1j * w), with Python's complex arithmetic
+    re, im = _cmul(a, 0.0, info_r, info_i)
+    jr, ji = _cmul(0.0, 1.0, w, 0.0)
+    re += w * target + jr
+    im += ji
+    return re / im, excited, target, (re, im, log_s)
+
+
+def _run(t, i_ab, v_ab, st, p, omega, psi, phi, accepted, excited, var_series):
+    """The per-sample loop; returns (n_nonfinite, n_bad_stamp, n_excited).
+
+    The state lives in local variables for the whole loop (written back at the
+    end), so that the compiler keeps it in registers.
+    """
+    n = t.shape[0]
+    n_nonfinite = 0
+    n_bad = 0
+    n_exc = 0
+    method = int(p[P_METHOD])
+    rls = p[P_RLS] != 0.0
+    gain, tau, thr, ntau = p[P_GAIN], p[P_VAR_TAU], p[P_THR], p[P_NOISE_TAU]
+    fl_i2, fl_v2, ind, lam, n_p = p[P_FLOOR_I2], p[P_FLOOR_V2], p[P_L], p[P_LAMBDA], p[P_NP]
+    filter_t, forget, res = p[P_FILTER_T], p[P_FORGET_TAU], p[P_R]
+    ld_lq, rate_obs, wn = p[P_LD] - p[P_LQ], p[P_OBS_RATE], p[P_PLL_BW]
+    w_hat, var, last = st[OMEGA], st[VAR], st[LAST_T]
+    o = NOISE_A
+    na = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5], st[o + 6], st[o + 7])
+    o = NOISE_B
+    nb = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5], st[o + 6], st[o + 7])
+    zi_s = (st[ZF_I], st[ZF_I + 1], st[ZF_I + 2])
+    zv_s = (st[ZF_V], st[ZF_V + 1], st[ZF_V + 2])
+    info_r, info_i, log_s = st[INFO], st[INFO + 1], st[LOG_S]
+    o = FLUX_X
+    fx = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4])
+    fx = (fx[0], fx[1], fx[2], fx[3], fx[4], st[o + 5], st[o + 6], st[o + 7], st[THETA], st[W_PLL])
+    for k in range(n):
+        tk = t[k]
+        a, b = i_ab[k, 0], i_ab[k, 1]
+        c, d = v_ab[k, 0], v_ab[k, 1]
+        if not (
+            math.isfinite(tk)
+            and abs(a) < MAX_INPUT
+            and abs(b) < MAX_INPUT
+            and abs(c) < MAX_INPUT
+            and abs(d) < MAX_INPUT
+        ):
+            n_nonfinite += 1
+        elif not math.isnan(last) and not tk > last:
+            n_bad += 1
+        else:
+            dt = 0.0 if math.isnan(last) else tk - last
+            if method == PAPER:
+                ps, ph, fl, na, nb = _paper_regress(
+                    na, nb, dt, a, b, c, d, lam, ind, n_p, thr, ntau, fl_i2, fl_v2
+                )
+            elif method == FREQUENCY:
+                safe_dt = dt if dt > 0 else 1.0
+                r_i, w_i, zi_s, na = _channel(
+                    zi_s, na, dt, safe_dt, a, b, filter_t, n_p, thr, ntau, fl_i2
+                )
+                r_v, w_v, zv_s, nb = _channel(
+                    zv_s, nb, dt, safe_dt, c, d, filter_t, n_p, thr, ntau, fl_v2
+                )
+                w_i = w_i if w_i > thr else 0.0
+                w_v = w_v if w_v > thr else 0.0
+                total = w_i + w_v
+                if total > 0:
+                    ps, ph, fl = (w_i * r_i + w_v * r_v) / total, 1.0, True
+                else:
+                    ps, ph, fl = 0.0, 0.0, False
+            else:
+                ps, ph, fl, fx = _flux(fx, dt, a, b, c, d, ind, res, lam, ld_lq, rate_obs, wn, n_p)
+            h = min(dt, MAX_STEP)
+            w, exc, target, rs = _law(
+                w_hat, info_r, info_i, log_s, rls, gain, forget, h, ps, ph, fl
+            )
+            info_r, info_i, log_s = rs
+            if exc:
+                x = h / tau
+                e = target - w
+                var = var * math.exp(-x) - math.expm1(-x) * (e * e)
+                n_exc += 1
+            w_hat = w
+            last = tk
+            psi[k] = ps
+            phi[k] = ph
+            accepted[k] = True
+            excited[k] = exc
+        omega[k] = w_hat
+        var_series[k] = var
+    st[OMEGA], st[VAR], st[LAST_T] = w_hat, var, last
+    for j in range(8):
+        st[NOISE_A + j] = na[j]
+        st[NOISE_B + j] = nb[j]
+    for j in range(3):
+        st[ZF_I + j] = zi_s[j]
+        st[ZF_V + j] = zv_s[j]
+    st[INFO], st[INFO + 1], st[LOG_S] = info_r, info_i, log_s
+    for j in range(8):
+        st[FLUX_X + j] = fx[j]
+    st[THETA], st[W_PLL] = fx[8], fx[9]
+    return n_nonfinite, n_bad, n_exc
+
+
+_compiled = None
+
+
+def kernel():
+    """The compiled loop (compiled, or loaded from the disk cache, on first call)."""
+    global _compiled
+    if _compiled is None:
+        opts = {"cache": True, "error_model": "numpy", "nogil": True}
+        g = globals()
+        for name in ("_pymax", "_cmul", "_noise", "_paper_regress", "_channel", "_flux", "_law"):
+            g[name] = njit(**opts)(g[name])
+        _compiled = njit(**opts)(_run)
+    return _compiled
+
+
+def run(t, i_ab, v_ab, st, p):
+    """Run the kernel over samples; (omega, psi, phi, accepted, excited, variance,
+    n_nonfinite, n_bad_stamp, n_excited). ``st`` is updated in place."""
+    n = t.shape[0]
+    omega = np.empty(n)
+    psi = np.zeros(n)
+    phi = np.zeros(n)
+    accepted = np.zeros(n, dtype=np.bool_)
+    excited = np.zeros(n, dtype=np.bool_)
+    var = np.empty(n)
+    counts = kernel()(
+        np.ascontiguousarray(t, dtype=np.float64),
+        np.ascontiguousarray(i_ab, dtype=np.float64),
+        np.ascontiguousarray(v_ab, dtype=np.float64),
+        st,
+        p,
+        omega,
+        psi,
+        phi,
+        accepted,
+        excited,
+        var,
+    )
+    return omega, psi, phi, accepted, excited, var, *counts
+
+
+def warm_up() -> bool:
+    """Compile (or load) the kernel now, on a few samples of every method; False without it."""
+    if not enabled():
+        return False
+    t = np.arange(3, dtype=float)
+    x = np.ones((3, 2))
+    for code in (PAPER, FREQUENCY, FLUX_PLL):
+        p = np.ones(PARAM)
+        p[P_METHOD] = code
+        st = np.zeros(STATE)
+        st[LAST_T] = np.nan
+        st[LOG_S] = np.nan
+        run(t, x, x, st, p)
+    return True
