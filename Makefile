@@ -29,6 +29,7 @@ $(STAMP_VENV): requirements.txt
 $(STAMP_BUILD): $(STAMP_VENV) $(SOURCES) $(wildcard config/*.yaml) colcon.meta
 	source $(VENV)/bin/activate && colcon --log-base log build --metas colcon.meta \
 		--event-handlers console_cohesion- summary+
+	$(ENV) python -c "from sensorless_speed import kernels; kernels.warm_up()"
 	touch $@
 
 build: $(STAMP_BUILD)

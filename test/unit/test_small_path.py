@@ -1,7 +1,8 @@
-"""The per-sample float path for small groups equals the array path (issue 13).
+"""The per-sample float path and the compiled kernel equal the numpy array path (issue 13).
 
 Two estimators of the same method get the same samples in the same random
-groups of 1 to SMALL (24); one is forced onto the array path (``small_path = False``).
+groups (1 to SMALL = 24 for the float path, 1 to 200 for the kernel); the
+reference is forced onto the numpy array path (``small_path = kernel = False``).
 Estimates, masks, counters and the state carried between calls must agree to
 1e-12, on clean data of two motors (paper Table 1 and the salient 2.2-kW IPM),
 with noise, and with bad input (NaN, inf, huge values, repeated and reversed
@@ -20,7 +21,7 @@ from sensorless_speed.motors import IPM_2K2, TABLE_1
 from sensorless_speed.params import EstimatorParams
 from sensorless_speed.session import EstimationSession
 
-from sensorless_speed import stamps
+from sensorless_speed import kernels, stamps
 
 RTOL = 1e-12
 
@@ -63,15 +64,25 @@ def _close(a, b) -> bool:
     return bool(np.all((a == b) | near | (np.isnan(a) & np.isnan(b))))
 
 
-def _run_both(method, motor, t, i_ab, v_ab, seed):
+PATHS = ["small", "kernel"]
+
+
+def _run_both(method, motor, t, i_ab, v_ab, seed, path="small"):
     params = EstimatorParams().with_method(method)
     fast, ref = make_estimator(motor, params), make_estimator(motor, params)
-    ref.small_path = False
+    ref.small_path = ref.kernel = False
+    if path == "kernel":
+        if not kernels.enabled():
+            pytest.skip("numba is not installed")
+        fast.small_path = False  # every group through the kernel, of any size
+    else:
+        fast.kernel = False
     fast.track_variance = ref.track_variance = True
     rng = np.random.default_rng(seed)
+    largest = SMALL if path == "small" else 200
     k = 0
     while k < t.shape[0]:
-        g = int(rng.integers(1, SMALL + 1))
+        g = int(rng.integers(1, largest + 1))
         sl = slice(k, k + g)
         a = fast.update(t[sl], i_ab[sl], v_ab[sl])
         b = ref.update(t[sl], i_ab[sl], v_ab[sl])
@@ -91,14 +102,15 @@ def _run_both(method, motor, t, i_ab, v_ab, seed):
     return fast, ref
 
 
+@pytest.mark.parametrize("path", PATHS)
 @pytest.mark.parametrize("method", list(ESTIMATORS))
 @pytest.mark.parametrize("motor", [TABLE_1, IPM_2K2], ids=["table1", "ipm"])
 @pytest.mark.parametrize("spoiled", [False, True], ids=["clean", "bad_input"])
-def test_small_groups_equal_the_array_path(method, motor, spoiled):
+def test_small_groups_and_kernel_equal_the_array_path(path, method, motor, spoiled):
     t, i_ab, v_ab = _signals(3000, motor, seed=1, noise=0.01)
     if spoiled:
         t, i_ab, v_ab = _spoil(t, i_ab, v_ab, seed=2)
-    fast, _ = _run_both(method, motor, t, i_ab, v_ab, seed=3)
+    fast, _ = _run_both(method, motor, t, i_ab, v_ab, seed=3, path=path)
     if not spoiled and method.startswith("frequency"):  # and it estimated something real
         assert abs(fast.omega_hat - 40.0 / motor.n_p) < 0.05 * 40.0 / motor.n_p
 
@@ -113,16 +125,17 @@ WILD = st.one_of(
 @given(
     method=st.sampled_from(list(ESTIMATORS)),
     n=st.integers(1, 60),
+    path=st.sampled_from(PATHS),
     data=st.data(),
 )
-def test_arbitrary_input_equal_on_both_paths(method, n, data):
+def test_arbitrary_input_equal_on_every_path(method, n, path, data):
     t = np.array(
         data.draw(st.lists(st.one_of(st.floats(0, 10), WILD), min_size=n, max_size=n)), dtype=float
     )
     iv = np.array(data.draw(st.lists(WILD, min_size=4 * n, max_size=4 * n)), dtype=float)
     iv = iv.reshape(n, 4)
     with np.errstate(all="ignore"):
-        _run_both(method, TABLE_1, t, iv[:, :2], iv[:, 2:], seed=n)
+        _run_both(method, TABLE_1, t, iv[:, :2], iv[:, 2:], seed=n, path=path)
 
 
 @pytest.mark.parametrize("method", ["paper", "frequency_rls"])
@@ -133,7 +146,7 @@ def test_session_counts_and_estimates_the_same_on_both_paths(method, monkeypatch
     ns[700:] += 3 * 10**9  # a restart-sized jump: one reset on both paths
     params = EstimatorParams().with_method(method)
     fast, ref = EstimationSession(motor, params), EstimationSession(motor, params)
-    ref.estimator.small_path = False
+    ref.estimator.small_path = ref.estimator.kernel = False
     for k in range(0, 2000, 3):
         a = fast.process(ns[k : k + 3], i_ab[k : k + 3], v_ab[k : k + 3])
         # the reference: every numpy path of the session and the estimator

@@ -58,6 +58,9 @@ MAX_STEP = 1e6
 #: floats (:meth:`SpeedEstimator._update_small`): the same arithmetic, sample
 #: by sample, without the fixed cost of some hundred numpy calls a group.
 SMALL = 24
+#: With the compiled kernel, groups from this size on take it (a single sample
+#: costs the same on both; from a few samples on the kernel wins).
+KERNEL_MIN = 2
 
 
 @dataclass
@@ -235,7 +238,7 @@ class SpeedEstimator(ABC):
                 f"t, i_ab and v_ab must have the same length, got {n}, "
                 f"{i_ab.shape[0]}, {v_ab.shape[0]}"
             )
-        if n and self.kernel and _kernels.enabled() and (n > SMALL or not self.small_path):
+        if n and self.kernel and _kernels.enabled() and (n >= KERNEL_MIN or not self.small_path):
             return self._update_kernel(t, i_ab, v_ab)
         if 0 < n <= SMALL and self.small_path:
             return self._update_small(t, i_ab, v_ab)

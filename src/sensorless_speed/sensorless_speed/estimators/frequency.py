@@ -26,7 +26,6 @@ has the bandwidth k [1/s] whatever the signal amplitudes.
 
 from __future__ import annotations
 
-import cmath
 import math
 
 import numpy as np
@@ -122,7 +121,8 @@ class FrequencyEstimator(SpeedEstimator):
         z_f = a * z0 + (1.0 - a) * z
         w = z_f * z0.conjugate()
         phi = abs(w)
-        psi = phi * cmath.phase(w) / (self.motor.n_p * safe_dt)
+        # math.atan2, not cmath.phase: that raises OverflowError on an underflowing angle
+        psi = phi * math.atan2(w.imag, w.real) / (self.motor.n_p * safe_dt)
         noise = self._noise[key].step(dt, z)
         present = (z.real * z.real + z.imag * z.imag) > self.params.min_snr**2 * noise
         snr = 0.0

@@ -35,6 +35,8 @@ from sensorless_speed.params import EstimatorParams, MotorParams, field_defaults
 from sensorless_speed.session import EstimationSession
 from std_msgs.msg import Float64MultiArray
 
+from sensorless_speed import kernels
+
 from .. import convert as cv
 from .common import LEVEL_NAMES, SuiteNode, data_qos, diagnostic_array, flag, number, run
 
@@ -86,6 +88,8 @@ class EstimatorBody:
 
     def _start_estimating(self, cfg: dict[str, Any], make_publisher) -> None:
         self.cfg = cfg
+        # compile (or load from the disk cache) before the first sample can arrive
+        kernels.warm_up()
         self.session = EstimationSession(
             cfg["motor"],
             cfg["estimator"],
