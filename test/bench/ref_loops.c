@@ -1,9 +1,11 @@
-/* Compiled reference loops of the two estimators (the benchmarks' yardstick).
- * The same work as test/reference_loops.py: input checks, noise floors (bias-
- * corrected geometric mean of second differences), regression, exact-step
- * gradient law, running variance, residual. Built by bench_core.py with cc -O2. */
+/* Compiled reference loops of the five estimators (the benchmarks' yardstick).
+ * The same work as the estimators (test/reference_loops.py for paper and frequency):
+ * input checks, noise floors (bias-corrected geometric mean of second differences),
+ * regression, exact-step gradient law or RLS, running variance, residual; flux_pll's
+ * observer and PLL. Built by bench_core.py with cc -O2. */
 #include <complex.h>
 #include <math.h>
+#include <stddef.h>
 
 #define MAX_INPUT 1e12
 #define MAX_SPEED 1e9
@@ -46,94 +48,6 @@ static int valid(double t, double a, double b, double c, double d) {
            fabs(d) < MAX_INPUT;
 }
 
-double paper_loop(long n, const double *t, const double *i_ab, const double *v_ab, double L,
-                  double lambda_m, double n_p, double k, double omega0, double snr,
-                  double tau, double *out, double *res) {
-    double w = omega0, var = 0.0, t_prev = 0.0;
-    int have_prev = 0;
-    noise_t ni, nv;
-    noise_init(&ni, 0.1, 1e-6);
-    noise_init(&nv, 0.1, 1e-6);
-    for (long m = 0; m < n; ++m) {
-        double i1 = i_ab[2 * m], i2 = i_ab[2 * m + 1], v1 = v_ab[2 * m], v2 = v_ab[2 * m + 1];
-        if (!valid(t[m], i1, i2, v1, v2) || (have_prev && t[m] <= t_prev)) {
-            out[m] = w;
-            res[m] = 0.0;
-            continue;
-        }
-        double dt = have_prev ? fmin(t[m] - t_prev, MAX_STEP) : 0.0;
-        t_prev = t[m];
-        have_prev = 1;
-        double noise_i = noise_step(&ni, dt, i1 + I * i2), noise_v = noise_step(&nv, dt, v1 + I * v2);
-        double a_i = sqrt(i1 * i1 + i2 * i2), a_v = sqrt(v1 * v1 + v2 * v2), psi = 0, phi = 0;
-        if (a_i > 0 && a_v > 0) {
-            psi = (i2 * v1 - i1 * v2) / a_i;
-            phi = n_p * (lambda_m * (psi / a_v) - L * a_i);
-        }
-        int above = a_i * a_i > snr * snr * noise_i && a_v * a_v > snr * snr * noise_v;
-        if (above && phi != 0 && fabs(psi / phi) < MAX_SPEED) {
-            double target = psi / phi, omd = -expm1(-k * phi * phi * dt), x = dt / tau;
-            w = (1.0 - omd) * w + omd * target;
-            var = exp(-x) * var - expm1(-x) * (target - w) * (target - w);
-        }
-        out[m] = w;
-        res[m] = psi - w * phi;
-    }
-    return var;
-}
-
-double frequency_loop(long n, const double *t, const double *i_ab, const double *v_ab,
-                      double n_p, double k, double T, double omega0, double snr, double tau,
-                      double *out, double *res) {
-    double w = omega0, var = 0.0, t_prev = 0.0;
-    double complex z_f[2] = {0, 0};
-    int have_prev = 0;
-    noise_t nz[2];
-    noise_init(&nz[0], 0.1, 1e-6);
-    noise_init(&nz[1], 0.1, 1e-6);
-    for (long m = 0; m < n; ++m) {
-        double i1 = i_ab[2 * m], i2 = i_ab[2 * m + 1], v1 = v_ab[2 * m], v2 = v_ab[2 * m + 1];
-        if (!valid(t[m], i1, i2, v1, v2) || (have_prev && t[m] <= t_prev)) {
-            out[m] = w;
-            res[m] = 0.0;
-            continue;
-        }
-        int fresh = !have_prev;
-        double dt = fresh ? 0.0 : fmin(t[m] - t_prev, MAX_STEP);
-        t_prev = t[m];
-        have_prev = 1;
-        double complex zs[2] = {i1 + I * i2, v1 + I * v2};
-        double num = 0.0, den = 0.0;
-        for (int c = 0; c < 2; ++c) {
-            double n_raw = noise_step(&nz[c], dt, zs[c]);
-            if (fresh) {
-                z_f[c] = zs[c];
-                continue;
-            }
-            double a = exp(-dt / T);
-            double complex z_new = a * z_f[c] + (1.0 - a) * zs[c], prod = z_new * conj(z_f[c]);
-            z_f[c] = z_new;
-            double s_c = cabs(prod) / (n_raw * (1.0 - a) / (1.0 + a));
-            double r2 = creal(zs[c]) * creal(zs[c]) + cimag(zs[c]) * cimag(zs[c]);
-            if (r2 > snr * snr * n_raw && s_c > snr * snr) {
-                num += s_c * carg(prod) / (n_p * dt);
-                den += s_c;
-            }
-        }
-        double psi = 0.0, phi = 0.0;
-        if (den > 0 && fabs(num / den) < MAX_SPEED) {
-            double x = dt / tau, omd = -expm1(-k * dt);
-            psi = num / den;
-            phi = 1.0;
-            w = (1.0 - omd) * w + omd * psi;
-            var = exp(-x) * var - expm1(-x) * (psi - w) * (psi - w);
-        }
-        out[m] = w;
-        res[m] = psi - w * phi;
-    }
-    return var;
-}
-
 /* The RLS law of paper_rls / frequency_rls (estimators/rls.py) on an excited sample:
  * forgetting exp(-dt/F), weight phi^2 / S with S the running geometric mean of phi^2. */
 typedef struct {
@@ -162,12 +76,18 @@ static double rls_step(rls_t *l, double dt, double target, double phi) {
     return l->re / l->im;
 }
 
-double paper_rls_loop(long n, const double *t, const double *i_ab, const double *v_ab, double L,
-                      double lambda_m, double n_p, double F, double prior, double omega0,
-                      double snr, double tau, double *out, double *res) {
+/* The law on an excited sample: the exact-step gradient law with gain k (l NULL) or RLS. */
+static double law(rls_t *l, double k, double w, double dt, double target, double phi) {
+    if (l) return rls_step(l, dt, target, phi);
+    double omd = -expm1(-k * phi * phi * dt);
+    return (1.0 - omd) * w + omd * target;
+}
+
+static double paper_core(long n, const double *t, const double *i_ab, const double *v_ab,
+                         double L, double lambda_m, double n_p, double k, rls_t *l,
+                         double omega0, double snr, double tau, double *out, double *res) {
     double w = omega0, var = 0.0, t_prev = 0.0;
     int have_prev = 0;
-    rls_t l = {F, prior * omega0, prior, 0.0, 0};
     noise_t ni, nv;
     noise_init(&ni, 0.1, 1e-6);
     noise_init(&nv, 0.1, 1e-6);
@@ -190,7 +110,7 @@ double paper_rls_loop(long n, const double *t, const double *i_ab, const double 
         int above = a_i * a_i > snr * snr * noise_i && a_v * a_v > snr * snr * noise_v;
         if (above && phi != 0 && fabs(psi / phi) < MAX_SPEED) {
             double target = psi / phi, x = dt / tau;
-            w = rls_step(&l, dt, target, phi);
+            w = law(l, k, w, dt, target, phi);
             var = exp(-x) * var - expm1(-x) * (target - w) * (target - w);
         }
         out[m] = w;
@@ -199,13 +119,12 @@ double paper_rls_loop(long n, const double *t, const double *i_ab, const double 
     return var;
 }
 
-double frequency_rls_loop(long n, const double *t, const double *i_ab, const double *v_ab,
-                          double n_p, double F, double prior, double T, double omega0,
-                          double snr, double tau, double *out, double *res) {
+static double frequency_core(long n, const double *t, const double *i_ab, const double *v_ab,
+                             double n_p, double k, rls_t *l, double T, double omega0,
+                             double snr, double tau, double *out, double *res) {
     double w = omega0, var = 0.0, t_prev = 0.0;
     double complex z_f[2] = {0, 0};
     int have_prev = 0;
-    rls_t l = {F, prior * omega0, prior, 0.0, 0};
     noise_t nz[2];
     noise_init(&nz[0], 0.1, 1e-6);
     noise_init(&nz[1], 0.1, 1e-6);
@@ -243,13 +162,39 @@ double frequency_rls_loop(long n, const double *t, const double *i_ab, const dou
             double x = dt / tau;
             psi = num / den;
             phi = 1.0;
-            w = rls_step(&l, dt, psi, 1.0);
+            w = law(l, k, w, dt, psi, 1.0);
             var = exp(-x) * var - expm1(-x) * (psi - w) * (psi - w);
         }
         out[m] = w;
         res[m] = psi - w * phi;
     }
     return var;
+}
+
+double paper_loop(long n, const double *t, const double *i_ab, const double *v_ab, double L,
+                  double lambda_m, double n_p, double k, double omega0, double snr,
+                  double tau, double *out, double *res) {
+    return paper_core(n, t, i_ab, v_ab, L, lambda_m, n_p, k, NULL, omega0, snr, tau, out, res);
+}
+
+double frequency_loop(long n, const double *t, const double *i_ab, const double *v_ab,
+                      double n_p, double k, double T, double omega0, double snr, double tau,
+                      double *out, double *res) {
+    return frequency_core(n, t, i_ab, v_ab, n_p, k, NULL, T, omega0, snr, tau, out, res);
+}
+
+double paper_rls_loop(long n, const double *t, const double *i_ab, const double *v_ab, double L,
+                      double lambda_m, double n_p, double F, double prior, double omega0,
+                      double snr, double tau, double *out, double *res) {
+    rls_t l = {F, prior * omega0, prior, 0.0, 0};
+    return paper_core(n, t, i_ab, v_ab, L, lambda_m, n_p, 0.0, &l, omega0, snr, tau, out, res);
+}
+
+double frequency_rls_loop(long n, const double *t, const double *i_ab, const double *v_ab,
+                          double n_p, double F, double prior, double T, double omega0,
+                          double snr, double tau, double *out, double *res) {
+    rls_t l = {F, prior * omega0, prior, 0.0, 0};
+    return frequency_core(n, t, i_ab, v_ab, n_p, 0.0, &l, T, omega0, snr, tau, out, res);
 }
 
 /* flux_pll (estimators/flux_pll.py): the flux observer with the exact radial correction,

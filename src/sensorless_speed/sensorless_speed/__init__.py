@@ -11,7 +11,12 @@ Modules (one concept each):
 - :mod:`.recurrence`  vectorised first-order linear recurrences
 - :mod:`.regression`  psi, phi of (33) and the frequency regression
 - :mod:`.estimators`  the methods behind one streaming/array protocol
-- :mod:`.metrics`     final error, RMS error, settling time, excitation
+- :mod:`.kernels`     the estimators' per-sample step compiled with numba (optional)
+- :mod:`.stamps`      outlier stamps, gaps and new time bases
+- :mod:`.session`     what the live node does around an estimator, without ROS
+- :mod:`.metrics`     final error, RMS error, settling time, excitation (whole or chunked)
+- :mod:`.columns`     per-sample columns in memory or spilled to a temporary file
+- :mod:`.validation`  offline validation of a recording in chunks
 - :mod:`.config`      ROS 2 style parameter files, shared by nodes and CLIs
 """
 

@@ -30,8 +30,9 @@ Discretisation per sample step: the voltage model v - R i by the trapezoidal
 rule, then the radial correction by the exact solution of
 d(r^2)/dt = gamma r^2 (lambda_m^2 - r^2) (a logistic law, stable for any step),
 then the PLL by forward Euler. The observer is nonlinear and has no
-linear-recurrence form: it runs as a per-sample loop in plain floats (about
-a microsecond per sample), the one method here that is not vectorised.
+linear-recurrence form: without numba it runs as a per-sample loop in plain
+floats (about a microsecond per sample) on both paths; the compiled kernel
+(:mod:`sensorless_speed.kernels`) runs the same step at C speed.
 """
 
 from __future__ import annotations

@@ -26,6 +26,10 @@ with the truth interpolated onto the sample times; settling times are
 measured after the set-point changes of the scenario named in the params file
 (motor_sim section), else from the start. Fields needing truth are null
 without it. Exit code 2 with one line on any unusable input.
+
+The bag is streamed (decoded in bounded steps, estimated in chunks, per-sample
+results spilled to a temporary folder under $TMPDIR): memory stays about
+100 MB whatever the bag's length (docs/reference.md, Offline validation).
 """
 
 from __future__ import annotations
@@ -148,42 +152,33 @@ def run_bag(
     whose index breaks part-way is read again from its complete messages; a
     bag that mixes pairs and batches is read whole (they are sorted by stamp).
     """
-    spill = tempfile.gettempdir()
+    def run(items) -> Validation:
+        return validate_stream(
+            items,
+            motor,
+            params,
+            methods,
+            changes,
+            variances=variances,
+            directory=tempfile.gettempdir(),
+        )
+
     stream = stream_samples(path, roles, joint)
     try:
         _check_methods(stream, methods)
         _notes(stream, None)
         if stream.label == "pairs+batches":  # one timeline, sorted by stamp: read whole
             samples = read_samples(path, roles, joint)
-            v = validate_stream(
-                _items(samples),
-                motor,
-                params,
-                methods,
-                changes,
-                variances=variances,
-                directory=spill,
-            )
+            v = run(_items(samples))
             if samples.warning:
                 print(f"warning: {samples.warning}", file=sys.stderr)
             return v, {k: getattr(samples, k) for k in stream.summary()}
-        for attempt in (0, 1):
-            try:
-                v = validate_stream(
-                    stream.items(),
-                    motor,
-                    params,
-                    methods,
-                    changes,
-                    variances=variances,
-                    directory=spill,
-                )
-                break
-            except IndexBroken:
-                if attempt:
-                    raise
-                stream.close()
-                stream = stream_samples(path, roles, joint, recovered=True)
+        try:
+            v = run(stream.items())
+        except IndexBroken:  # read it again from its complete messages
+            stream.close()
+            stream = stream_samples(path, roles, joint, recovered=True)
+            v = run(stream.items())
         if stream.warning_line:  # after the run: a bag with nothing usable gets one line
             print(f"warning: {stream.warning_line}", file=sys.stderr)
         return v, stream.summary()
