@@ -152,6 +152,7 @@ def run_bag(
     whose index breaks part-way is read again from its complete messages; a
     bag that mixes pairs and batches is read whole (they are sorted by stamp).
     """
+
     def run(items) -> Validation:
         return validate_stream(
             items,
