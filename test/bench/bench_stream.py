@@ -8,8 +8,8 @@ operating point of the Table 1 motor with the paper's assumption exact
 are written from serialized templates whose stamp and data bytes are patched
 with numpy (writing 50 M samples through rclpy would take minutes).
 
-Each speed_validate run is its own process; its peak RSS (ru_maxrss) is read
-by the process itself at exit. In the same run, for the 5 M bag: the bag's raw
+Each speed_validate run is its own process; its peak RSS (VmHWM in
+/proc/self/status) is read by the process itself at exit. In the same run, for the 5 M bag: the bag's raw
 messages off the file (rosbags, no decoding) against the streaming read alone
 (decode + pairing, no estimation), and the in-memory read (read_samples) with
 its RSS for contrast.
@@ -120,7 +120,7 @@ def write_bag(path: Path, n: int) -> float:
 
 
 CHILD = r"""
-import json, resource, sys, time
+import json, sys, time
 mode, bag = sys.argv[1], sys.argv[2]
 from rosbags.rosbag2 import Reader
 from sensorless_speed_ros.bag import read_samples, stream_samples
@@ -138,7 +138,9 @@ elif mode == "memory-read":
 elif mode == "raw":
     with Reader(bag) as rd:
         sum(len(raw) for _c, _t, raw in rd.messages())
-rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+# VmHWM: this process's own peak (ru_maxrss would keep the parent's size at fork)
+with open("/proc/self/status") as f:
+    rss = next(int(ln.split()[1]) for ln in f if ln.startswith("VmHWM")) / 1024
 print(json.dumps({"code": code, "rss_mb": rss, "s": time.perf_counter() - t0}), file=sys.stderr)
 """
 

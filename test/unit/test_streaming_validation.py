@@ -273,3 +273,15 @@ def test_decimated_plot_keeps_every_series_extremes(record, tmp_path, monkeypatc
         assert seen["est"][m].max() == est[m].max() and seen["est"][m].min() == est[m].min()
         e, e_dec = om - est[m], seen["omega"] - seen["est"][m]
         assert e_dec.max() == e.max() and e_dec.min() == e.min()
+
+
+def test_tail_noise_equals_the_standard_deviation_of_the_last_seconds(record, monkeypatch):
+    monkeypatch.setattr(val, "CHUNK", 1000)  # several chunks in the tail
+    v = val.validate_stream(
+        _items(record, 4000), MotorParams(), EstimatorParams(), ["frequency", "flux_pll"]
+    )
+    t, est, om, _ = v.arrays()
+    for m in est:
+        tail = t >= t[-1] - 2.0
+        assert v.tail_noise(m) == pytest.approx(np.std((om - est[m])[tail]), rel=1e-12)
+    v.close()

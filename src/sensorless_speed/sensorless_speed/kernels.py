@@ -75,9 +75,13 @@ WARM_UP = 32
 EXP_GAMMA = 1.7810724179901979
 
 
+#: numba is there and the environment (read at import) does not ask for numpy.
+_ENABLED = njit is not None and os.environ.get("SENSORLESS_KERNEL", "numba") != "numpy"
+
+
 def enabled() -> bool:
-    """numba is there and the environment does not ask for the numpy path."""
-    return njit is not None and os.environ.get("SENSORLESS_KERNEL", "numba") != "numpy"
+    """numba is there and SENSORLESS_KERNEL (at import) does not ask for the numpy path."""
+    return _ENABLED
 
 
 def params_vector(motor, params, method: str) -> np.ndarray:

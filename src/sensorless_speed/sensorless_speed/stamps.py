@@ -83,7 +83,12 @@ class StampGuard:
         limit = self._limit(nominal_ns)
         # The common case, all in order with plausible steps: no per-sample work
         # (for a few samples the loop below is cheaper than the numpy calls).
-        if n > 16 and self._cand_n == 0 and self.base_last is not None and (ok is None or ok.all()):
+        if (
+            n > SMALL_GROUP
+            and self._cand_n == 0
+            and self.base_last is not None
+            and (ok is None or ok.all())
+        ):
             steps = np.diff(ns, prepend=self.base_last)
             if bool(np.all((steps > 0) & (steps <= limit))):
                 self.base_last = int(ns[-1])

@@ -127,15 +127,33 @@ def parse_table(msg: Float64MultiArray, channels: int) -> np.ndarray:
 
 
 def speed_msg(
-    ns: int, omega_hat: float, variance: float, frame: str = "rotor"
+    ns: int,
+    omega_hat: float,
+    variance: float,
+    frame: str = "rotor",
+    reuse: TwistWithCovarianceStamped | None = None,
 ) -> TwistWithCovarianceStamped:
-    """omega_hat [rad/s] and its variance -> estimator/speed."""
+    """omega_hat [rad/s] and its variance -> estimator/speed.
+
+    ``reuse``, a message this function made before with the same frame, is
+    filled again instead of building a new one (publish serializes at once,
+    so a publisher may hand the same object out each time; a fresh message
+    costs about as much as the estimation of a small batch).
+    """
+    var = float(variance) if math.isfinite(variance) else -1.0
+    if reuse is not None:
+        sec, nsec = divmod(int(ns), 1_000_000_000)
+        reuse.header.stamp.sec = sec
+        reuse.header.stamp.nanosec = nsec
+        reuse.twist.twist.angular.z = float(omega_hat)
+        reuse.twist.covariance[35] = var
+        return reuse
     msg = TwistWithCovarianceStamped()
     msg.header.stamp = time_msg(ns)
     msg.header.frame_id = frame
     msg.twist.twist.angular.z = float(omega_hat)
     cov = [0.0] * 36
-    cov[35] = float(variance) if math.isfinite(variance) else -1.0
+    cov[35] = var
     msg.twist.covariance = cov
     return msg
 
@@ -167,11 +185,15 @@ def rows_to_ns(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Times that are not finite or beyond +-4e9 s (126 years) are bad: they get
     stamp 0 and the caller rejects their samples.
     """
-    with np.errstate(all="ignore"):
-        ns = np.asarray(t, dtype=np.float64) * 1e9
+    t = np.asarray(t, dtype=np.float64)
+    if t.shape[0] and float(np.abs(t).max()) <= 4e9:
+        # the common case, every time sane (NaN fails the test): no errstate, whose
+        # context costs more than the rest for a small batch
+        ns = t * 1e9
         np.round(ns, out=ns)
-        if ns.shape[0] and -4e18 <= float(ns.min()) and float(ns.max()) <= 4e18:
-            # the common case: every time sane (min/max would be NaN otherwise)
-            return ns.astype(np.int64), np.zeros(ns.shape[0], dtype=bool)
+        return ns.astype(np.int64), np.zeros(ns.shape[0], dtype=bool)
+    with np.errstate(all="ignore"):
+        ns = t * 1e9
+        np.round(ns, out=ns)
         bad = ~(np.abs(ns) <= 4e18)
     return np.where(bad, 0.0, ns).astype(np.int64), bad

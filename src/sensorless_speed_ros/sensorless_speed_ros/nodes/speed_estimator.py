@@ -85,6 +85,7 @@ class EstimatorBody:
     """
 
     session: EstimationSession | None = None
+    _speed_out = None  # the estimator/speed message, filled again for each publish
 
     def _start_estimating(self, cfg: dict[str, Any], make_publisher) -> None:
         self.cfg = cfg
@@ -300,7 +301,10 @@ class EstimatorBody:
         if resets != self._resets_logged:
             self._resets_logged = resets
             self.get_logger().warning(self.session.last_event)
-        self.pub_speed.publish(cv.speed_msg(out.stamp_ns, out.omega_hat, out.variance))
+        self._speed_out = cv.speed_msg(
+            out.stamp_ns, out.omega_hat, out.variance, reuse=self._speed_out
+        )
+        self.pub_speed.publish(self._speed_out)
         if self.cfg["publish_regression"]:
             b = out.batch
             acc = b.accepted
