@@ -194,12 +194,14 @@ def bench_small_groups(n: int = 3000) -> list[str]:
     th = 0.3 * k
     i1, i2, v1, v2 = (x.tolist() for x in (np.cos(th), np.sin(th), -np.sin(th), np.cos(th)))
 
-    def run(method: str, small: bool) -> float:
+    def run(method: str, path: str) -> float:
+        """us per pair on the numpy array path, the kernel or the float path."""
         keep = stamps.SMALL_GROUP
-        stamps.SMALL_GROUP = keep if small else 0
+        stamps.SMALL_GROUP = 0 if path == "numpy" else keep
         try:
             s = EstimationSession(motor, EstimatorParams(method=method))
-            s.estimator.small_path = small
+            s.estimator.small_path = path == "small"
+            s.estimator.kernel = path == "kernel"
             t0 = time.perf_counter()
             for j in range(n):
                 s.add_half("i", ns[j], i1[j], i2[j])
@@ -214,16 +216,17 @@ def bench_small_groups(n: int = 3000) -> list[str]:
         "One pair per call through EstimationSession (pairing, stamps, estimator, "
         "statistics), best of 3:",
         "",
-        "| method | array path [us/sample] | small-group path [us/sample] | speed-up |",
-        "|---|---|---|---|",
+        "| method | numpy array path [us/sample] | kernel [us/sample] | float path "
+        "[us/sample] | numpy / float path |",
+        "|---|---|---|---|---|",
     ]
     for method in ESTIMATORS:
-        arr, small = [], []
+        got: dict[str, list[float]] = {"numpy": [], "kernel": [], "small": []}
         for _ in range(3):
-            arr.append(run(method, False))
-            small.append(run(method, True))
-        a, b = min(arr), min(small)
-        lines.append(f"| {method} | {a:.0f} | {b:.0f} | {a / b:.1f}x |")
+            for path in got:
+                got[path].append(run(method, path))
+        a, k, b = (min(got[x]) for x in ("numpy", "kernel", "small"))
+        lines.append(f"| {method} | {a:.0f} | {k:.0f} | {b:.0f} | {a / b:.1f}x |")
     return lines
 
 

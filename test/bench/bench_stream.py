@@ -9,10 +9,11 @@ are written from serialized templates whose stamp and data bytes are patched
 with numpy (writing 50 M samples through rclpy would take minutes).
 
 Each speed_validate run is its own process; its peak RSS (VmHWM in
-/proc/self/status) is read by the process itself at exit. In the same run, for the 5 M bag: the bag's raw
-messages off the file (rosbags, no decoding) against the streaming read alone
-(decode + pairing, no estimation), and the in-memory read (read_samples) with
-its RSS for contrast.
+/proc/self/status) is read by the process itself at exit. The largest bag also
+runs without the compiled kernel (SENSORLESS_KERNEL=numpy: numba not imported).
+In the same run, for the 5 M bag: the bag's raw messages off the file (rosbags,
+no decoding) against the streaming read alone (decode + pairing, no
+estimation), and the in-memory read (read_samples) with its RSS for contrast.
 
     python test/bench/bench_stream.py [--sizes 5e6 50e6] [--pairs 2e6]
 """
@@ -145,12 +146,13 @@ print(json.dumps({"code": code, "rss_mb": rss, "s": time.perf_counter() - t0}), 
 """
 
 
-def child(mode: str, bag: Path, *args: str) -> dict:
+def child(mode: str, bag: Path, *args: str, env: dict | None = None) -> dict:
     p = subprocess.run(
         [sys.executable, "-c", CHILD, mode, str(bag), *args],
         capture_output=True,
         text=True,
         check=False,
+        env=None if env is None else {**os.environ, **env},
     )
     last = p.stderr.strip().splitlines()[-1]
     out = json.loads(last)
@@ -175,11 +177,14 @@ def main(sizes=(5_000_000, 50_000_000), pairs=(2_000_000,)) -> list[str]:
             gen_s = write_bag(bag, int(n))
             mb = sum(f.stat().st_size for f in bag.iterdir()) / 2**20
             print(f"  wrote {n:.0f} samples ({mb:.0f} MB) in {gen_s:.0f} s", file=sys.stderr)
-            for methods in (["paper"], ["paper", "frequency"]):
-                r = child("validate", bag, *methods)
+            runs = [(["paper"], None), (["paper", "frequency"], None)]
+            if n == sizes[-1]:  # and without the compiled kernel (numba not imported)
+                runs.append((["paper"], {"SENSORLESS_KERNEL": "numpy"}))
+            for methods, env in runs:
+                r = child("validate", bag, *methods, env=env)
+                label = " + ".join(methods) + (", numpy path" if env else "")
                 lines.append(
-                    f"| {n / 1e6:g} M | {mb:.0f} | {' + '.join(methods)} | {r['s']:.1f} "
-                    f"| {r['rss_mb']:.0f} |"
+                    f"| {n / 1e6:g} M | {mb:.0f} | {label} | {r['s']:.1f} | {r['rss_mb']:.0f} |"
                 )
                 print(f"  {lines[-1]}", file=sys.stderr, flush=True)
             if n == sizes[0]:

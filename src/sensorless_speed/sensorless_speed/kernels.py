@@ -19,15 +19,11 @@ JIT delay. ``SENSORLESS_KERNEL=numpy`` (environment) or
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
 
 import numpy as np
-
-try:  # numba is optional: without it every method runs its numpy/float paths
-    from numba import njit
-except ImportError:  # pragma: no cover - exercised where numba is absent
-    njit = None
 
 #: State slots (float64 vector) shared by all methods.
 OMEGA, VAR, LAST_T = 0, 1, 2
@@ -76,7 +72,12 @@ EXP_GAMMA = 1.7810724179901979
 
 
 #: numba is there and the environment (read at import) does not ask for numpy.
-_ENABLED = njit is not None and os.environ.get("SENSORLESS_KERNEL", "numba") != "numpy"
+#: (numba is optional, and imported only when the kernel is first used: about
+#: 60 MB of memory a process that does not need it is spared.)
+_ENABLED = (
+    importlib.util.find_spec("numba") is not None
+    and os.environ.get("SENSORLESS_KERNEL", "numba") != "numpy"
+)
 
 
 def enabled() -> bool:
@@ -380,6 +381,8 @@ def kernel():
     """The compiled loop (compiled, or loaded from the disk cache, on first call)."""
     global _compiled
     if _compiled is None:
+        from numba import njit
+
         opts = {"cache": True, "error_model": "numpy", "nogil": True}
         g = globals()
         for name in ("_pymax", "_cmul", "_noise", "_paper_regress", "_channel", "_flux", "_law"):
