@@ -383,8 +383,11 @@ class SampleStream:
                     f"--topic ROLE=TOPIC); found {', '.join(self.ignored) or 'none'}"
                 )
         self.kinds = kinds
-        self.current_only = cv.TOPIC_CURRENT in kinds and not (
-            cv.TOPIC_VOLTAGE in kinds or cv.TOPIC_SAMPLES in kinds
+        # what the decoding does follows the topics that hold messages (a recorder
+        # makes every topic it subscribed to, written to or not)
+        self.present = {self._short[c.id] for c in self.conns if c.msgcount}
+        self.current_only = cv.TOPIC_CURRENT in self.present and not (
+            cv.TOPIC_VOLTAGE in self.present or cv.TOPIC_SAMPLES in self.present
         )
         self.total = sum(c.msgcount for c in self.conns)
         self.messages = 0
@@ -412,9 +415,9 @@ class SampleStream:
         if self.current_only:
             return "current only"
         out = []
-        if cv.TOPIC_CURRENT in self.kinds or cv.TOPIC_VOLTAGE in self.kinds:
+        if cv.TOPIC_CURRENT in self.present or cv.TOPIC_VOLTAGE in self.present:
             out.append("pairs")
-        if cv.TOPIC_SAMPLES in self.kinds:
+        if cv.TOPIC_SAMPLES in self.present:
             out.append("batches")
         return "+".join(out)
 
@@ -491,8 +494,8 @@ class SampleStream:
 
     def _check_end(self) -> None:
         n_i, n_v = self.counts[cv.TOPIC_CURRENT], self.counts[cv.TOPIC_VOLTAGE]
-        if not self.current_only and cv.TOPIC_SAMPLES not in self.kinds:
-            if n_i == 0 or n_v == 0:
+        if not self.current_only and cv.TOPIC_SAMPLES not in self.present:
+            if (n_i or n_v) and (n_i == 0 or n_v == 0):
                 have, miss = (
                     ("motor/current_ab", "motor/voltage_ab")
                     if n_i
