@@ -152,3 +152,29 @@ def test_speed_validate_output_does_not_depend_on_chunks(
     assert (tmp_path / "one.csv").read_bytes() == (tmp_path / "small.csv").read_bytes()
     assert (tmp_path / "one.json").read_text() == (tmp_path / "small.json").read_text()
     assert "| paper |" in table
+
+
+def test_a_batch_bag_with_empty_pair_topics_is_streamed(tmp_path, monkeypatch, capsys):
+    """The recorder makes every topic it subscribed to: empty pair topics beside the
+    batches must not make the bag "pairs+batches" (which is read whole)."""
+    path = tmp_path / "bag"
+    s = simulate(constant(xi0=60.0, duration=2.0), MotorParams(), DriveParams(A0=60.0), 1000.0)
+    w = bg.open_writer(path)
+    for topic in (cv.TOPIC_CURRENT, cv.TOPIC_VOLTAGE):
+        bg.add_topic(w, topic, bg.SUITE_TOPICS[topic])
+    cb = bg.add_topic(w, cv.TOPIC_SAMPLES, bg.SUITE_TOPICS[cv.TOPIC_SAMPLES])
+    for a in range(0, len(s.t), 100):
+        sl = slice(a, a + 100)
+        msg = cv.samples_msg(s.t[sl], s.i_ab[sl], s.v_ab[sl])
+        w.write(cb, cv.sec_to_ns(s.t[a]), serialize_message(msg))
+    w.close()
+    stream = bg.stream_samples(path)
+    assert stream.label == "batches" and not stream.current_only
+    stream.close()
+
+    def whole(*a, **k):
+        raise AssertionError("read whole")
+
+    monkeypatch.setattr(speed_validate, "read_samples", whole)
+    assert speed_validate.main([str(path), "--method", "frequency"]) == 0
+    assert f"{len(s.t)} samples (batches)" in capsys.readouterr().err
