@@ -342,22 +342,18 @@ class SpeedEstimator(ABC):
             self.omega_hat = float(omega_a[-1])
             self.last_t = float(ta[-1])
         n_exc = int(np.count_nonzero(excited_a))
-        out = EstimateBatch(
-            t=t,
-            omega_hat=omega_hat,
-            psi=psi,
-            phi=phi,
-            residual=psi - omega_hat * phi,
-            variance=self.variance,
-            accepted=accepted,
-            excited=excited,
-            n_nonfinite=n - n_finite,
-            n_bad_stamp=n_finite - n_acc,
-            n_excited=n_exc,
-            variance_series=var_series,
+        return self._batch(
+            t,
+            omega_hat,
+            psi,
+            phi,
+            accepted,
+            excited,
+            var_series,
+            n - n_finite,
+            n_finite - n_acc,
+            n_exc,
         )
-        self.counters.add(n, n - n_finite, n_finite - n_acc, n_exc)
-        return out
 
     # -- compiled kernel ------------------------------------------------------
     def _pack(self, st: np.ndarray) -> None:
@@ -375,7 +371,6 @@ class SpeedEstimator(ABC):
 
     def _update_kernel(self, t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray) -> EstimateBatch:
         """:meth:`_update_small` compiled: the same per-sample steps, for any group size."""
-        n = t.shape[0]
         st = np.zeros(_kernels.STATE)
         self._pack(st)
         key = (self.motor, self.params, self.method)
@@ -386,7 +381,11 @@ class SpeedEstimator(ABC):
             t, i_ab, v_ab, st, self._kparams
         )
         self._unpack(st)
-        self.counters.add(n, n_nf, n_bad, n_exc)
+        return self._batch(t, om, ps, ph, acc, exc, var, n_nf, n_bad, n_exc)
+
+    def _batch(self, t, om, ps, ph, acc, exc, var, n_nf, n_bad, n_exc) -> EstimateBatch:
+        """The EstimateBatch of a group (every path); the counters updated."""
+        self.counters.add(t.shape[0], n_nf, n_bad, n_exc)
         return EstimateBatch(
             t=t,
             omega_hat=om,
@@ -448,22 +447,17 @@ class SpeedEstimator(ABC):
                 psi[k], phi[k], accepted[k], excited[k] = ps, ph, True, exc
             omega[k] = self.omega_hat
             var_series[k] = self.variance
-        om = np.array(omega)
-        ps_a, ph_a = np.array(psi), np.array(phi)
-        self.counters.add(n, n_nonfinite, n_bad, n_exc)
-        return EstimateBatch(
-            t=t,
-            omega_hat=om,
-            psi=ps_a,
-            phi=ph_a,
-            residual=ps_a - om * ph_a,
-            variance=self.variance,
-            accepted=np.array(accepted, dtype=bool),
-            excited=np.array(excited, dtype=bool),
-            n_nonfinite=n_nonfinite,
-            n_bad_stamp=n_bad,
-            n_excited=n_exc,
-            variance_series=np.array(var_series) if self.track_variance else None,
+        return self._batch(
+            t,
+            np.array(omega),
+            np.array(psi),
+            np.array(phi),
+            np.array(accepted, dtype=bool),
+            np.array(excited, dtype=bool),
+            np.array(var_series) if self.track_variance else None,
+            n_nonfinite,
+            n_bad,
+            n_exc,
         )
 
     def _law_step(
