@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gc
 import math
+import os
 import signal
 import sys
 import threading
@@ -185,7 +186,27 @@ def check_params_files(argv: list[str], node_name: str) -> None:
             load_params_file(argv[k + 1], node_name)
 
 
-def run(make_node: Callable[[], Node], prog: str, args: list[str] | None = None) -> int:
+def make_executor(kind: str = "single"):
+    """rclpy's SingleThreadedExecutor (``single``) or its C++ EventsExecutor (``events``).
+
+    The EventsExecutor dispatches from C++ without rebuilding a wait set of every
+    entity on each wake-up (about 0.3 ms of Python for the estimator's entities);
+    ``SENSORLESS_EXECUTOR=single|events`` in the environment overrides ``kind``.
+    """
+    kind = os.environ.get("SENSORLESS_EXECUTOR", kind)
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
+def run(
+    make_node: Callable[[], Node],
+    prog: str,
+    args: list[str] | None = None,
+    executor: str = "single",
+) -> int:
     """Init rclpy, build the node, spin until it is done or signalled; exit code.
 
     An invalid parameter or params file ends the process with exit code 2 and
@@ -221,14 +242,14 @@ def run(make_node: Callable[[], Node], prog: str, args: list[str] | None = None)
             where = f"{exc.filename}: " if exc.filename else ""
             print(f"{prog}: {where}{exc.strerror or exc}", file=sys.stderr, flush=True)
             return 2
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
+        spinner = make_executor(executor)
+        spinner.add_node(node)
         # Objects made at start-up (modules, messages, the node) stay alive for
         # good; freezing them keeps the garbage collector's pauses short.
         gc.collect()
         gc.freeze()
         while not stop.is_set() and not getattr(node, "done", False):
-            executor.spin_once(timeout_sec=0.05)
+            spinner.spin_once(timeout_sec=0.05)
         if hasattr(node, "finish"):
             node.finish()
         code = int(getattr(node, "exit_code", 0))

@@ -370,7 +370,9 @@ class SpeedEstimatorNode(EstimatorBody, SuiteNode):
 
 
 def main(args: list[str] | None = None) -> int:
-    return run(SpeedEstimatorNode, "speed_estimator", args)
+    # the events executor: per message, about 0.3 ms less of rclpy's wait-set work
+    # (docs/results.md, Performance); SENSORLESS_EXECUTOR=single for the classic one
+    return run(SpeedEstimatorNode, "speed_estimator", args, executor="events")
 
 
 if __name__ == "__main__":
