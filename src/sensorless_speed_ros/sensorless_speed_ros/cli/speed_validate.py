@@ -28,8 +28,9 @@ measured after the set-point changes of the scenario named in the params file
 without it. Exit code 2 with one line on any unusable input.
 
 The bag is streamed (decoded in bounded steps, estimated in chunks, per-sample
-results spilled to a temporary folder under $TMPDIR): memory stays about
-100 MB whatever the bag's length (docs/reference.md, Offline validation).
+results spilled to a temporary folder under $TMPDIR): memory stays bounded
+whatever the bag's length, about 240 MB with the compiled kernel and 90 MB
+without (docs/reference.md, Offline validation).
 """
 
 from __future__ import annotations
