@@ -72,16 +72,26 @@ EXP_GAMMA = 1.7810724179901979
 
 
 #: numba is there and the environment (read at import) does not ask for numpy.
-#: (numba is optional, and imported only when the kernel is first used: about
-#: 60 MB of memory a process that does not need it is spared.)
-_ENABLED = (
-    importlib.util.find_spec("numba") is not None
+#: (numba is optional, and imported only when an estimator first asks: about
+#: 60 MB of memory a process that never estimates is spared.)
+_ENABLED: bool | None = (
+    None
+    if importlib.util.find_spec("numba") is not None
     and os.environ.get("SENSORLESS_KERNEL", "numba") != "numpy"
+    else False
 )
 
 
 def enabled() -> bool:
-    """numba is there and SENSORLESS_KERNEL (at import) does not ask for the numpy path."""
+    """numba imports and SENSORLESS_KERNEL (at import) does not ask for the numpy path."""
+    global _ENABLED
+    if _ENABLED is None:
+        try:  # a broken numba install leaves the numpy and float paths, not an error
+            import numba  # noqa: F401
+
+            _ENABLED = True
+        except Exception:
+            _ENABLED = False
     return _ENABLED
 
 
