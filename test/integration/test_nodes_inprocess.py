@@ -49,14 +49,20 @@ class Probe:
         self.node.create_subscription(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, self._diag, 50)
 
     def wait_ready(self, ctx, timeout: float = 30.0) -> bool:
-        """Spin until the estimator's diagnostics arrive and its speed publisher is seen.
+        """Spin until the estimator reports, in its diagnostics, a matched speed reader.
 
-        Both directions of discovery with the estimator are then done, so the
-        estimates it publishes next reach this probe (volatile QoS keeps none
-        for a reader that matches late).
+        Its publisher has then matched this probe (the only reader here), so the
+        estimates it publishes next reach it (volatile QoS keeps none for a reader
+        that matches late; seeing the publisher from this side is not enough: the
+        writer matches the reader on its own discovery, and a fast estimator can
+        publish a whole replay before that).
         """
+
+        def matched() -> bool:
+            return bool(self.diag) and float(self.diag[-1][2].get("speed_subscribers", "0")) > 0
+
         return ctx.spin_until(
-            lambda: self.diag and self.node.count_publishers(cv.TOPIC_SPEED) > 0, timeout
+            lambda: matched() and self.node.count_publishers(cv.TOPIC_SPEED) > 0, timeout
         )
 
     def _speed(self, m):

@@ -337,6 +337,9 @@ class EstimatorBody:
                 "(frequency and frequency_rls run on the current alone)"
             )
         values["level"] = level  # numeric too, for plotting tools (PlotJuggler, Foxglove)
+        # readers matched by estimator/speed: who hears the estimate (and a readiness
+        # signal: an estimate published before a reader matched is lost to it)
+        values["speed_subscribers"] = self.pub_speed.get_subscription_count()
         if level != self.last_level:
             line = f"diagnostics {LEVEL_NAMES[level]}: {text}"
             if level == 0:  # rclpy wants one severity per call site
