@@ -58,7 +58,7 @@ class TruthStore:
         self.cols = Columns({"ns": np.int64, "w": np.float64}, directory)
         self.runs: list[TruthRun] = []
         self._last: int | None = None
-        self._sorted: list[tuple[Columns, int, int]] = []
+        self._sorted: list[Columns] = []  # runs sorted in memory, closed with the store
 
     def __len__(self) -> int:
         return len(self.cols)
@@ -110,7 +110,7 @@ class TruthStore:
             cols = Columns({"ns": np.int64, "w": np.float64})
             cols.append(ns=part["ns"][order], w=part["w"][order])
             start, stop = 0, len(cols)
-            self._sorted.append((cols, start, stop))
+            self._sorted.append(cols)
         n = stop - start
 
         def omega(x_ns: np.ndarray) -> np.ndarray:
@@ -139,7 +139,7 @@ class TruthStore:
 
     def close(self) -> None:
         self.cols.close()
-        for c, _, _ in self._sorted:
+        for c in self._sorted:
             c.close()
 
 

@@ -345,7 +345,6 @@ class SampleStream:
         self.path = path
         self.joint = joint
         self.t0 = time.perf_counter()
-        self.read_s = 0.0  # opening included below
         self._short: dict[int, str] = {}
         remapped = {bag_name(roles[r]): ROLES[r] for r in roles}
         wanted = {

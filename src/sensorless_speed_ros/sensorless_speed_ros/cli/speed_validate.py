@@ -114,14 +114,16 @@ def validate(
         v.close()
 
 
-def _notes(stream: SampleStream, summary: dict | None) -> None:
-    """The notes on what the bag holds: before the run (``summary`` None) or after it."""
-    if summary is None:
-        if stream.current_only:
-            print("note: inputs: current only (no voltage in the bag)", file=sys.stderr)
-        for note in stream.ignored:
-            print(f"note: ignoring topic {note}", file=sys.stderr)
-        return
+def _notes_before(stream: SampleStream) -> None:
+    """The notes on what the bag holds that are known before the run."""
+    if stream.current_only:
+        print("note: inputs: current only (no voltage in the bag)", file=sys.stderr)
+    for note in stream.ignored:
+        print(f"note: ignoring topic {note}", file=sys.stderr)
+
+
+def _notes_read(summary: dict) -> None:
+    """The notes known once the bag was read: zero sequence, unpaired, malformed."""
     for label, key in (("current", "zero_current"), ("voltage", "zero_voltage")):
         if summary[key] is not None:
             print(
@@ -168,7 +170,7 @@ def run_bag(
     stream = stream_samples(path, roles, joint)
     try:
         _check_methods(stream, methods)
-        _notes(stream, None)
+        _notes_before(stream)
         if stream.label == "pairs+batches":  # one timeline, sorted by stamp: read whole
             samples = read_samples(path, roles, joint)
             v = run(_items(samples))
@@ -300,7 +302,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _notes_after(v: Validation, summary: dict) -> None:
-    _notes(None, summary)
+    _notes_read(summary)
     if v.truth_cols is None:
         print(
             "note: no truth (motor/joint_state) in the bag: error metrics are null", file=sys.stderr
