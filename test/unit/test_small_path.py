@@ -181,9 +181,10 @@ def ipm_pwm_run():
     return s.t[:n], s.i_ab[:n], s.v_ab[:n], motor
 
 
+@pytest.mark.parametrize("path", PATHS)
 @pytest.mark.parametrize("method", list(ESTIMATORS))
-def test_small_groups_equal_the_array_path_on_a_pwm_drive(ipm_pwm_run, method):
+def test_small_groups_and_kernel_equal_the_array_path_on_a_pwm_drive(ipm_pwm_run, method, path):
     t, i_ab, v_ab, motor = ipm_pwm_run
-    fast, _ = _run_both(method, motor, t, i_ab, v_ab, seed=7)
+    fast, _ = _run_both(method, motor, t, i_ab, v_ab, seed=7, path=path)
     # the idle period left samples unexcited on both paths alike (checked per group)
     assert fast.counters.unexcited > 0 or method == "flux_pll"
