@@ -343,3 +343,65 @@ def test_runtime_parameters_refused_or_applied(ros_single):
     assert est.session.estimator.params.gain == 50.0
     assert est.set_parameters([Parameter("estimator.method", value="frequency")])[0].successful
     assert est.session.estimator.method == "frequency"
+
+
+def _recorder_status(ctx, rec) -> tuple[int, str, dict]:
+    got: list = []
+    node = ctx.add(ctx_node(ctx, "rec_probe"))
+
+    def cb(m):
+        for st in m.status:
+            if st.name.startswith("bag_recorder"):
+                got.append((st.level[0], st.message, {kv.key: kv.value for kv in st.values}))
+
+    node.create_subscription(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cb, 50)
+    assert ctx.spin_until(lambda: len(got) >= 1, 20.0)
+    return got[-1]
+
+
+@pytest.mark.parametrize("slow", [False, True])
+def test_recorder_checkpoints_twice_a_period_and_warns_when_one_is_slow(
+    ros_single, tmp_path, monkeypatch, slow
+):
+    """A crash during a checkpoint loses what the one before did not save, so the
+    recorder checkpoints every half period; one taking half the period breaks the
+    promise and the diagnostics say so."""
+    import time
+
+    from sensorless_speed_ros.nodes import bag_recorder as br
+
+    from sensorless_speed_ros import bag as bg
+
+    real = bg.checkpoint
+    calls: list[float] = []
+
+    def checkpoint(writer):
+        calls.append(time.monotonic())
+        if slow and len(calls) > 1:
+            time.sleep(0.25)
+        return real(writer)
+
+    monkeypatch.setattr(br.bg, "checkpoint", checkpoint)
+    ctx = ros_single
+    rec = ctx.add(
+        br.BagRecorderNode(
+            context=ctx.context,
+            parameter_overrides=[
+                Parameter("output", value=str(tmp_path / "bag")),
+                Parameter("checkpoint_period", value=0.4),
+                Parameter("topics", value=["motor/current_ab"]),
+            ],
+        )
+    )
+    assert ctx.spin_until(lambda: len(calls) >= 5, 20.0)
+    level, text, values = _recorder_status(ctx, rec)
+    assert int(values["checkpoints"]) >= 5
+    slowest = float(values["checkpoint_max_ms"])
+    if slow:
+        assert level == 1 and "crash may lose more than checkpoint_period" in text, text
+        assert slowest >= 250
+    else:
+        # half the period: a timer of the whole period would give steps of 0.4 s
+        assert np.median(np.diff(calls[1:])) < 0.3, calls
+        assert (slowest >= 200) == ("crash may lose" in text), (slowest, text)
+    rec.finish()

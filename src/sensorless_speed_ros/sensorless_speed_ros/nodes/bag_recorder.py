@@ -7,11 +7,14 @@ bags. On SIGINT/SIGTERM, at the end of the input (``stop_after_idle``), or when
 the node is destroyed, the bag is flushed and closed with its metadata.yaml.
 An existing bag is never overwritten unless ``overwrite`` is true.
 
-Crash safety (SIGKILL, power loss), either storage: every ``checkpoint_period``
-seconds (and once at start) the recorder puts what it has on disk, fsynced:
-mcap closes its pending chunk (a file cut anywhere keeps its complete chunks),
-sqlite3 commits; both rewrite metadata.yaml. A killed recording therefore loses
-at most ``checkpoint_period`` of messages; speed_validate and bag_player read
+Crash safety (SIGKILL, power loss), either storage: every half
+``checkpoint_period`` (and once at start) the recorder puts what it has on
+disk, fsynced: mcap closes its pending chunk (a file cut anywhere keeps its
+complete chunks), sqlite3 commits; both rewrite metadata.yaml. A crash during
+a checkpoint loses what the previous one did not save, so checkpoints come at
+half the period: a killed recording loses less than ``checkpoint_period`` of
+messages as long as a checkpoint takes less than half of it (the diagnostics
+report the slowest, and warn when it does not); speed_validate and bag_player read
 such a bag from its complete messages, ``bag_reindex`` finalises it. A write
 error (disk full) ends the recording with one error line and exit code 2; what
 was on disk at the last checkpoint stays readable.
@@ -135,12 +138,17 @@ class BagRecorderNode(SuiteNode):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._diagnostics, clock=steady)
         self._period = float(period)
+        # a crash during a checkpoint loses what the one before did not save:
+        # two checkpoints a period keep the loss under the period
+        self._interval = self._period / 2
         self._cp_wall = time.monotonic()
+        self.checkpoints = 0
+        self.checkpoint_max_s = 0.0
         #: per topic, the stamp of its first message since the last checkpoint
         self._unsaved: dict[str, int] = {}
         if period > 0:
             self._checkpoint()
-            self.create_timer(float(period), self._checkpoint, clock=steady)
+            self.create_timer(self._interval, self._checkpoint, clock=steady)
         self.pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, 10)
         self.get_logger().info(f"recording {len(topics)} topics into {self.path} ({storage})")
 
@@ -164,10 +172,10 @@ class BagRecorderNode(SuiteNode):
             self._last_msg = now = time.monotonic()
             if self._period > 0:
                 # The timer alone may run late under load: also checkpoint when a
-                # topic's unsaved messages span a period of their own stamps, so
-                # that each topic loses less than checkpoint_period to a crash.
+                # topic's unsaved messages span an interval of their own stamps,
+                # so that each topic loses less than checkpoint_period to a crash.
                 first = self._unsaved.setdefault(key, ts)
-                if ts - first >= self._period * 1e9 or now - self._cp_wall >= self._period:
+                if ts - first >= self._interval * 1e9 or now - self._cp_wall >= self._interval:
                     self._checkpoint()
 
         return cb
@@ -175,12 +183,15 @@ class BagRecorderNode(SuiteNode):
     def _checkpoint(self) -> None:
         if self.closed:
             return
-        self._cp_wall = time.monotonic()
+        start = self._cp_wall = time.monotonic()
         self._unsaved.clear()
         try:
             bg.checkpoint(self.writer)
         except WRITE_ERRORS as exc:
             self._fail(exc)
+            return
+        self.checkpoints += 1
+        self.checkpoint_max_s = max(self.checkpoint_max_s, time.monotonic() - start)
 
     def _fail(self, exc: Exception) -> None:
         """A write failed (disk full, I/O error): stop recording, keep what is on disk."""
@@ -199,6 +210,12 @@ class BagRecorderNode(SuiteNode):
         level, text = (
             (OK, f"recording into {self.path}") if self.count else (WARN, "no messages yet")
         )
+        if self._period > 0 and self.checkpoint_max_s >= self._interval:
+            level, text = (
+                WARN,
+                f"a checkpoint took {self.checkpoint_max_s * 1e3:.0f} ms, half "
+                "checkpoint_period or more: a crash may lose more than checkpoint_period",
+            )
         self.pub_diag.publish(
             diagnostic_array(
                 self,
@@ -208,6 +225,8 @@ class BagRecorderNode(SuiteNode):
                 {
                     "messages": self.count,
                     "bag": str(self.path),
+                    "checkpoints": self.checkpoints,
+                    "checkpoint_max_ms": round(self.checkpoint_max_s * 1e3, 3),
                     **{f"messages {k}": v for k, v in self.per_topic.items()},
                 },
             )
