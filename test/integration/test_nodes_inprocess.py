@@ -250,6 +250,30 @@ def test_good_input_is_ok_then_bad_inputs_are_counted_and_reported(injected):
     assert probe.speed[-1][0] == 502 * 1_000_000 and est.session.resets == 0
 
 
+def test_a_stream_of_malformed_batches_is_counted_and_logged_once(injected, monkeypatch):
+    ctx, est, inj, _ = injected
+    lines: list[str] = []
+    real = est.get_logger()
+
+    class Logger:  # records the warnings, passes the rest on
+        def warning(self, msg, **kw):
+            lines.append(msg)
+
+        def __getattr__(self, name):
+            return getattr(real, name)
+
+    monkeypatch.setattr(est, "get_logger", lambda: Logger())
+    bad = Float64MultiArray()
+    bad.data = [1.0, 2.0, 3.0]
+    for _ in range(300):
+        inj.b.publish(bad)
+    assert ctx.spin_until(lambda: est.session.batches_malformed == 300, 10.0), (
+        est.session.batches_malformed
+    )
+    # every one counted, one line for the lot (the throttle: 5 s)
+    assert len(lines) == 1 and "malformed motor/samples_ab refused" in lines[0], lines
+
+
 def test_unpaired_samples_are_bounded_and_counted(ros_single):
     ctx = ros_single
     est = ctx.add(

@@ -122,6 +122,7 @@ class EstimatorBody:
         self._last_input: float | None = None
         self._resets_logged = 0
         self._last_diag = time.monotonic()
+        self._malformed_logged = -np.inf
         self.last_level: int | None = None
         self.last_status: tuple[int, str, dict] | None = None
         self._voltage_seen = False
@@ -265,9 +266,7 @@ class EstimatorBody:
                 tables.append(cv.parse_samples(msg))
             except cv.MalformedMessage as exc:
                 self.session.note_malformed()
-                self.get_logger().warning(
-                    f"malformed motor/samples_ab refused: {exc}", throttle_duration_sec=5.0
-                )
+                self._warn_malformed(exc)
             budget -= 1
             msg = None
             if budget > 0:
@@ -283,6 +282,14 @@ class EstimatorBody:
         rows = tables[0] if len(tables) == 1 else np.concatenate(tables)
         ns, bad = cv.rows_to_ns(rows[:, 0])
         self._publish(self.session.process(ns, rows[:, 1:3], rows[:, 3:5], self._now_ns(), bad))
+
+    def _warn_malformed(self, exc: Exception) -> None:
+        # throttled here: rclpy's own throttle inspects the caller's frame and
+        # source file on every call (~0.4 ms), which a stream of bad batches would pay
+        now = time.monotonic()
+        if now - self._malformed_logged >= 5.0:
+            self._malformed_logged = now
+            self.get_logger().warning(f"malformed motor/samples_ab refused: {exc}")
 
     def _on_truth(self, msg: JointState) -> None:
         w = cv.parse_truth(msg)
