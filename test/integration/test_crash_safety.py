@@ -40,6 +40,10 @@ def _kill_when_recorded(ctx, probe, rec, n: int) -> int:
 
     The pairs the recorder had received: the smaller of its current and voltage
     counts (one subscription may run ahead of the other under load).
+
+    The recorder's diagnostics and checkpoint timers start together (1 s and
+    half the period), so the kill lands just before a checkpoint completes: the
+    worst case, a loss of one checkpoint interval plus the checkpoint's own time.
     """
 
     def pairs() -> float:
