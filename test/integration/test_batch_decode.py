@@ -8,6 +8,8 @@ alignments), data offsets, wrong layouts and cuts.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -115,6 +117,33 @@ def test_stamps_of_batches_equal_the_per_row_conversion():
     np.testing.assert_array_equal(i_ab, rows[:, 1:3])
     np.testing.assert_array_equal(v_ab, rows[:, 3:5])
     assert ns[703] == 0 and ns[709] == 0 and ns[704] == round(rows[704, 0] * 1e9)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    t=st.lists(
+        st.one_of(
+            st.floats(allow_nan=True, allow_infinity=True),
+            st.floats(-4.1e9, 4.1e9),
+            st.integers(-(10**18), 10**18).map(lambda k: k / 1e9),  # stamps written as ns / 1e9
+        ),
+        max_size=2 * cv.SMALL_BATCH,
+    )
+)
+def test_small_batches_convert_stamps_as_the_array_path(t):
+    """The plain-float path of a small batch equals the numpy path, bad times included."""
+    t = np.array(t, dtype=np.float64)
+    ns, bad = cv.rows_to_ns(t)
+    # the numpy path: the same times behind enough padding to leave the small path
+    pad = np.zeros(cv.SMALL_BATCH + 1)
+    ns_a, bad_a = cv.rows_to_ns(np.concatenate((t, pad)))
+    np.testing.assert_array_equal(ns, ns_a[: t.shape[0]])
+    np.testing.assert_array_equal(bad, bad_a[: t.shape[0]])
+    assert ns.dtype == np.int64 and bad.dtype == bool
+    # and the rule itself: ns = round(t x 1e9), bad (stamp 0) beyond 4e9 s or not finite
+    for x, k, b in zip(t.tolist(), ns.tolist(), bad.tolist()):
+        ok = math.isfinite(x) and abs(x) <= 4e9
+        assert b == (not ok) and k == (round(x * 1e9) if ok else 0)
 
 
 @settings(max_examples=300, deadline=None)

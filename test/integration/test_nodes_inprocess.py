@@ -429,3 +429,32 @@ def test_recorder_checkpoints_twice_a_period_and_warns_when_one_is_slow(
         assert np.median(np.diff(calls[1:])) < 0.3, calls
         assert (slowest >= 200) == ("crash may lose" in text), (slowest, text)
     rec.finish()
+
+
+@pytest.mark.parametrize("sim_time", [False, True])
+def test_latency_is_measured_on_the_node_clock(ros_single, sim_time):
+    """latency_ms = now - newest stamp, now from /clock under use_sim_time, else the
+    system clock (the value rclpy's ROS clock has without /clock)."""
+    import time
+
+    from rclpy.time import Time
+
+    ctx = ros_single
+    over = est_params()
+    if sim_time:
+        over.append(Parameter("use_sim_time", value=True))
+    est = ctx.add(SpeedEstimatorNode(context=ctx.context, parameter_overrides=over))
+    clock = est.get_clock()
+    assert clock.ros_time_is_active == sim_time
+    base = 1_700_000_000_000_000_000 if sim_time else time.time_ns()
+    if sim_time:
+        clock.set_ros_time_override(Time(nanoseconds=base + 5_000_000))  # /clock 5 ms on
+    t = (base + np.arange(20) * 50_000 - 19 * 50_000) / 1e9  # the newest row at base
+    i_ab = np.column_stack((np.cos(t), np.sin(t)))
+    est._on_batch(cv.samples_msg(t, 90 * i_ab, 60 * i_ab))
+    est._diagnostics()
+    lat = float(est.last_status[2]["latency_ms"])
+    if sim_time:
+        assert lat == pytest.approx(5.0, abs=1e-6)
+    else:  # the wall clock moved on since base, by less than the test's run
+        assert 0.0 <= lat < 60_000.0

@@ -288,13 +288,19 @@ def _law(omega, info_r, info_i, log_s, rls, gain, forget, dt, psi, phi, floor):
     return re / im, excited, target, (re, im, log_s)
 
 
-def _run(t, i_ab, v_ab, st, p, omega, psi, phi, accepted, excited, var_series):
+def _run(t, i_ab, v_ab, st, p, out, flags):
     """The per-sample loop; returns (n_nonfinite, n_bad_stamp, n_excited).
 
-    The state lives in local variables for the whole loop (written back at the
-    end), so that the compiler keeps it in registers.
+    ``out`` (4, n) receives omega, psi, phi and the variance after each
+    sample, ``flags`` (2, n) accepted and excited (psi, phi and the flags
+    zero where a sample is rejected); two arrays, not six, as the
+    dispatcher's cost grows with the arguments. The state lives in local
+    variables for the whole loop (written back at the end), so that the
+    compiler keeps it in registers.
     """
     n = t.shape[0]
+    omega, psi, phi, var_series = out[0], out[1], out[2], out[3]
+    accepted, excited = flags[0], flags[1]
     n_nonfinite = 0
     n_bad = 0
     n_exc = 0
@@ -405,26 +411,18 @@ def run(t, i_ab, v_ab, st, p):
     """Run the kernel over samples; (omega, psi, phi, accepted, excited, variance,
     n_nonfinite, n_bad_stamp, n_excited). ``st`` is updated in place."""
     n = t.shape[0]
-    omega = np.empty(n)
-    psi = np.zeros(n)
-    phi = np.zeros(n)
-    accepted = np.zeros(n, dtype=np.bool_)
-    excited = np.zeros(n, dtype=np.bool_)
-    var = np.empty(n)
+    out = np.zeros((4, n))
+    flags = np.zeros((2, n), dtype=np.bool_)
     counts = kernel()(
         np.ascontiguousarray(t, dtype=np.float64),
         np.ascontiguousarray(i_ab, dtype=np.float64),
         np.ascontiguousarray(v_ab, dtype=np.float64),
         st,
         p,
-        omega,
-        psi,
-        phi,
-        accepted,
-        excited,
-        var,
+        out,
+        flags,
     )
-    return omega, psi, phi, accepted, excited, var, *counts
+    return out[0], out[1], out[2], flags[0], flags[1], out[3], *counts
 
 
 def warm_up() -> bool:

@@ -179,6 +179,10 @@ def parse_truth(msg: JointState) -> float | None:
     return w if math.isfinite(w) else None
 
 
+#: Batches of at most this many rows convert their stamps in plain floats.
+SMALL_BATCH = 64
+
+
 def rows_to_ns(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Batch t column [s] -> (integer ns, bad mask); exact for stamps written as ns / 1e9.
 
@@ -186,7 +190,14 @@ def rows_to_ns(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     stamp 0 and the caller rejects their samples.
     """
     t = np.asarray(t, dtype=np.float64)
-    if t.shape[0] and float(np.abs(t).max()) <= 4e9:
+    n = t.shape[0]
+    if n <= SMALL_BATCH:
+        # a live batch: plain floats cost a few numpy calls less; Python's round()
+        # rounds half to even as np.round does, on the same product
+        vals = t.tolist()
+        if all(map((4e9).__ge__, map(abs, vals))):  # NaN fails
+            return np.array([round(x * 1e9) for x in vals], dtype=np.int64), np.zeros(n, bool)
+    if n and float(np.abs(t).max()) <= 4e9:
         # the common case, every time sane (NaN fails the test): no errstate, whose
         # context costs more than the rest for a small batch
         ns = t * 1e9

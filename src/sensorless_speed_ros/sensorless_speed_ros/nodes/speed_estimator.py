@@ -182,7 +182,12 @@ class EstimatorBody:
 
     # -- input ----------------------------------------------------------------------
     def _now_ns(self) -> int:
-        return self.get_clock().now().nanoseconds
+        clock = self.get_clock()
+        if clock.ros_time_is_active:  # use_sim_time: /clock
+            return clock.now().nanoseconds
+        # ROS time without /clock is the system clock: the same value without
+        # building rclpy Time objects (a tenth of a batch's cost in the live node)
+        return time.time_ns()
 
     def _on_current(self, msg: Vector3Stamped) -> None:
         self._half("i", msg)
