@@ -5,8 +5,9 @@
 Subscribes to motor/voltage_ab (pairs) or motor/samples_ab (batches) with the
 estimator's QoS and publishes one TwistWithCovarianceStamped on
 estimator/speed per message, stamped with the input's stamp (a batch: its last
-row's time), as speed_estimator does: the same topics, types and executor,
-and no estimation. Stops on SIGINT.
+row's time), as speed_estimator does: the same topics, types and QoS, and
+no estimation, spun by rclpy's SingleThreadedExecutor as a minimal node is
+(speed_estimator spins the EventsExecutor). Stops on SIGINT.
 """
 
 from __future__ import annotations

@@ -67,3 +67,55 @@ def test_counters_are_what_went_in():
     assert s.samples_in == 1000
     assert (s.samples_nonfinite, s.stamps_bad, s.stamps_outlier) == (4, 1, 1)
     assert s.samples_used == 1000 - 6
+
+
+def test_emit_hands_out_the_estimate_before_the_bookkeeping_and_equals_the_output():
+    """The live node publishes from ``emit``: the same stamp, omega_hat and variance
+    the Output carries, given before the counters move; a group split by a reset
+    emits nothing (its Output is published instead)."""
+    rng = np.random.default_rng(3)
+    ns, i, v = _rotating(3000)
+    i = i + 0.05 * rng.standard_normal(i.shape)
+    i[[5, 700, 701]] = np.nan  # rejected samples
+    ns = ns.copy()
+    ns[1500:] -= 10_000 * MS  # a restart: confirmed after 3 samples, one reset
+    plain = EstimationSession(MotorParams(), EstimatorParams(method="frequency"))
+    s = EstimationSession(MotorParams(), EstimatorParams(method="frequency"))
+    got: list[tuple] = []
+
+    def emit(stamp, omega, var):
+        got.append((stamp, omega, var, s.samples_in))
+
+    # random groups, one of them [1400, 1510) with the restart in its middle
+    edges = [0]
+    while edges[-1] < 3000:
+        nxt = min(3000, edges[-1] + int(rng.integers(1, 40)))
+        if edges[-1] < 1400 < nxt:
+            nxt = 1400
+        edges.append(1510 if edges[-1] == 1400 else nxt)
+    emitted = 0
+    for a, b in zip(edges[:-1], edges[1:]):
+        ref = plain.process(ns[a:b], i[a:b], v[a:b], 0)
+        before, n_got, resets = s.samples_in, len(got), s.resets
+        out = s.process(ns[a:b], i[a:b], v[a:b], 0, emit=emit)
+        # emitting changes nothing: the same output as a session without it
+        assert (out.stamp_ns, out.omega_hat, out.variance) == (
+            ref.stamp_ns,
+            ref.omega_hat,
+            ref.variance,
+        )
+        np.testing.assert_array_equal(out.batch.omega_hat, ref.batch.omega_hat)
+        split = (a, b) == (1400, 1510)
+        assert (s.resets > resets) == split
+        assert out.emitted == (not split and out.stamp_ns is not None), (a, b)
+        if out.emitted:
+            emitted += 1
+            assert len(got) == n_got + 1
+            stamp, omega, var, counted = got[-1]
+            assert (stamp, omega, var) == (out.stamp_ns, out.omega_hat, out.variance)
+            assert counted == before  # before the session counted the group
+        else:
+            assert len(got) == n_got
+    assert s.resets == plain.resets == 1
+    assert emitted == len(edges) - 2  # every group but the split one
+    assert s.samples_in == plain.samples_in == 3000

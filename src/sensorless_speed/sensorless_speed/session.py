@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -95,6 +96,13 @@ class Output:
     batch: EstimateBatch
     ns: np.ndarray
     error: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: stamp_ns, omega_hat and variance went to the caller's ``emit`` already
+    emitted: bool = False
+
+
+#: ``emit(stamp_ns, omega_hat, variance)``: the estimate of a group, handed out
+#: before the session's statistics are updated (the live node publishes it there)
+Emit = Callable[[int, float, float], None]
 
 
 class EstimationSession:
@@ -205,14 +213,14 @@ class EstimationSession:
         if math.isfinite(zero):
             self.zero[key] = max(self.zero.get(key, 0.0), abs(zero))
 
-    def flush(self, now_ns: int | None = None) -> Output | None:
-        """Process the completed pairs waiting in :attr:`pending`."""
+    def flush(self, now_ns: int | None = None, emit: Emit | None = None) -> Output | None:
+        """Process the completed pairs waiting in :attr:`pending` (``emit``: :meth:`process`)."""
         if not self.pending:
             return None
         rows = np.array(self.pending, dtype=np.float64)
         ns = np.array([p[0] for p in self.pending], dtype=np.int64)
         self.pending.clear()
-        return self.process(ns, rows[:, 1:3], rows[:, 3:5], now_ns)
+        return self.process(ns, rows[:, 1:3], rows[:, 3:5], now_ns, emit=emit)
 
     def add_truth(self, ns: int, omega: float) -> None:
         """A true speed sample (encoder or simulator) at stamp ns."""
@@ -240,10 +248,16 @@ class EstimationSession:
         v_ab: np.ndarray,
         now_ns: int | None = None,
         bad: np.ndarray | None = None,
+        emit: Emit | None = None,
     ) -> Output | None:
         """Run samples (stamps ns) through the estimator, resetting on a jump back.
 
         ``bad`` marks rows whose stamp could not be read; they count as non-finite.
+        ``emit``, when given, receives the group's estimate (the returned
+        Output's stamp_ns, omega_hat and variance) as soon as the estimator has
+        run, before truth matching and statistics, and the Output says
+        ``emitted``; a group split by a reset emits nothing (the caller uses the
+        Output).
         """
         ns = np.asarray(ns, dtype=np.int64)
         if ns.shape[0] == 0:
@@ -282,18 +296,31 @@ class EstimationSession:
             )
             self.reset_at.append(self.samples_in)
             start = ev.index
-        part = self._process(ns[start:], i_ab[start:], v_ab[start:], now_ns, outlier[start:])
+        part = self._process(
+            ns[start:],
+            i_ab[start:],
+            v_ab[start:],
+            now_ns,
+            outlier[start:],
+            emit if start == 0 else None,
+        )
         if gap_credit:
             credit = min(gap_credit, self.samples_missing)
             self.samples_missing -= credit
             self.window.missing -= min(credit, self.window.missing)
         return _join(out, part)
 
-    def _process(self, ns, i_ab, v_ab, now_ns, outlier) -> Output | None:
+    def _process(self, ns, i_ab, v_ab, now_ns, outlier, emit=None) -> Output | None:
         if ns.shape[0] == 0:
             return None
         t = self.epoch.seconds(ns)
         r = self.estimator.update(t, i_ab, v_ab)
+        acc_ns = ns[r.accepted]
+        w_acc = r.omega_hat[r.accepted]
+        emitted = emit is not None and acc_ns.shape[0] > 0
+        if emitted:
+            # the estimate first: a subscriber need not wait for the bookkeeping
+            emit(int(acc_ns[-1]), float(w_acc[-1]), self.estimator.variance)
         # the estimator sees outliers as non-finite samples (their current is NaN)
         if n_in_group(outlier):
             n_out = outlier.tolist().count(True)
@@ -302,7 +329,6 @@ class EstimationSession:
         self.stamps_outlier += n_out
         self.samples_nonfinite += r.n_nonfinite - n_out
         self.stamps_bad += r.n_bad_stamp
-        acc_ns = ns[r.accepted]
         if acc_ns.shape[0]:
             self._count_gaps(acc_ns)
             self.last_ns = (
@@ -330,7 +356,6 @@ class EstimationSession:
                 w.latency_sum += lat
                 w.latency_n += 1
                 w.latency_max = max(w.latency_max, lat)
-        w_acc = r.omega_hat[r.accepted]
         if acc_ns.shape[0]:
             last = int(np.flatnonzero(r.accepted)[-1])
             self.last_psi, self.last_phi = float(r.psi[last]), float(r.phi[last])
@@ -347,6 +372,7 @@ class EstimationSession:
             batch=r,
             ns=ns,
             error=error,
+            emitted=emitted,
         )
 
     def _count_gaps(self, acc_ns: np.ndarray) -> None:

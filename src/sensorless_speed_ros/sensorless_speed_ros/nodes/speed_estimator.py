@@ -286,7 +286,11 @@ class EstimatorBody:
         self.session.inputs = "current+voltage"
         rows = tables[0] if len(tables) == 1 else np.concatenate(tables)
         ns, bad = cv.rows_to_ns(rows[:, 0])
-        self._publish(self.session.process(ns, rows[:, 1:3], rows[:, 3:5], self._now_ns(), bad))
+        self._publish(
+            self.session.process(
+                ns, rows[:, 1:3], rows[:, 3:5], self._now_ns(), bad, self._publish_speed
+            )
+        )
 
     def _warn_malformed(self, exc: Exception) -> None:
         # throttled here: rclpy's own throttle inspects the caller's frame and
@@ -304,7 +308,12 @@ class EstimatorBody:
     # -- output ---------------------------------------------------------------------
     def _flush(self) -> None:
         if self.session.pending:
-            self._publish(self.session.flush(self._now_ns()))
+            self._publish(self.session.flush(self._now_ns(), self._publish_speed))
+
+    def _publish_speed(self, stamp_ns: int, omega_hat: float, variance: float) -> None:
+        """estimator/speed; the session calls it before its bookkeeping (latency)."""
+        self._speed_out = cv.speed_msg(stamp_ns, omega_hat, variance, reuse=self._speed_out)
+        self.pub_speed.publish(self._speed_out)
 
     def _publish(self, out) -> None:
         if out is None or out.stamp_ns is None:
@@ -313,10 +322,8 @@ class EstimatorBody:
         if resets != self._resets_logged:
             self._resets_logged = resets
             self.get_logger().warning(self.session.last_event)
-        self._speed_out = cv.speed_msg(
-            out.stamp_ns, out.omega_hat, out.variance, reuse=self._speed_out
-        )
-        self.pub_speed.publish(self._speed_out)
+        if not out.emitted:  # a group split by a reset: its final estimate
+            self._publish_speed(out.stamp_ns, out.omega_hat, out.variance)
         if self.cfg["publish_regression"]:
             b = out.batch
             acc = b.accepted
