@@ -16,7 +16,9 @@ at about 1 Hz. All the logic lives in
 Per-sample input is processed on arrival together with whatever else is
 already queued (up to ``max_group`` messages): at low rates each pair gets its
 own estimator/speed message, under load one message covers a group (stamp =
-newest sample). A timer every ``process_period`` catches stragglers.
+newest sample). A timer every ``process_period`` catches stragglers. A
+group's estimate is published as soon as the estimator has run; truth
+matching and the statistics of the diagnostics come after it.
 """
 
 from __future__ import annotations
