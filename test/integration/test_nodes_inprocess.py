@@ -424,6 +424,8 @@ def test_recorder_checkpoints_twice_a_period_and_warns_when_one_is_slow(
     if slow:
         assert level == 1 and "crash may lose more than checkpoint_period" in text, text
         assert slowest >= 250
+        # all but the first
+        assert int(values["checkpoints_slow"]) >= int(values["checkpoints"]) - 1
     else:
         # half the period: a timer of the whole period would give steps of 0.4 s
         assert np.median(np.diff(calls[1:])) < 0.3, calls

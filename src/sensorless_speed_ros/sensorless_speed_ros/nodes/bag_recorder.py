@@ -14,10 +14,11 @@ complete chunks), sqlite3 commits; both rewrite metadata.yaml. A crash during
 a checkpoint loses what the previous one did not save, so checkpoints come at
 half the period: a killed recording loses less than ``checkpoint_period`` of
 messages as long as a checkpoint takes less than half of it (the diagnostics
-report the slowest, and warn when it does not); speed_validate and bag_player read
-such a bag from its complete messages, ``bag_reindex`` finalises it. A write
-error (disk full) ends the recording with one error line and exit code 2; what
-was on disk at the last checkpoint stays readable.
+report the slowest since the last report, and warn when one did not);
+speed_validate and bag_player read such a bag from its complete messages,
+``bag_reindex`` finalises it. A write error (disk full) ends the recording
+with one error line and exit code 2; what was on disk at the last checkpoint
+stays readable.
 """
 
 from __future__ import annotations
@@ -143,6 +144,9 @@ class BagRecorderNode(SuiteNode):
         self._interval = self._period / 2
         self._cp_wall = time.monotonic()
         self.checkpoints = 0
+        #: checkpoints that took half the period or more (since start)
+        self.checkpoints_slow = 0
+        #: the slowest checkpoint since the last diagnostics [s]
         self.checkpoint_max_s = 0.0
         #: per topic, the stamp of its first message since the last checkpoint
         self._unsaved: dict[str, int] = {}
@@ -190,8 +194,10 @@ class BagRecorderNode(SuiteNode):
         except WRITE_ERRORS as exc:
             self._fail(exc)
             return
+        took = time.monotonic() - start
         self.checkpoints += 1
-        self.checkpoint_max_s = max(self.checkpoint_max_s, time.monotonic() - start)
+        self.checkpoints_slow += took >= self._interval
+        self.checkpoint_max_s = max(self.checkpoint_max_s, took)
 
     def _fail(self, exc: Exception) -> None:
         """A write failed (disk full, I/O error): stop recording, keep what is on disk."""
@@ -210,11 +216,12 @@ class BagRecorderNode(SuiteNode):
         level, text = (
             (OK, f"recording into {self.path}") if self.count else (WARN, "no messages yet")
         )
-        if self._period > 0 and self.checkpoint_max_s >= self._interval:
+        slowest, self.checkpoint_max_s = self.checkpoint_max_s, 0.0
+        if self._period > 0 and slowest >= self._interval:
             level, text = (
                 WARN,
-                f"a checkpoint took {self.checkpoint_max_s * 1e3:.0f} ms, half "
-                "checkpoint_period or more: a crash may lose more than checkpoint_period",
+                f"a checkpoint took {slowest * 1e3:.0f} ms, half checkpoint_period or "
+                "more: a crash may lose more than checkpoint_period",
             )
         self.pub_diag.publish(
             diagnostic_array(
@@ -226,7 +233,8 @@ class BagRecorderNode(SuiteNode):
                     "messages": self.count,
                     "bag": str(self.path),
                     "checkpoints": self.checkpoints,
-                    "checkpoint_max_ms": round(self.checkpoint_max_s * 1e3, 3),
+                    "checkpoints_slow": self.checkpoints_slow,
+                    "checkpoint_max_ms": round(slowest * 1e3, 3),
                     **{f"messages {k}": v for k, v in self.per_topic.items()},
                 },
             )
