@@ -270,8 +270,10 @@ def test_a_stream_of_malformed_batches_is_counted_and_logged_once(injected, monk
     assert ctx.spin_until(lambda: est.session.batches_malformed == 300, 10.0), (
         est.session.batches_malformed
     )
-    # every one counted, one line for the lot (the throttle: 5 s)
-    assert len(lines) == 1 and "malformed motor/samples_ab refused" in lines[0], lines
+    # every one counted, one line for the lot (the throttle: 5 s); the diagnostics
+    # may warn too, in their own words
+    refused = [ln for ln in lines if "malformed motor/samples_ab refused" in ln]
+    assert len(refused) == 1, lines
 
 
 def test_unpaired_samples_are_bounded_and_counted(ros_single):
@@ -281,14 +283,18 @@ def test_unpaired_samples_are_bounded_and_counted(ros_single):
     )
     inj = Injector(ctx)
     probe = Probe(ctx)
-    assert ctx.spin_until(lambda: inj.i.get_subscription_count() > 0, 10.0)
+    assert ctx.spin_until(
+        lambda: inj.i.get_subscription_count() > 0 and inj.v.get_subscription_count() > 0, 10.0
+    )
     for k in range(300):
         inj.pair(k * 1_000_000, *_good(k), send_v=(k % 3 != 0))
         if k % 20 == 0:
             ctx.spin_for(0.01)
+    s = est.session
+    # every message taken (under load the diagnostics may report before that)
+    assert ctx.spin_until(lambda: s.samples_in + s.pairer.dropped + s.pairer.pending >= 300, 10.0)
     ok, seen = _wait_status(ctx, probe, lambda d: "unpaired" in d[1])
     assert ok, seen
-    s = est.session
     assert s.pairer.pending <= 50
     assert s.samples_in == 200
     assert s.pairer.dropped + s.pairer.pending == 100
