@@ -175,11 +175,14 @@ class DiagProbe:
 
         self.node = ctx.add(rclpy.create_node("diag_probe", context=ctx.context))
         self.last: dict[str, dict[str, str]] = {}
+        #: (level, message) of the newest status, by status name
+        self.status: dict[str, tuple[int, str]] = {}
         self.node.create_subscription(DiagnosticArray, "diagnostics", self._cb, 100)
 
     def _cb(self, msg) -> None:
         for st in msg.status:
             self.last[st.name] = {kv.key: kv.value for kv in st.values}
+            self.status[st.name] = (st.level[0], st.message)
 
     def value(self, node: str, key: str, default: float = -1.0) -> float:
         for name, values in self.last.items():

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistWithCovarianceStamped, Vector3Stamped
+from helpers import DiagProbe
 from rclpy.parameter import Parameter
 from sensorless_speed.estimators import estimate
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams, ParameterError
@@ -375,18 +376,11 @@ def test_runtime_parameters_refused_or_applied(ros_single):
     assert est.session.estimator.method == "frequency"
 
 
-def _recorder_status(ctx, rec) -> tuple[int, str, dict]:
-    got: list = []
-    node = ctx.add(ctx_node(ctx, "rec_probe"))
-
-    def cb(m):
-        for st in m.status:
-            if st.name.startswith("bag_recorder"):
-                got.append((st.level[0], st.message, {kv.key: kv.value for kv in st.values}))
-
-    node.create_subscription(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, cb, 50)
-    assert ctx.spin_until(lambda: len(got) >= 1, 20.0)
-    return got[-1]
+def _recorder_status(ctx) -> tuple[int, str, dict]:
+    probe = DiagProbe(ctx)
+    assert ctx.spin_until(lambda: any(k.startswith("bag_recorder") for k in probe.last), 20.0)
+    name = next(k for k in probe.last if k.startswith("bag_recorder"))
+    return (*probe.status[name], probe.last[name])
 
 
 @pytest.mark.parametrize("slow", [False, True])
@@ -424,7 +418,7 @@ def test_recorder_checkpoints_twice_a_period_and_warns_when_one_is_slow(
         )
     )
     assert ctx.spin_until(lambda: len(calls) >= 5, 20.0)
-    level, text, values = _recorder_status(ctx, rec)
+    level, text, values = _recorder_status(ctx)
     assert int(values["checkpoints"]) >= 5
     slowest = float(values["checkpoint_max_ms"])
     if slow:
