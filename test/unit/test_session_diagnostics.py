@@ -4,6 +4,7 @@ numbers that triggered them; counters from what the test put in."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from sensorless_speed.params import EstimatorParams, MotorParams
 from sensorless_speed.session import EstimationSession
 
@@ -69,7 +70,8 @@ def test_counters_are_what_went_in():
     assert s.samples_used == 1000 - 6
 
 
-def test_emit_hands_out_the_estimate_before_the_bookkeeping_and_equals_the_output():
+@pytest.mark.parametrize("method", ["frequency", "paper", "flux_pll"])
+def test_emit_hands_out_the_estimate_before_the_bookkeeping_and_equals_the_output(method):
     """The live node publishes from ``emit``: the same stamp, omega_hat and variance
     the Output carries, given before the counters move; a group split by a reset
     emits nothing (its Output is published instead)."""
@@ -79,8 +81,8 @@ def test_emit_hands_out_the_estimate_before_the_bookkeeping_and_equals_the_outpu
     i[[5, 700, 701]] = np.nan  # rejected samples
     ns = ns.copy()
     ns[1500:] -= 10_000 * MS  # a restart: confirmed after 3 samples, one reset
-    plain = EstimationSession(MotorParams(), EstimatorParams(method="frequency"))
-    s = EstimationSession(MotorParams(), EstimatorParams(method="frequency"))
+    plain = EstimationSession(MotorParams(), EstimatorParams(method=method))
+    s = EstimationSession(MotorParams(), EstimatorParams(method=method))
     got: list[tuple] = []
 
     def emit(stamp, omega, var):
