@@ -25,4 +25,4 @@ motor_sim:
 speed_estimator:
   ros__parameters:
     motor: {R: 3.6, L_d: 0.036, L_q: 0.051, lambda_m: 0.545, n_p: 3, scaling: amplitude_invariant}
-    estimator: {method: frequency, gain: 20.0, filter_T: 0.01, omega0: 0.0}
+    estimator: {method: frequency, omega0: 0.0}

@@ -19,4 +19,4 @@ motor_sim:
 speed_estimator:
   ros__parameters:
     motor: {L: 0.0034, R: 0.47, lambda_m: 0.4, n_p: 3}
-    estimator: {method: frequency, gain: 20.0, filter_T: 0.01, omega0: 0.0}
+    estimator: {method: frequency, omega0: 0.0}

@@ -78,15 +78,26 @@ def pwm_segments(
 
 
 def measure_current(
-    i1: float, i2: float, noise_a: float, noise_b: float, lsb: float
+    i1: float,
+    i2: float,
+    noise_a: float,
+    noise_b: float,
+    lsb: float,
+    offset_a: float = 0.0,
+    offset_b: float = 0.0,
+    gain_b: float = 1.0,
 ) -> tuple[float, float]:
     """Sampled alpha-beta current [A] as two phase sensors and an ADC see it.
 
-    Phases a and b get the noise values [A] and are rounded to the ADC step
-    ``lsb`` [A] (0: no quantisation); c = -(a + b) as a two-sensor drive assumes.
+    Phase b is scaled by ``gain_b`` (sensor gain mismatch), each phase gets its
+    sensor offset and noise value [A], and both are rounded to the ADC step
+    ``lsb`` [A] (0: no quantisation); c = -(a + b) as a two-sensor drive
+    assumes. An offset puts a standing (DC) vector on the alpha-beta current, a
+    gain mismatch a negative-sequence component of (gain_b - 1)/2 of the
+    amplitude (both rotate the wrong way or not at all).
     """
-    a = i1 + noise_a
-    b = -0.5 * i1 + 0.5 * SQRT3 * i2 + noise_b
+    a = i1 + offset_a + noise_a
+    b = gain_b * (-0.5 * i1 + 0.5 * SQRT3 * i2) + offset_b + noise_b
     if lsb > 0:
         a = round(a / lsb) * lsb
         b = round(b / lsb) * lsb

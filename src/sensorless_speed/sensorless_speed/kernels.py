@@ -25,13 +25,18 @@ import os
 
 import numpy as np
 
+from . import tracking
+from .tracking import frequency_step as _frequency
+from .tracking import noise_step as _noise
+from .tracking import pll_bandwidth as _pll_bw
+
 #: State slots (float64 vector) shared by all methods.
 OMEGA, VAR, LAST_T = 0, 1, 2
 NOISE_A, NOISE_B = 3, 11  # NoiseFloor: x1 (re, im), x2 (re, im), stored, acc (re, im), count
-ZF_I, ZF_V = 19, 22  # filtered current/voltage (re, im, have) [frequency]
 INFO, LOG_S = 25, 27  # RLS Num + j Den (re, im); ln S (NaN: none yet)
 FLUX_X, FLUX_PREV, THETA, W_PLL = 28, 31, 36, 37  # flux_pll observer
-STATE = 38
+CH_I, CH_V, TRK = 38, 43, 48  # frequency: channels (tracking.CHANNEL) and tracker
+STATE = 66
 
 #: Parameter slots.
 (
@@ -53,8 +58,11 @@ STATE = 38
     P_PLL_BW,
     P_RLS,
     P_METHOD,
-) = range(18)
-PARAM = 18
+    P_OFF_TAU,
+    P_BUDGET,
+    P_BW_MIN,
+) = range(21)
+PARAM = 21
 PAPER, FREQUENCY, FLUX_PLL = 0, 1, 2
 METHOD_CODES = {
     "paper": (PAPER, 0.0),
@@ -99,7 +107,7 @@ def params_vector(motor, params, method: str) -> np.ndarray:
     """The PARAM vector of a motor, estimator parameters and method."""
     code, rls = METHOD_CODES[method]
     p = np.zeros(PARAM)
-    p[P_GAIN] = params.gain
+    p[P_GAIN] = params.law_gain(method)
     p[P_VAR_TAU] = params.variance_tau
     p[P_THR] = params.min_snr**2
     p[P_NOISE_TAU] = params.noise_tau
@@ -108,7 +116,10 @@ def params_vector(motor, params, method: str) -> np.ndarray:
     p[P_L], p[P_LAMBDA], p[P_NP], p[P_R] = motor.L, motor.lambda_m, motor.n_p, motor.R
     p[P_LD], p[P_LQ] = motor.Ld, motor.Lq
     p[P_FILTER_T] = params.filter_T
-    p[P_FORGET_TAU] = params.forgetting_tau
+    p[P_FORGET_TAU] = params.rls_memory(method)
+    p[P_OFF_TAU] = params.offset_tau
+    p[P_BUDGET] = params.noise_budget
+    p[P_BW_MIN] = params.min_bandwidth
     p[P_OBS_RATE] = params.observer_rate
     p[P_PLL_BW] = params.pll_bandwidth
     p[P_RLS] = rls
@@ -126,37 +137,6 @@ def _cmul(ar, ai, br, bi):
     return ar * br - ai * bi, ar * bi + ai * br
 
 
-def _noise(ns, dt, xr, xi, tau, floor2):
-    """NoiseFloor.step: (estimate, new state); state (x1 re, im, x2 re, im, stored, acc
-    re, im, count)."""
-    x1r, x1i, x2r, x2i, stored, accr, acci, count = ns
-    est = math.inf
-    if stored >= 2.0:
-        tr, ti = _cmul(2.0, 0.0, x1r, x1i)
-        d2r = xr - tr + x2r
-        d2i = xi - ti + x2i
-        e = _pymax((d2r * d2r + d2i * d2i) * (1.0 / 6.0), floor2)
-        w = 1.0 - math.exp(-_pymax(dt, 0.0) / tau)
-        log_e = math.log(e) if e > 0.0 else -math.inf
-        ar, ai = _cmul(1.0 - w, 0.0, accr, acci)
-        br, bi = _cmul(w, 0.0, log_e, 1.0)
-        accr = ar + br
-        acci = ai + bi
-        count += 1.0
-        if count >= WARM_UP:
-            if acci != 0.0:
-                r = accr / acci
-            elif accr == 0.0:
-                r = math.nan
-            else:
-                r = math.copysign(math.inf, accr)
-            est = _pymax(math.exp(r) * EXP_GAMMA, floor2)  # NaN stays NaN, as np.maximum
-        count = min(count, float(WARM_UP))
-    else:
-        stored += 1.0
-    return est, (xr, xi, x1r, x1i, stored, accr, acci, count)
-
-
 def _paper_regress(na, nb, dt, i1, i2, v1, v2, lam, ind, n_p, thr, tau, fl_i2, fl_v2):
     a_i = math.sqrt(i1 * i1 + i2 * i2)
     a_v = math.sqrt(v1 * v1 + v2 * v2)
@@ -172,34 +152,6 @@ def _paper_regress(na, nb, dt, i1, i2, v1, v2, lam, ind, n_p, thr, tau, fl_i2, f
     n_v, nb = _noise(nb, dt, v1, v2, tau, fl_v2)
     excited = (i1 * i1 + i2 * i2) > thr * n_i and (v1 * v1 + v2 * v2) > thr * n_v
     return psi, phi, excited, na, nb
-
-
-def _channel(zf, ns, dt, safe_dt, zr, zi, filter_t, n_p, thr, tau, floor2):
-    """FrequencyEstimator._channel_step: (rate, SNR, filter state, noise state)."""
-    fresh = zf[2] == 0.0
-    if fresh:
-        z0r, z0i = zr, zi
-    else:
-        z0r, z0i = zf[0], zf[1]
-    h = min(dt, 1e6)
-    a = math.exp(-h / filter_t)
-    ar, ai = _cmul(a, 0.0, z0r, z0i)
-    br, bi = _cmul(1.0 - a, 0.0, zr, zi)
-    zfr, zfi = ar + br, ai + bi
-    wr, wi = _cmul(zfr, zfi, z0r, -z0i)  # z_f conj(z0)
-    phi = math.hypot(wr, wi)
-    psi = phi * math.atan2(wi, wr) / (n_p * safe_dt)
-    noise, ns = _noise(ns, dt, zr, zi, tau, floor2)
-    present = (zr * zr + zi * zi) > thr * noise
-    snr = 0.0
-    if present and not fresh:
-        den = noise * ((1.0 - a) / (1.0 + a))
-        if den != 0.0:
-            snr = phi / den
-        else:
-            snr = math.nan if phi == 0.0 else math.inf
-    rate = psi / (phi if phi > 0 else 1.0)
-    return rate, snr, (zfr, zfi, 1.0), ns
 
 
 def _flux(fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p):
@@ -236,6 +188,7 @@ def _flux(fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p):
         return 0.0, 0.0, False, dead
     # (eta exp(-j theta)).imag / |eta|
     err = (ei * math.cos(th) - er * math.sin(th)) / math.sqrt(r2_new)
+    wn = _pll_bw(wn, wp)
     w = wp + wn * wn * err * dt
     th = (th + (w + 2.0 * wn * err) * dt) % (2.0 * math.pi)
     return w / n_p, 1.0, True, (ind * i1 + er, ind * i2 + ei, 1.0, i1, i2, v1, v2, 1.0, th, w)
@@ -315,8 +268,17 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     na = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5], st[o + 6], st[o + 7])
     o = NOISE_B
     nb = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5], st[o + 6], st[o + 7])
-    zi_s = (st[ZF_I], st[ZF_I + 1], st[ZF_I + 2])
-    zv_s = (st[ZF_V], st[ZF_V + 1], st[ZF_V + 2])
+    o = CH_I
+    ch_i = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4])
+    o = CH_V
+    ch_v = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4])
+    o = TRK
+    trk = (
+        st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5],
+        st[o + 6], st[o + 7], st[o + 8], st[o + 9], st[o + 10], st[o + 11],
+        st[o + 12], st[o + 13], st[o + 14], st[o + 15], st[o + 16], st[o + 17],
+    )
+    off_tau, budget, bw_min = p[P_OFF_TAU], p[P_BUDGET], p[P_BW_MIN]
     info_r, info_i, log_s = st[INFO], st[INFO + 1], st[LOG_S]
     o = FLUX_X
     fx = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4])
@@ -342,27 +304,23 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
                     na, nb, dt, a, b, c, d, lam, ind, n_p, thr, ntau, fl_i2, fl_v2
                 )
             elif method == FREQUENCY:
-                safe_dt = dt if dt > 0 else 1.0
-                r_i, w_i, zi_s, na = _channel(
-                    zi_s, na, dt, safe_dt, a, b, filter_t, n_p, thr, ntau, fl_i2
-                )
-                r_v, w_v, zv_s, nb = _channel(
-                    zv_s, nb, dt, safe_dt, c, d, filter_t, n_p, thr, ntau, fl_v2
-                )
-                w_i = w_i if w_i > thr else 0.0
-                w_v = w_v if w_v > thr else 0.0
-                total = w_i + w_v
-                if total > 0:
-                    ps, ph, fl = (w_i * r_i + w_v * r_v) / total, 1.0, True
-                else:
-                    ps, ph, fl = 0.0, 0.0, False
+                w_hat = trk[0]
             else:
                 ps, ph, fl, fx = _flux(fx, dt, a, b, c, d, ind, res, lam, ld_lq, rate_obs, wn, n_p)
             h = min(dt, MAX_STEP)
-            w, exc, target, rs = _law(
-                w_hat, info_r, info_i, log_s, rls, gain, forget, h, ps, ph, fl
-            )
-            info_r, info_i, log_s = rs
+            if method == FREQUENCY:
+                w, exc, target, _, _, ch_i, ch_v, na, nb, trk = _frequency(
+                    ch_i, ch_v, na, nb, trk, dt, a, b, c, d, filter_t, off_tau, n_p, thr,
+                    ntau, fl_i2, fl_v2, gain, budget, bw_min, rls, forget,
+                )
+                ps, ph = target, 1.0 if exc else 0.0
+                if not exc:
+                    target = 0.0
+            else:
+                w, exc, target, rs = _law(
+                    w_hat, info_r, info_i, log_s, rls, gain, forget, h, ps, ph, fl
+                )
+                info_r, info_i, log_s = rs
             if exc:
                 x = h / tau
                 e = target - w
@@ -380,9 +338,11 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     for j in range(8):
         st[NOISE_A + j] = na[j]
         st[NOISE_B + j] = nb[j]
-    for j in range(3):
-        st[ZF_I + j] = zi_s[j]
-        st[ZF_V + j] = zv_s[j]
+    for j in range(5):
+        st[CH_I + j] = ch_i[j]
+        st[CH_V + j] = ch_v[j]
+    for j in range(18):
+        st[TRK + j] = trk[j]
     st[INFO], st[INFO + 1], st[LOG_S] = info_r, info_i, log_s
     for j in range(8):
         st[FLUX_X + j] = fx[j]
@@ -399,12 +359,45 @@ def kernel():
     if _compiled is None:
         from numba import njit
 
+        _drop_stale_cache()
+
         opts = {"cache": True, "error_model": "numpy", "nogil": True}
         g = globals()
-        for name in ("_pymax", "_cmul", "_noise", "_paper_regress", "_channel", "_flux", "_law"):
+        # the tracking steps are compiled in their own module, where they call each other
+        t = vars(tracking)
+        for name in tracking.COMPILED:
+            t[name] = njit(**opts)(t[name])
+        g["_noise"] = t["noise_step"]
+        g["_frequency"] = t["frequency_step"]
+        g["_pll_bw"] = t["pll_bandwidth"]
+        for name in ("_pymax", "_cmul", "_paper_regress", "_flux", "_law"):
             g[name] = njit(**opts)(g[name])
         _compiled = njit(**opts)(_run)
     return _compiled
+
+
+def _drop_stale_cache() -> None:
+    """Numba keys a cached function on its own file only: the kernel's cache would
+    outlive a change of :mod:`.tracking`, whose steps it inlines. Drop it then."""
+    import hashlib
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent
+    digest = hashlib.sha256(
+        b"".join((here / f).read_bytes() for f in ("kernels.py", "tracking.py"))
+    ).hexdigest()
+    cache = here / "__pycache__"
+    stamp = cache / "kernels.source-digest"
+    try:
+        if stamp.is_file() and stamp.read_text() == digest:
+            return
+        for f in cache.glob("*.nb[ic]"):
+            if f.name.startswith(("kernels.", "tracking.")):
+                f.unlink()
+        cache.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:  # a read-only install: numba then compiles in memory or elsewhere
+        pass
 
 
 def run(t, i_ab, v_ab, st, p):
@@ -437,5 +430,7 @@ def warm_up() -> bool:
         st = np.zeros(STATE)
         st[LAST_T] = np.nan
         st[LOG_S] = np.nan
+        st[TRK + 2] = np.nan
+        st[TRK + 17] = -1.0
         run(t, x, x, st, p)
     return True

@@ -236,6 +236,11 @@ class DriveParams:
         ADC quantisation step of the phase currents [A]; 0 is ideal.
     current_noise_std : float
         Standard deviation of white noise on each sampled phase current [A].
+    current_offset_a, current_offset_b : float
+        DC offsets of the two phase-current sensors (phases a and b) [A]: the
+        residual a drive's offset calibration leaves (0.5-1 % of the range).
+    current_gain_b : float
+        Gain of the phase-b sensor relative to phase a [-] (1.02: 2 % mismatch).
     """
 
     mode: str = "auto"
@@ -251,6 +256,9 @@ class DriveParams:
     dead_time: float = 0.0
     current_lsb: float = 0.0
     current_noise_std: float = 0.0
+    current_offset_a: float = 0.0
+    current_offset_b: float = 0.0
+    current_gain_b: float = 1.0
 
     def __post_init__(self) -> None:
         if self.mode not in DRIVE_MODES:
@@ -268,6 +276,9 @@ class DriveParams:
             _positive(f"drive.{key}", getattr(self, key))
         for key in ("dead_time", "current_lsb", "current_noise_std"):
             _non_negative(f"drive.{key}", getattr(self, key))
+        _finite("drive.current_offset_a", self.current_offset_a)
+        _finite("drive.current_offset_b", self.current_offset_b)
+        _positive("drive.current_gain_b", self.current_gain_b)
         if self.speed_bandwidth * 4 > self.current_bandwidth:
             raise ParameterError(
                 "drive.speed_bandwidth must be at most a quarter of drive.current_bandwidth, "
@@ -281,6 +292,12 @@ class DriveParams:
 
 
 METHODS = ("paper", "frequency", "paper_rls", "frequency_rls", "flux_pll")
+#: Methods whose gain is in regressor units (a gain of 0 means DEFAULT_GAIN).
+PAPER_METHODS = ("paper", "paper_rls")
+#: The paper's gain k of scenario 1, the default of the paper methods.
+DEFAULT_GAIN = 20.0
+#: flux_pll without a gain: a law this fast passes the PLL's speed as it is [1/s].
+PASS_GAIN = 1e9
 
 
 @dataclass(frozen=True)
@@ -298,7 +315,10 @@ class EstimatorParams:
         baseline flux observer with a phase-locked loop; needs motor.R).
     gain : float
         Adaptation gain k of the gradient law [paper: (rad/s)^-2 s^-1 per unit
-        regressor; frequency: 1/s, the bandwidth of the normalised law].
+        regressor; frequency, frequency_rls, flux_pll: 1/s, the bandwidth of
+        the speed law]. 0 (the default): ``paper`` and ``paper_rls`` use
+        DEFAULT_GAIN = 20, the frequency methods and flux_pll choose their
+        bandwidth from the signals (:mod:`sensorless_speed.tracking`).
     filter_T : float
         Time constant T of filter (11) [s] (``frequency`` only).
     omega0 : float
@@ -318,18 +338,29 @@ class EstimatorParams:
         Time constant of the running variance reported with the estimate [s].
     forgetting_tau : float
         Memory of the RLS methods [s] (forgetting factor exp(-dt/forgetting_tau));
-        the default is 1/gain of the gradient laws, the same bandwidth.
+        0 (the default): 1/gain for ``paper_rls`` (the gradient law's bandwidth),
+        2/bandwidth for ``frequency_rls`` (the bandwidth chosen from the signals).
+    offset_tau : float
+        Time constant of the sensor-offset estimates of the frequency methods
+        [s] (learnt while the signals turn, frozen at low speed).
+    noise_budget : float
+        Relative noise of the estimate that the automatic bandwidth allows
+        [-] (1e-4: 0.01 % of the speed, RMS); the frequency methods and
+        flux_pll without ``gain``.
+    min_bandwidth : float
+        Lowest automatic bandwidth [1/s].
     rls_prior : float
         Weight of omega0 as prior information of the RLS methods, in excited
         samples [-] (each excited sample weighs 1).
     observer_rate : float
         gamma lambda_m^2 of the flux observer [1/s] (``flux_pll``).
     pll_bandwidth : float
-        Natural frequency w_n of the PLL [rad/s] (``flux_pll``, damping 1).
+        Natural frequency w_n of the PLL [rad/s] (``flux_pll``, damping 1);
+        0 (the default): half the electrical speed, at least 50 rad/s.
     """
 
     method: str = "paper"
-    gain: float = 20.0
+    gain: float = 0.0
     filter_T: float = 0.01
     omega0: float = 0.0
     min_snr: float = 3.0
@@ -337,17 +368,20 @@ class EstimatorParams:
     min_current: float = 1e-6
     min_voltage: float = 1e-6
     variance_tau: float = 1.0
-    forgetting_tau: float = 0.05
+    forgetting_tau: float = 0.0
     rls_prior: float = 1e-6
     observer_rate: float = 500.0
-    pll_bandwidth: float = 100.0
+    pll_bandwidth: float = 0.0
+    offset_tau: float = 0.1
+    noise_budget: float = 1e-4
+    min_bandwidth: float = 2.0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ParameterError(
                 f"estimator.method must be one of {', '.join(METHODS)}, got {self.method!r}"
             )
-        _positive("estimator.gain", self.gain)
+        _non_negative("estimator.gain", self.gain)
         _positive("estimator.filter_T", self.filter_T)
         _finite("estimator.omega0", self.omega0)
         _non_negative("estimator.min_snr", self.min_snr)
@@ -355,10 +389,35 @@ class EstimatorParams:
         _positive("estimator.min_current", self.min_current)
         _positive("estimator.min_voltage", self.min_voltage)
         _positive("estimator.variance_tau", self.variance_tau)
-        _positive("estimator.forgetting_tau", self.forgetting_tau)
+        _non_negative("estimator.forgetting_tau", self.forgetting_tau)
+        _positive("estimator.offset_tau", self.offset_tau)
+        _positive("estimator.noise_budget", self.noise_budget)
+        _positive("estimator.min_bandwidth", self.min_bandwidth)
         _positive("estimator.rls_prior", self.rls_prior)
         _positive("estimator.observer_rate", self.observer_rate)
-        _positive("estimator.pll_bandwidth", self.pll_bandwidth)
+        _non_negative("estimator.pll_bandwidth", self.pll_bandwidth)
+
+    @property
+    def auto_bandwidth(self) -> bool:
+        """No gain given: the tracking methods choose their bandwidth from the signals."""
+        return self.gain == 0.0
+
+    def law_gain(self, method: str | None = None) -> float:
+        """The gain the method's law uses: ``gain``, or for gain 0 DEFAULT_GAIN
+        (paper methods) and 0 = automatic (the others)."""
+        if self.gain > 0.0:
+            return self.gain
+        method = method or self.method
+        if method == "flux_pll":
+            return PASS_GAIN
+        return DEFAULT_GAIN if method in PAPER_METHODS else 0.0
+
+    def rls_memory(self, method: str | None = None) -> float:
+        """forgetting_tau in use [s]; 0 = from the bandwidth (frequency_rls, automatic)."""
+        if self.forgetting_tau > 0.0:
+            return self.forgetting_tau
+        g = self.law_gain(method)
+        return 1.0 / g if (method or self.method) in PAPER_METHODS else 0.0
 
     @classmethod
     def from_mapping(

@@ -263,7 +263,16 @@ class FocSimulator(_SimulatorBase):
             t0 = k / fs
             t_out[m] = sample_time(k, fs)
             state[m] = x
-            i1, i2 = measure_current(x[0], x[1], white[m, 0], white[m, 1], d.current_lsb)
+            i1, i2 = measure_current(
+                x[0],
+                x[1],
+                white[m, 0],
+                white[m, 1],
+                d.current_lsb,
+                d.current_offset_a,
+                d.current_offset_b,
+                d.current_gain_b,
+            )
             i1 += shaped[m, 0]
             i2 += shaped[m, 1]
             i_meas[m] = (i1, i2)

@@ -468,7 +468,7 @@ class SpeedEstimator(ABC):
             return self._law_scalar(dt, 0.0, 0.0, False, phi), False, 0.0
         target = psi / phi
         try:
-            g = self.params.gain * self._normalisation(phi) * (phi * phi)
+            g = self.params.law_gain(self.method) * self._normalisation(phi) * (phi * phi)
         except OverflowError:
             g = math.inf
         if not (abs(target) < MAX_SPEED and math.isfinite(g)):
@@ -514,7 +514,7 @@ class SpeedEstimator(ABC):
 
     def _gradient_law_unchecked(self, dt, psi, phi, floor, p) -> tuple[np.ndarray, np.ndarray]:
         target = psi / phi
-        g = p.gain * self._normalisation(phi) * (phi * phi)
+        g = p.law_gain(self.method) * self._normalisation(phi) * (phi * phi)
         n = phi.shape[0]
         # Reductions first: in the common case every sample is excited and sane.
         if n and (

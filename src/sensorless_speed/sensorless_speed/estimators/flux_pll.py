@@ -13,8 +13,13 @@ PLL locks on the angle of eta,
     e = sin(angle(eta) - theta_pll),  d omega_pll/dt = k_i e,
     d theta_pll/dt = omega_pll + k_p e,   k_p = 2 w_n, k_i = w_n^2,
 
-and omega_pll / n_p is the mechanical speed, smoothed by the same normalised
-first-order law as ``frequency`` (bandwidth ``gain``).
+and omega_pll / n_p is the mechanical speed. The PLL is type 2 (no steady
+lag on a ramp); its natural frequency w_n is ``pll_bandwidth``, or with 0 (the
+default) half the electrical speed (at least 50 rad/s,
+:func:`sensorless_speed.tracking.pll_bandwidth`), so that it keeps lock through
+the fast transients of small motors. With an explicit ``gain`` the PLL's
+speed is smoothed by a first-order law of that bandwidth; without, it is the
+output as it is.
 
 Salient motors: with L = L_q, eta = x - L_q i is the active flux of Boldea,
 Paicu and Andreescu ("Active flux concept for motion-sensorless unified AC
@@ -42,7 +47,7 @@ import math
 
 import numpy as np
 
-from .. import kernels
+from .. import kernels, tracking
 from .base import SpeedEstimator
 
 
@@ -132,7 +137,7 @@ class FluxPLLEstimator(SpeedEstimator):
         eta *= math.sqrt(r2_new / r2)
         self._x = L * i + eta
         err = (eta * cmath.exp(-1j * self._theta)).imag / math.sqrt(r2_new)
-        wn = p.pll_bandwidth
+        wn = tracking.pll_bandwidth(p.pll_bandwidth, self._w_pll)
         w = self._w_pll + wn * wn * err * dt
         self._w_pll = w
         self._theta = (self._theta + (w + 2.0 * wn * err) * dt) % (2.0 * math.pi)

@@ -1,146 +1,128 @@
-"""Rotation rates of the filtered current and voltage vectors: unbiased, needs only n_p.
+"""Rotation rates of the current and voltage vectors, tracked by a type-2 law: needs only n_p.
 
 In steady state every stator quantity rotates at omega_e: the current and the
-voltage (at no load almost the back-EMF). Each is filtered by (11),
-x_f = 1/(T p + 1) x, and its rotation rate is the phase increment between
-successive filtered samples, angle(x_f[k] conj(x_f[k-1])) / (n_p dt): exact for
-a rotating vector at any sample rate below Nyquist
-(:func:`~sensorless_speed.regression.frequency_regression`).
+voltage (at no load almost the back-EMF). Each signal has its sensor offset
+removed, passes a positive-sequence filter centred at the estimated speed,
+and yields its rotation rate from the phase increment between successive
+filtered samples, exact for a rotating vector at any sample rate below
+Nyquist. The rates are fused by their signal-to-noise ratios (the inverse
+variances of the angles they come from); a signal gets no weight when it is
+within min_snr of its noise, and with neither above it the estimate is held.
+So the method works at no load (the current is noise, the voltage carries the
+speed), under load, and on the current alone when no voltage is measured.
 
-The two rates are fused by their signal-to-noise ratios (|x_f|^2 over the
-filtered noise power, :mod:`sensorless_speed.excitation`): the inverse
-variances of the angles they come from. A signal gets no weight when its
-filtered amplitude or the sample itself is within min_snr of its noise (the
-second test catches a signal that has just vanished while its filtered image
-still decays along a frozen direction); with neither above it the estimate is held. So the method
-works at no load (the current is noise, the voltage carries the speed), under
-load, and on the current alone when no voltage is measured.
+The fused rate and its variance feed a type-2 speed law (speed and
+acceleration: no lag on a ramp) whose bandwidth comes from the signals unless
+``estimator.gain`` fixes it; ``frequency_rls`` fits a straight line through
+the rates by weighted least squares instead. Equations, discretisation and
+the bandwidth rule: :mod:`sensorless_speed.tracking`, the one implementation
+of these laws (compiled by :mod:`sensorless_speed.kernels` when numba is
+there, run as it is otherwise).
 
-The regression handed to the gradient law is normalised: psi = the fused rate
-[rad/s, mechanical], phi = 1 on excited samples (0 otherwise), so that
-
-    d omega_hat/dt = k (psi - omega_hat)
-
-has the bandwidth k [1/s] whatever the signal amplitudes.
+The regression handed to the base class is psi = the fused rate [rad/s,
+mechanical], phi = 1 on excited samples (0 otherwise), so that the running
+variance and the residual mean what they mean for the other methods.
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from .. import kernels
-from ..excitation import NoiseFloor
-from ..regression import frequency_regression, lowpass
+from .. import kernels, tracking
 from .base import SpeedEstimator
 
 
 class FrequencyEstimator(SpeedEstimator):
-    """SNR-weighted rotation rates of the filtered current and voltage, normalised law."""
+    """SNR-weighted rotation rates of the current and voltage, type-2 tracking law."""
 
     method = "frequency"
     needs_voltage = False
+    #: Straight-line least squares instead of the alpha-beta tracker.
+    rls = False
 
     def _reset_regression(self) -> None:
-        p = self.params
-        self._z_f: dict[str, complex | None] = {"i": None, "v": None}  # latest filtered
-        self._noise = {
-            "i": NoiseFloor(p.noise_tau, p.min_current),
-            "v": NoiseFloor(p.noise_tau, p.min_voltage),
-        }
+        self._ch = [tracking.fresh_channel(), tracking.fresh_channel()]
+        self._ns = [tracking.fresh_noise(), tracking.fresh_noise()]
+        self._tr = tracking.fresh_tracker(self.omega_hat)
+        self._last: tuple[float, bool, float] = (self.omega_hat, False, 0.0)
+        self.rate_variance = math.inf
 
+    # -- what the diagnostics show --------------------------------------------
+    @property
+    def bandwidth(self) -> float:
+        """Bandwidth of the speed law in use [1/s]."""
+        p = self.params
+        if p.gain > 0.0:
+            return p.gain
+        used = self._tr[11]
+        return used if used > 0.0 else p.min_bandwidth
+
+    @property
+    def offsets(self) -> tuple[float, float, float, float]:
+        """Estimated offsets (i_alpha [A], i_beta [A], v_alpha [V], v_beta [V])."""
+        ci, cv = self._ch
+        return ci[0], ci[1], cv[0], cv[1]
+
+    # -- kernel state -----------------------------------------------------------
     def _pack(self, st) -> None:
         super()._pack(st)
-        for key, zo, no in (
-            ("i", kernels.ZF_I, kernels.NOISE_A),
-            ("v", kernels.ZF_V, kernels.NOISE_B),
-        ):
-            z = self._z_f[key]
-            st[zo : zo + 3] = (0.0, 0.0, 0.0) if z is None else (z.real, z.imag, 1.0)
-            self._noise[key].pack(st, no)
+        st[kernels.CH_I : kernels.CH_I + tracking.CHANNEL] = self._ch[0]
+        st[kernels.CH_V : kernels.CH_V + tracking.CHANNEL] = self._ch[1]
+        st[kernels.TRK : kernels.TRK + tracking.TRACKER] = self._tr
+        st[kernels.NOISE_A : kernels.NOISE_A + 8] = self._ns[0]
+        st[kernels.NOISE_B : kernels.NOISE_B + 8] = self._ns[1]
 
     def _unpack(self, st) -> None:
         super()._unpack(st)
-        for key, zo, no in (
-            ("i", kernels.ZF_I, kernels.NOISE_A),
-            ("v", kernels.ZF_V, kernels.NOISE_B),
-        ):
-            have = st[zo + 2] != 0.0
-            self._z_f[key] = complex(float(st[zo]), float(st[zo + 1])) if have else None
-            self._noise[key].unpack(st, no)
 
-    def _channel(
-        self, key: str, dt: np.ndarray, safe_dt: np.ndarray, z: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Rotation rate [rad/s mechanical] and SNR of one filtered signal."""
-        fresh = self._z_f[key] is None
-        # A fresh filter starts at the first sample rather than at zero.
-        z0 = z[0] if fresh else self._z_f[key]
-        a = np.exp(-np.minimum(dt, 1e6) / self.params.filter_T)
-        z_f = lowpass(np.minimum(dt, 1e6), z, self.params.filter_T, z0)
-        psi, phi = frequency_regression(z_f, z0, safe_dt, self.motor)
-        noise = self._noise[key].update(dt, z)
-        # The sample itself must stand out of the noise: after the signal
-        # vanishes, the filtered vector decays along a frozen direction (a
-        # false rate 0) for several T while its amplitude is still high.
-        present = (z.real * z.real + z.imag * z.imag) > self.params.min_snr**2 * noise
-        # white noise of power N leaves N (1 - a) / (1 + a) after the filter
-        snr = np.where(present, phi / (noise * ((1.0 - a) / (1.0 + a))), 0.0)
-        rate = psi / np.where(phi > 0, phi, 1.0)
-        if fresh:
-            snr[0] = 0.0  # no earlier sample: no rate yet
-        self._z_f[key] = complex(z_f[-1])
-        return rate, snr
+        def grab(o: int, n: int) -> tuple:
+            return tuple(float(x) for x in st[o : o + n])
 
-    def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        n = t.shape[0]
-        if n == 0:
-            return np.zeros(0), np.zeros(0), np.zeros(0, dtype=bool)
-        with np.errstate(all="ignore"):  # extreme stamps: masked by the gradient law
-            safe_dt = np.where(dt > 0, dt, 1.0)
-            rate_i, w_i = self._channel("i", dt, safe_dt, i1 + 1j * i2)
-            rate_v, w_v = self._channel("v", dt, safe_dt, v1 + 1j * v2)
-            thr = self.params.min_snr**2
-            w_i = np.where(w_i > thr, w_i, 0.0)
-            w_v = np.where(w_v > thr, w_v, 0.0)
-            total = w_i + w_v
-            excited = total > 0
-            psi = np.where(
-                excited, (w_i * rate_i + w_v * rate_v) / np.where(excited, total, 1.0), 0.0
-            )
-        return psi, excited.astype(float), excited
+        self._ch = [grab(kernels.CH_I, tracking.CHANNEL), grab(kernels.CH_V, tracking.CHANNEL)]
+        self._tr = grab(kernels.TRK, tracking.TRACKER)
+        self._ns = [grab(kernels.NOISE_A, 8), grab(kernels.NOISE_B, 8)]
 
-    def _channel_step(self, key: str, dt: float, safe_dt: float, z: complex) -> tuple[float, float]:
-        """:meth:`_channel` for one sample, in floats."""
-        prev = self._z_f[key]
-        fresh = prev is None
-        z0 = z if fresh else prev
-        h = min(dt, 1e6)
-        a = math.exp(-h / self.params.filter_T)
-        z_f = a * z0 + (1.0 - a) * z
-        w = z_f * z0.conjugate()
-        phi = abs(w)
-        # math.atan2, not cmath.phase: that raises OverflowError on an underflowing angle
-        psi = phi * math.atan2(w.imag, w.real) / (self.motor.n_p * safe_dt)
-        noise = self._noise[key].step(dt, z)
-        present = (z.real * z.real + z.imag * z.imag) > self.params.min_snr**2 * noise
-        snr = 0.0
-        if present and not fresh:
-            den = noise * ((1.0 - a) / (1.0 + a))
-            snr = phi / den if den != 0.0 else (math.nan if phi == 0.0 else math.inf)
-        rate = psi / (phi if phi > 0 else 1.0)
-        self._z_f[key] = z_f
-        return rate, snr
+    # -- the per-sample path (the array path is the same loop) ------------------
+    def _update_chunk(self, t, i_ab, v_ab):
+        return self._update_small(t, i_ab, v_ab)
+
+    def _regress(self, t, dt, i1, i2, v1, v2):  # pragma: no cover - not used
+        raise NotImplementedError("frequency runs per sample (tracking.frequency_step)")
 
     def _regress_step(self, t, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
-        safe_dt = dt if dt > 0 else 1.0
-        rate_i, w_i = self._channel_step("i", dt, safe_dt, complex(i1, i2))
-        rate_v, w_v = self._channel_step("v", dt, safe_dt, complex(v1, v2))
-        thr = self.params.min_snr**2
-        w_i = w_i if w_i > thr else 0.0
-        w_v = w_v if w_v > thr else 0.0
-        total = w_i + w_v
-        if total > 0:
-            return (w_i * rate_i + w_v * rate_v) / total, 1.0, True
-        return 0.0, 0.0, False
+        p = self.params
+        thr = p.min_snr**2
+        w, exc, z, var, _, ci, cv, ni, nv, tr = tracking.frequency_step(
+            self._ch[0],
+            self._ch[1],
+            self._ns[0],
+            self._ns[1],
+            self._tr,
+            dt,
+            i1,
+            i2,
+            v1,
+            v2,
+            p.filter_T,
+            p.offset_tau,
+            self.motor.n_p,
+            thr,
+            p.noise_tau,
+            p.min_current * p.min_current,
+            p.min_voltage * p.min_voltage,
+            p.law_gain(self.method),
+            p.noise_budget,
+            p.min_bandwidth,
+            self.rls,
+            p.rls_memory(self.method),
+        )
+        self._ch = [ci, cv]
+        self._ns = [ni, nv]
+        self._tr = tr
+        if exc:
+            self.rate_variance = var
+        self._last = (w, exc, z if exc else 0.0)
+        return z, 1.0 if exc else 0.0, exc
+
+    def _law_step(self, dt, psi, phi, floor):
+        return self._last

@@ -64,7 +64,7 @@ class RLSMixin:
 
     def _law(self, dt, target, g, excited, phi) -> np.ndarray:
         p = self.params
-        a = np.exp(-dt / p.forgetting_tau)
+        a = np.exp(-dt / p.rls_memory(self.method))
         if not excited.all():
             a = np.where(excited, a, 1.0)
         w = self._weights(dt, phi, excited)
@@ -81,7 +81,7 @@ class RLSMixin:
             self._log_s = 0.0 if excited.any() else self._log_s
             return excited.astype(float)  # the normalised regressions: S = 1
         log_p = np.log(phi2)
-        b = np.where(excited, np.exp(-dt / (0.25 * self.params.forgetting_tau)), 1.0)
+        b = np.where(excited, np.exp(-dt / (0.25 * self.params.rls_memory(self.method))), 1.0)
         start = self._log_s
         if start is None:
             first = np.flatnonzero(excited)
@@ -95,7 +95,7 @@ class RLSMixin:
 
     def _law_scalar(self, dt: float, target: float, g: float, excited: bool, phi: float) -> float:
         """One sample of :meth:`_law` in floats."""
-        a = math.exp(-dt / self.params.forgetting_tau) if excited else 1.0
+        a = math.exp(-dt / self.params.rls_memory(self.method)) if excited else 1.0
         w = self._weight_step(dt, phi, excited)
         self._info = a * self._info + (w * target + 1j * w)
         return self._info.real / self._info.imag
@@ -113,7 +113,7 @@ class RLSMixin:
         if self._log_s is None:
             log_s = log_p  # a fresh S starts at its first value
         else:
-            b = math.exp(-dt / (0.25 * self.params.forgetting_tau))
+            b = math.exp(-dt / (0.25 * self.params.rls_memory(self.method)))
             log_s = b * self._log_s + (1.0 - b) * log_p
         self._log_s = log_s
         try:
@@ -133,7 +133,9 @@ class PaperRLSEstimator(RLSMixin, PaperEstimator):
     method = "paper_rls"
 
 
-class FrequencyRLSEstimator(RLSMixin, FrequencyEstimator):
-    """Frequency regression solved by RLS with forgetting."""
+class FrequencyRLSEstimator(FrequencyEstimator):
+    """The frequency measurement fitted by a weighted straight line (type 2), see
+    :func:`sensorless_speed.tracking.rls_line`."""
 
     method = "frequency_rls"
+    rls = True

@@ -1,0 +1,416 @@
+"""The tracking front end and speed laws of ``frequency`` and ``frequency_rls``, once.
+
+Every function here is the per-sample step in plain floats and tuples, written
+so that numba compiles it unchanged (:mod:`sensorless_speed.kernels` does, for
+the compiled kernel) and Python runs it as it is (the estimators' float path,
+without numba). There is no second (numpy) copy: changing a law is one edit.
+
+Measurement chain, per signal (current, voltage) x = alpha + j beta:
+
+1. Offset. A sensor offset is a standing vector; every stator quantity of a
+   turning motor rotates. The offset estimate m is the signal's running mean,
+   the running mean of what the fundamental leaves,
+
+       m[k] = m[k-1] + (1 - exp(-dt/tau)) (x[k] - m[k-1] - e^{j omega_c dt} y[k-1]),
+       tau = offset_tau,
+
+   (y the filtered fundamental of step 2), and x - m goes on. It learns only
+   while |omega_c| tau > OFFSET_TURNS (200 rad/s electrical at the default
+   0.1 s); below, m is frozen: offsets are constants of the sensors, learnt
+   while the signals turn fast enough to tell them from the fundamental
+   (a shorter mean at low speed couples with the speed estimate).
+2. Positive-sequence filter. A complex first-order band-pass centred at the
+   estimated electrical speed omega_c = n_p omega_hat,
+
+       y[k] = a e^{j omega_c dt} y[k-1] + (1 - a) x[k],   a = exp(-dt/T),
+
+   passes the positive sequence at omega_c with gain 1 and phase 0 and
+   attenuates the negative sequence that a gain mismatch makes (at -omega_e:
+   by |1 + 2 j omega_e T|), what is left of the offset (at 0: |1 + j omega_e T|)
+   and the 6k +- 1 harmonics. For a rotating vector the output rotates at the
+   input's rate whatever omega_c is, so the rate stays exact in steady state;
+   at omega_c = 0 it is the low-pass (11). T = min(filter_T, FILTER_TURNS /
+   |omega_c|): a few electrical radians of memory, so small fast motors get a
+   short filter. Its group delay at the centre, d = a dt / (1 - a) (about T),
+   is compensated by the speed law.
+3. Rate and weight. The rate is the phase increment between successive
+   filtered samples, angle(y[k] conj(y[k-1])) / (n_p dt) [rad/s mechanical],
+   and its weight the SNR s = |y|^2 / (N (1 - a) / (1 + a)), N the noise
+   power of x from its second differences (:mod:`.excitation`). The tangential
+   noise of the new sample, (1 - a) n / |y|, gives the rate a variance of
+   (1 - a^2) / (2 s (n_p dt)^2); rates fused by weights s have
+
+       R = (1 - a^2) / (2 (n_p dt)^2 (s_i + s_v))     [(rad/s)^2].
+
+Speed law (type 2): an alpha-beta tracker of speed and acceleration,
+
+    predict  omega_p = omega_hat + alpha_hat dt
+    residual e = z - (omega_p - alpha_hat d)         (z is d seconds old)
+    correct  omega_hat = omega_p + g e,   alpha_hat = alpha_hat + h e / dt,
+    g = 1 - p^2,  h = (1 - p)^2,  p = exp(-w_b dt),
+
+whose closed loop has a double pole at p: critically damped with bandwidth
+w_b [1/s], stable for any w_b dt, and of type 2: a constant acceleration
+leaves no steady error (the filter's delay included). Samples whose signals
+are all within their noise hold omega_hat (alpha_hat decays by p).
+
+Bandwidth from the signals (no ``estimator.gain``): the tracker's output
+noise for a white measurement of variance R per sample is 5/4 R dt w_b (the
+noise-equivalent bandwidth of (2 w s + w^2) / (s + w)^2), so the widest
+bandwidth whose noise stays within a fraction ``noise_budget`` of the speed is
+
+    w_noise = (noise_budget |omega|)^2 / (1.25 R dt),
+
+limited to w_b <= BW_TURNS |omega_e| (the 6k +- 1 harmonics and the negative
+sequence sit at multiples of omega_e: a bandwidth below omega_e keeps them
+out) and w_b >= ``min_bandwidth``, then smoothed in the log domain over five
+of its own time constants. The one tuning value is dimensionless (a relative
+noise), and every limit is in electrical radians, so one default serves a
+60-uH robot-joint motor at 20 kHz and a 2.2-kW machine at 4 kHz: the faster
+the signals turn and the cleaner they are, the faster the estimate. An
+explicit ``estimator.gain`` fixes w_b.
+
+``frequency_rls``: the same front end and measurement, solved by exponentially
+weighted least squares of a straight line through the rates (speed and
+acceleration: type 2 as well), weights 1/R, memory forgetting_tau (auto:
+RLS_TURNS / w_b, the bandwidth above), kept as weighted means and centred
+moments (:func:`rls_line`).
+"""
+
+from __future__ import annotations
+
+import math
+
+
+#: The offset estimate learns while omega_e offset_tau exceeds this [rad].
+OFFSET_TURNS = 20.0
+#: Filter memory at most this many electrical radians [rad].
+FILTER_TURNS = 2.0
+#: Bandwidth at most this fraction of |omega_e| [-].
+BW_TURNS = 0.5
+#: Lowest automatic PLL natural frequency of flux_pll [rad/s].
+PLL_MIN = 50.0
+#: Smoothing of the bandwidth over this many of its time constants [-].
+BW_SMOOTH = 5.0
+#: RLS memory in units of 1/w_b [-] (the same noise as the tracker).
+RLS_TURNS = 2.0
+#: The slow law stays within this many standard deviations of the fast one's noise.
+TUBE = 3.0
+#: The functions the kernel compiles (in this module, where they call each other).
+COMPILED = (
+    "noise_step",
+    "channel_step",
+    "fuse",
+    "pll_bandwidth",
+    "alpha_beta",
+    "rate_noise",
+    "bandwidths",
+    "rls_line",
+    "tracker_step",
+    "frequency_step",
+)
+#: Channel state: offset (re, im), filtered (re, im), have.
+CHANNEL = 5
+#: Time constant of the measured noise of the fast law [s].
+SIGMA_TAU = 0.5
+#: Mean / geometric mean of a chi-square variable of one degree: e^(ln 2 + gamma).
+EXP_LOG_CHI2 = 3.5622757
+#: Tracker state: omega, alpha, log w_s (NaN: none yet), RLS sums W, tbar, zbar, Stt,
+#: Stz, fast omega, fast alpha, smoothed R, bandwidth in use, log-mean of
+#: (fast - slow)^2 and its weight, the last two rates, log-mean of their second
+#: difference and its weight (negative: no rate yet).
+TRACKER = 18
+
+
+#: e^gamma: mean / geometric mean of an exponentially distributed variable.
+EXP_GAMMA = 1.7810724179901979
+#: Second differences averaged before a noise estimate counts (:mod:`.excitation`).
+WARM_UP = 32
+
+
+def noise_step(ns, dt, xr, xi, tau, floor2, rot=0.0):
+    """NoiseFloor.step on a state tuple: (estimate, new state).
+
+    State (x1 re, im, x2 re, im, stored, acc re, im, count); see
+    :class:`~sensorless_speed.excitation.NoiseFloor` for the estimate. With
+    ``rot`` = omega_c dt [rad] the second difference is taken along a vector
+    rotating by ``rot`` a step, x[k] - 2 r x[k-1] + r^2 x[k-2] with
+    r = e^{j rot}: zero for a signal turning at omega_c, so that the curvature
+    of a clean fast-turning signal does not count as noise (rot = 0: the plain
+    second difference).
+    """
+    x1r, x1i, x2r, x2i, stored, accr, acci, count = ns
+    est = math.inf
+    if stored >= 2.0:
+        if rot == 0.0:
+            d2r = xr - 2.0 * x1r + x2r
+            d2i = xi - 2.0 * x1i + x2i
+        else:
+            c, s = math.cos(rot), math.sin(rot)
+            c2, s2 = c * c - s * s, 2.0 * c * s
+            d2r = xr - 2.0 * (c * x1r - s * x1i) + (c2 * x2r - s2 * x2i)
+            d2i = xi - 2.0 * (s * x1r + c * x1i) + (s2 * x2r + c2 * x2i)
+        e = max((d2r * d2r + d2i * d2i) * (1.0 / 6.0), floor2)
+        w = 1.0 - math.exp(-max(dt, 0.0) / tau)
+        log_e = math.log(e) if e > 0.0 else -math.inf
+        accr = (1.0 - w) * accr + w * log_e
+        acci = (1.0 - w) * acci + w
+        count += 1.0
+        if count >= WARM_UP:
+            if acci != 0.0:
+                r = accr / acci
+            elif accr == 0.0:
+                r = math.nan
+            else:
+                r = math.copysign(math.inf, accr)
+            est = math.exp(r) * EXP_GAMMA
+            if not est >= floor2 and not math.isnan(est):
+                est = floor2
+        count = min(count, float(WARM_UP))
+    else:
+        stored += 1.0
+    return est, (xr, xi, x1r, x1i, stored, accr, acci, count)
+
+
+def fresh_noise() -> tuple:
+    """Noise-floor state before any sample."""
+    return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def fresh_channel() -> tuple:
+    """Channel state before any sample."""
+    return (0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def fresh_tracker(omega0: float) -> tuple:
+    """Tracker state starting from omega0 [rad/s]."""
+    return (
+        omega0, 0.0, math.nan, 0.0, 0.0, 0.0, 0.0, 0.0, omega0, 0.0, 0.0, 0.0, 0.0, 0.0,
+        0.0, 0.0, 0.0, -1.0,
+    )
+
+
+def channel_step(ch, ns, dt, safe_dt, zr, zi, w_c, filter_t, off_tau, n_p, thr, ntau, floor2):
+    """One sample of one signal: (rate, SNR, a, channel state, noise state)."""
+    mr, mi, yr, yi, have = ch
+    h = min(dt, 1e6)
+    tau = off_tau
+    if have != 0.0 and abs(w_c) * tau > OFFSET_TURNS:
+        # the mean of what the fundamental (y, turned by one step) leaves
+        g = -math.expm1(-h / tau)
+        c, s = math.cos(w_c * h), math.sin(w_c * h)
+        mr += g * (zr - mr - (c * yr - s * yi))
+        mi += g * (zi - mi - (s * yr + c * yi))
+    xr = zr - mr
+    xi = zi - mi
+    noise, ns = noise_step(ns, dt, zr, zi, ntau, floor2, w_c * h)
+    if have == 0.0:
+        return 0.0, 0.0, 0.0, (mr, mi, xr, xi, 1.0), ns
+    T = filter_t
+    if abs(w_c) * T > FILTER_TURNS:
+        T = FILTER_TURNS / abs(w_c)
+    a = math.exp(-h / T)
+    c = a * math.cos(w_c * h)
+    s = a * math.sin(w_c * h)
+    nr = c * yr - s * yi + (1.0 - a) * xr
+    ni = s * yr + c * yi + (1.0 - a) * xi
+    wr = nr * yr + ni * yi  # y[k] conj(y[k-1])
+    wi = ni * yr - nr * yi
+    rate = math.atan2(wi, wr) / (n_p * safe_dt)
+    snr = 0.0
+    if (xr * xr + xi * xi) > thr * noise:
+        den = noise * ((1.0 - a) / (1.0 + a))
+        mag = math.hypot(wr, wi)
+        if den != 0.0:
+            snr = mag / den
+        else:
+            snr = math.nan if mag == 0.0 else math.inf
+    return rate, snr, a, (mr, mi, nr, ni, 1.0), ns
+
+
+def fuse(rate_i, w_i, rate_v, w_v, a, n_p, safe_dt, thr):
+    """SNR-weighted rate [rad/s], its variance R [(rad/s)^2] (inf: nothing excited)."""
+    w_i = w_i if w_i > thr else 0.0
+    w_v = w_v if w_v > thr else 0.0
+    total = w_i + w_v
+    if not total > 0.0:
+        return 0.0, math.inf, False
+    z = (w_i * rate_i + w_v * rate_v) / total
+    q = n_p * safe_dt
+    return z, (1.0 - a * a) / (2.0 * q * q * total), True
+
+
+def pll_bandwidth(wn, w_pll):
+    """Natural frequency of flux_pll's PLL [rad/s]: ``pll_bandwidth``, or for 0 the
+    electrical-speed rule of the frequency methods, BW_TURNS |omega_e| (at least
+    PLL_MIN), so the PLL keeps lock through the fast transients of small motors."""
+    if wn > 0.0:
+        return wn
+    return max(PLL_MIN, BW_TURNS * abs(w_pll))
+
+
+def alpha_beta(omega, alpha, h, z, delay, w):
+    """One step of the alpha-beta tracker of bandwidth w (module docstring)."""
+    p = math.exp(-w * h)
+    if w * h > 1.0:  # a gap longer than the memory: no extrapolation across it
+        alpha = 0.0
+    omega_p = omega + alpha * h
+    e = z - (omega_p - alpha * delay)
+    omega = omega_p + (1.0 - p * p) * e
+    if h > 0.0:
+        alpha += (1.0 - p) * (1.0 - p) * e / h
+    return omega, alpha
+
+
+def rate_noise(tr, h, z, var, ntau):
+    """The rate's noise variance per sample, measured: (R, new z1, z2, log-mean, weight).
+
+    A geometric mean over ``noise_tau`` of (z[k] - 2 z[k-1] + z[k-2])^2 / 6, the
+    white-noise power of the rates (a constant acceleration leaves no second
+    difference), corrected to a mean by EXP_LOG_CHI2; it counts everything the
+    rates carry at high frequency (PWM, quantisation, dead time), which the SNR
+    model R of :func:`fuse` does not. Until three rates are in, the model's R.
+    """
+    z1, z2, lacc, lw = tr[14], tr[15], tr[16], tr[17]
+    if lw == -1.0:  # the first rate
+        return var, z, z2, 0.0, -0.5
+    if lw == -0.5:  # the second
+        return var, z, z1, 0.0, 0.0
+    d2 = z - 2.0 * z1 + z2
+    g = -math.expm1(-h / ntau)
+    lacc = (1.0 - g) * lacc + g * math.log(max(d2 * d2 / 6.0, 1e-300))
+    lw = (1.0 - g) * lw + g
+    r = math.exp(lacc / lw) * EXP_LOG_CHI2 if lw > 0.0 else var
+    return r, z, z1, lacc, lw
+
+
+def bandwidths(tr, h, r, budget, bw_min, n_p):
+    """(slow w_s, fast w_f, new log w_s) of the automatic law for rate noise r."""
+    log_bw = tr[2]
+    speed = max(abs(tr[0]), abs(tr[8]))
+    hh = max(h, 1e-12)
+    w_f = min(max(BW_TURNS * n_p * speed, bw_min), 0.5 / hh)
+    e = budget * speed
+    w = e * e / (1.25 * r * hh) if r > 0.0 else w_f
+    w = min(max(w, bw_min), w_f)
+    lw = math.log(w)
+    if math.isnan(log_bw):
+        log_bw = lw
+    else:
+        log_bw += -math.expm1(-math.exp(log_bw) * hh / BW_SMOOTH) * (lw - log_bw)
+    return math.exp(log_bw), w_f, log_bw
+
+
+def tracker_step(tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau, rls, forget):
+    """The speed law of one sample: (omega_hat, bandwidth in use, new tracker state).
+
+    With ``gain`` > 0 one tracker (alpha-beta, or the RLS line with memory
+    forgetting_tau or RLS_TURNS/gain) at that bandwidth. Without, two: a fast
+    alpha-beta tracker at w_f = BW_TURNS |omega_e| and the slow law at the
+    noise-budget bandwidth w_s; the slow estimate is kept within TUBE standard
+    deviations of the fast one's noise (sigma_f^2 = 1.25 R dt w_f), so in
+    steady state the output has the slow law's noise and in a transient it
+    follows the fast law as soon as the slow one falls behind by more than
+    the fast one's noise could explain.
+    """
+    ws, al, log_bw, big_w, tbar, zbar, stt, stz, wf, af, r_bar, used, acc, wsum = tr[:14]
+    z1, z2, lacc, lw = tr[14:18]
+    h = min(dt, 1e6)
+    if not excited:
+        bw = gain if gain > 0.0 else (bw_min if math.isnan(log_bw) else math.exp(log_bw))
+        d = math.exp(-bw * h)
+        return ws, used, (
+            ws, al * d, log_bw, big_w, tbar, zbar, stt, stz, wf, af * d, r_bar, used, acc, wsum,
+            z1, z2, lacc, lw,
+        )
+    r_bar, z1, z2, lacc, lw = rate_noise(tr, h, z, var, ntau)
+    if gain > 0.0:
+        w_s, w_f = gain, gain
+        log_bw = math.log(gain)
+    else:
+        w_s, w_f, log_bw = bandwidths(tr, h, r_bar, budget, bw_min, n_p)
+    if rls:
+        tau = forget if forget > 0.0 else RLS_TURNS / w_s
+        om, al, big_w, tbar, zbar, stt, stz = rls_line(
+            big_w, tbar, zbar, stt, stz, al, h, z, var, delay, tau
+        )
+        if not math.isfinite(om):  # degenerate sums: start the fit again
+            om, al, big_w, tbar, zbar, stt, stz = ws, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    else:
+        om, al = alpha_beta(ws, al, h, z, delay, w_s)
+    used = w_s
+    if gain > 0.0:
+        return om, used, (
+            om, al, log_bw, big_w, tbar, zbar, stt, stz, om, al, r_bar, used, acc, wsum,
+            z1, z2, lacc, lw,
+        )
+    wf, af = alpha_beta(wf, af, h, z, delay, w_f)
+    # the fast law's noise for the measured rate noise
+    band = TUBE * math.sqrt(1.25 * r_bar * h * w_f)
+    lo, hi = wf - band, wf + band
+    if om < lo or om > hi:  # the slow law falls behind: follow the fast one
+        om = lo if om < lo else hi
+        al = af
+        # the RLS line moved onto (om, af): slope and level
+        stz = af * stt
+        zbar = om - af * (delay - tbar)
+        used = w_f
+    return om, used, (
+        om, al, log_bw, big_w, tbar, zbar, stt, stz, wf, af, r_bar, used, acc, wsum,
+        z1, z2, lacc, lw,
+    )
+
+
+def rls_line(big_w, tbar, zbar, stt, stz, slope, h, z, var, delay, tau):
+    """Exponentially weighted straight-line fit of the rates, one sample.
+
+    Weights w = 1/R, forgetting exp(-dt/tau). The fit is kept as weighted means
+    and centred moments (Welford's form, which does not cancel): W = sum w,
+    tbar and zbar the weighted means of tau_j = t_j - t_k (<= 0) and z_j,
+    Stt = sum w (tau - tbar)^2, Stz = sum w (tau - tbar)(z - zbar). A new step
+    shifts tbar by -dt and scales everything old by the forgetting factor;
+    the slope is Stz / Stt and the speed now the line at tau = +delay (the
+    rates are ``delay`` old). Returns (omega, slope, W, tbar, zbar, Stt, Stz).
+    """
+    a = math.exp(-h / tau)
+    w = 1.0 / var
+    old = a * big_w
+    big_w = old + w
+    dtau = -(tbar - h)  # the new sample's tau (0) minus the shifted mean
+    dz = z - zbar
+    f = w / big_w
+    tbar = (tbar - h) + f * dtau
+    zbar = zbar + f * dz
+    c = w * old / big_w
+    stt = a * stt + c * dtau * dtau
+    stz = a * stz + c * dtau * dz
+    if stt > 0.0:
+        slope = stz / stt
+    return zbar + slope * (delay - tbar), slope, big_w, tbar, zbar, stt, stz
+
+
+def frequency_step(
+    ch_i, ch_v, n_i, n_v, tr, dt, i1, i2, v1, v2, p_filter_t, p_off_tau, n_p, thr, ntau,
+    floor_i2, floor_v2, gain, budget, bw_min, rls, forget,
+):
+    """One sample of ``frequency`` (rls False) or ``frequency_rls``.
+
+    Returns (omega_hat, excited, rate z, variance R, bandwidth, channel i, channel v,
+    noise i, noise v, tracker) with the new states.
+    """
+    safe_dt = dt if dt > 0 else 1.0
+    w_c = n_p * tr[0]
+    r_i, s_i, a_i, ch_i, n_i = channel_step(
+        ch_i, n_i, dt, safe_dt, i1, i2, w_c, p_filter_t, p_off_tau, n_p, thr, ntau, floor_i2
+    )
+    r_v, s_v, a_v, ch_v, n_v = channel_step(
+        ch_v, n_v, dt, safe_dt, v1, v2, w_c, p_filter_t, p_off_tau, n_p, thr, ntau, floor_v2
+    )
+    a = max(a_i, a_v)
+    z, var, excited = fuse(r_i, s_i, r_v, s_v, a, n_p, safe_dt, thr)
+    # the phase increment over [t - dt, t] is the rate at t - dt/2
+    delay = 0.5 * min(dt, 1e6)
+    w, bw, tr = tracker_step(
+        tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau, rls, forget
+    )
+    return w, excited, z, var, bw, ch_i, ch_v, n_i, n_v, tr
