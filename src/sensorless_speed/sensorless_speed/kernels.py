@@ -28,7 +28,7 @@ import numpy as np
 from . import tracking
 from .tracking import frequency_step as _frequency
 from .tracking import noise_step as _noise
-from .tracking import pll_bandwidth as _pll_bw
+from .tracking import pll_step as _pll
 
 #: State slots (float64 vector) shared by all methods.
 OMEGA, VAR, LAST_T = 0, 1, 2
@@ -186,12 +186,11 @@ def _flux(fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p):
     ei *= sc
     if math.isinf(th) or r2_new == 0.0:
         return 0.0, 0.0, False, dead
-    # (eta exp(-j theta)).imag / |eta|
-    err = (ei * math.cos(th) - er * math.sin(th)) / math.sqrt(r2_new)
-    wn = _pll_bw(wn, wp)
-    w = wp + wn * wn * err * dt
-    th = (th + (w + 2.0 * wn * err) * dt) % (2.0 * math.pi)
-    return w / n_p, 1.0, True, (ind * i1 + er, ind * i2 + ei, 1.0, i1, i2, v1, v2, 1.0, th, w)
+    # eta before this step: the entry flux minus L i of the previous sample
+    e0r = fx[0] - ind * pir
+    e0i = fx[1] - ind * pii
+    rate, th, w = _pll(th, wp, er, ei, math.sqrt(r2_new), e0r, e0i, dt, wn)
+    return rate / n_p, 1.0, True, (ind * i1 + er, ind * i2 + ei, 1.0, i1, i2, v1, v2, 1.0, th, w)
 
 
 def _law(omega, info_r, info_i, log_s, rls, gain, forget, dt, psi, phi, floor):
@@ -369,7 +368,7 @@ def kernel():
             t[name] = njit(**opts)(t[name])
         g["_noise"] = t["noise_step"]
         g["_frequency"] = t["frequency_step"]
-        g["_pll_bw"] = t["pll_bandwidth"]
+        g["_pll"] = t["pll_step"]
         for name in ("_pymax", "_cmul", "_paper_regress", "_flux", "_law"):
             g[name] = njit(**opts)(g[name])
         _compiled = njit(**opts)(_run)

@@ -102,6 +102,7 @@ COMPILED = (
     "channel_step",
     "fuse",
     "pll_bandwidth",
+    "pll_step",
     "alpha_beta",
     "rate_noise",
     "bandwidths",
@@ -247,6 +248,28 @@ def pll_bandwidth(wn, w_pll):
     if wn > 0.0:
         return wn
     return max(PLL_MIN, BW_TURNS * abs(w_pll))
+
+
+def pll_step(th, wp, er, ei, r, e0r, e0i, dt, wn_param):
+    """flux_pll's PLL on the flux vector eta = er + j ei (|eta| = r), one sample.
+
+    Type 2 (PI): e = sin(angle(eta) - theta), w += w_n^2 e dt, theta += (w + 2 w_n e) dt;
+    its frequency w + 2 w_n e is the output (the integrator alone lags a ramp of
+    acceleration a by 2 a / w_n). Frequency-assisted: the integrator is also pulled
+    towards the flux's own rotation rate angle(eta conj(eta_prev)) / dt with
+    bandwidth w_n, so the loop acquires lock from any start (a PLL alone pulls in
+    only within a few w_n). Returns (rate [rad/s electrical], theta, w).
+    """
+    wn = pll_bandwidth(wn_param, wp)
+    err = (ei * math.cos(th) - er * math.sin(th)) / r
+    cr = er * e0r + ei * e0i
+    ci = ei * e0r - er * e0i
+    if cr != 0.0 or ci != 0.0:
+        wp += -math.expm1(-wn * dt) * (math.atan2(ci, cr) / dt - wp)
+    w = wp + wn * wn * err * dt
+    rate = w + 2.0 * wn * err
+    th = (th + rate * dt) % (2.0 * math.pi)
+    return rate, th, w
 
 
 def alpha_beta(omega, alpha, h, z, delay, w):

@@ -13,8 +13,9 @@ PLL locks on the angle of eta,
     e = sin(angle(eta) - theta_pll),  d omega_pll/dt = k_i e,
     d theta_pll/dt = omega_pll + k_p e,   k_p = 2 w_n, k_i = w_n^2,
 
-and omega_pll / n_p is the mechanical speed. The PLL is type 2 (no steady
-lag on a ramp); its natural frequency w_n is ``pll_bandwidth``, or with 0 (the
+and the PLL's frequency d theta_pll/dt = omega_pll + k_p e, over n_p, is the
+mechanical speed (the integrator omega_pll alone would lag a ramp of
+acceleration a by 2 a / w_n). The PLL is type 2 (no steady lag on a ramp); its natural frequency w_n is ``pll_bandwidth``, or with 0 (the
 default) half the electrical speed (at least 50 rad/s,
 :func:`sensorless_speed.tracking.pll_bandwidth`), so that it keeps lock through
 the fast transients of small motors. With an explicit ``gain`` the PLL's
@@ -122,6 +123,7 @@ class FluxPLLEstimator(SpeedEstimator):
             self._prev = (i, v)
             return 0.0, 0.0, False
         i0, v0 = prev
+        x0 = x
         x += 0.5 * dt * ((v0 - R * i0) + (v - R * i))
         eta = x - L * i
         r2 = eta.real * eta.real + eta.imag * eta.imag
@@ -136,9 +138,9 @@ class FluxPLLEstimator(SpeedEstimator):
         r2_new = lam2 * r2 / (r2 + (lam2 - r2) * math.exp(-p.observer_rate * dt))
         eta *= math.sqrt(r2_new / r2)
         self._x = L * i + eta
-        err = (eta * cmath.exp(-1j * self._theta)).imag / math.sqrt(r2_new)
-        wn = tracking.pll_bandwidth(p.pll_bandwidth, self._w_pll)
-        w = self._w_pll + wn * wn * err * dt
-        self._w_pll = w
-        self._theta = (self._theta + (w + 2.0 * wn * err) * dt) % (2.0 * math.pi)
-        return w / m.n_p, 1.0, True
+        e0 = x0 - L * i0
+        rate, self._theta, self._w_pll = tracking.pll_step(
+            self._theta, self._w_pll, eta.real, eta.imag, math.sqrt(r2_new), e0.real,
+            e0.imag, dt, p.pll_bandwidth,
+        )
+        return rate / m.n_p, 1.0, True

@@ -52,6 +52,18 @@ FOC_CASES = {
     ),
     "foc_reversal": ("foc_reversal", {}),
     "foc_ramp_load": ("foc_ramp_load", {}),
+    # issue 20: sensor offsets (1 % of the ADC range) and 2 % gain mismatch, ramps of
+    # 2 and 3 pu/s (the second through zero), a robot-joint motor at 20 kHz
+    "foc_idle_load_step_ipm_offsets": (
+        "foc_idle_load_step_ipm",
+        {"current_offset_a": 0.2, "current_offset_b": -0.12, "current_gain_b": 1.02},
+    ),
+    "foc_ramps_ipm": ("foc_ramps_ipm", {}),
+    "foc_robot_joint": ("foc_robot_joint", {}),
+    "foc_robot_joint_offsets": (
+        "foc_robot_joint",
+        {"current_offset_a": 0.5, "current_offset_b": -0.3, "current_gain_b": 0.98},
+    ),
 }
 
 
@@ -112,14 +124,46 @@ def cases(config_dir: Path = Path("config")) -> dict[str, tuple]:
 #: Windows of the FOC idle/load/speed-step cases: after start-up convergence,
 #: the idle period, and from 0.5 s after the load step (1 s) and the speed step (2 s).
 FOC_WINDOWS = (("idle", 0.5, 1.0), ("after load step", 1.5, 2.0), ("after speed step", 2.5, None))
+#: Windows per case (label, start [s], end [s] or None) and the speed floor [rad/s]
+#: below which errors are relative to the floor (ramps through zero).
+CASE_WINDOWS = {
+    "foc_idle_load_step": (FOC_WINDOWS, 0.0),
+    "foc_idle_load_step_pwm": (FOC_WINDOWS, 0.0),
+    "foc_idle_load_step_ipm": (FOC_WINDOWS, 0.0),
+    "foc_idle_load_step_ipm_zoh": (FOC_WINDOWS, 0.0),
+    "foc_idle_load_step_ipm_offsets": (FOC_WINDOWS, 0.0),
+    # 0.2 s after each ramp starts and ends; 1 pu = 157.1 rad/s, floor 0.1 pu
+    "foc_ramps_ipm": (
+        (
+            ("ramp 2 pu/s", 0.5, 0.7),
+            ("hold 0.9 pu", 0.9, 1.2),
+            ("ramp 3 pu/s through 0", 1.4, 1.6667),
+            ("hold -0.5 pu", 1.8667, None),
+        ),
+        15.71,
+    ),
+    # idle 0.2-0.5 s after the command; from 15 ms after the load step (0.5 s) and
+    # the speed step (0.8 s), i.e. while the speed controller recovers
+    "foc_robot_joint": (
+        (
+            ("idle", 0.2, 0.5),
+            ("load recovery", 0.515, 0.8),
+            ("speed step recovery", 0.815, 1.0),
+            ("steady", 1.0, None),
+        ),
+        0.0,
+    ),
+}
+CASE_WINDOWS["foc_robot_joint_offsets"] = CASE_WINDOWS["foc_robot_joint"]
 
 
-def _windows(t, w_hat, omega) -> dict:
-    """Largest |error| / omega over each FOC window."""
+def window_errors(t, w_hat, omega, windows=FOC_WINDOWS, floor: float = 0.0) -> dict:
+    """Largest |omega_hat - omega| / max(|omega|, floor) over each window."""
     out = {}
-    for label, lo, hi in FOC_WINDOWS:
+    for label, lo, hi in windows:
         sel = (t >= lo) & (t <= (t[-1] if hi is None else hi))
-        out[label] = float(np.max(np.abs(w_hat[sel] - omega[sel]) / np.abs(omega[sel])))
+        den = np.maximum(np.abs(omega[sel]), floor)
+        out[label] = float(np.max(np.abs(w_hat[sel] - omega[sel]) / den))
     return out
 
 
@@ -168,8 +212,9 @@ def run_cases(
             rows.append(
                 _row(name, method, s.t, r.omega_hat, s.omega, r.phi, sc.change_times(), cpu)
             )
-            if sc.name == "foc_idle_load_step":
-                rows[-1]["windows"] = _windows(s.t, r.omega_hat, s.omega)
+            if name in CASE_WINDOWS:
+                win, floor = CASE_WINDOWS[name]
+                rows[-1]["windows"] = window_errors(s.t, r.omega_hat, s.omega, win, floor)
     return rows
 
 
@@ -220,12 +265,11 @@ def table(rows: list[dict]) -> str:
 
 
 def windows_table(rows: list[dict]) -> str:
-    """Largest relative error per FOC window, for the idle/load/speed-step cases."""
-    head = "| case | method | " + " | ".join(w[0] for w in FOC_WINDOWS) + " |"
-    out = [head, "|---|---|" + "---|" * len(FOC_WINDOWS)]
+    """Largest relative error per window of each FOC case (CASE_WINDOWS)."""
+    out = ["| case | method | largest relative error per window |", "|---|---|---|"]
     for r in rows:
         if "windows" in r:
-            vals = " | ".join(f"{r['windows'][w[0]]:.1e}" for w in FOC_WINDOWS)
+            vals = ", ".join(f"{k} {v:.1e}" for k, v in r["windows"].items())
             out.append(f"| {r['case']} | {r['method']} | {vals} |")
     return "\n".join(out)
 
@@ -391,9 +435,12 @@ def main(argv: list[str] | None = None) -> int:
     rows += run_cases(methods, args.config, args.out)
     md = table(rows)
     md += (
-        "\n\nLargest |omega_hat - omega| / omega in the windows of the FOC idle/load/speed"
-        " steps (idle 0.5-1 s, 1.5-2 s after the load step at 1 s, 2.5 s to the end after"
-        " the speed step at 2 s):\n\n" + windows_table(rows)
+        "\n\nLargest |omega_hat - omega| / max(|omega|, floor) in the windows of the FOC"
+        " cases, default estimator settings (no gain): idle/load/speed steps: idle 0.5-1 s,"
+        " 1.5-2 s after the load step at 1 s, 2.5 s to the end after the speed step at 2 s;"
+        " ramps: from 0.2 s after each ramp starts and ends, floor 0.1 pu; robot joint: idle"
+        " 0.2-0.5 s, from 15 ms after the load step (0.5 s) and the speed step (0.8 s), the"
+        " last 0.2 s:\n\n" + windows_table(rows)
     )
     (args.out / "compare.md").write_text(md + "\n")
     bar_chart(rows, args.out / "final_error.png")
