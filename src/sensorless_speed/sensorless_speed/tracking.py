@@ -362,11 +362,13 @@ def tracker_step(tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau
     else:
         om, al = alpha_beta(ws, al, h, z, delay, w_s)
     used = w_s
-    if gain > 0.0:
+    if gain > 0.0 and not rls:
         return om, used, (
             om, al, log_bw, big_w, tbar, zbar, stt, stz, om, al, r_bar, used, acc, wsum,
             z1, z2, lacc, lw,
         )
+    # the fast alpha-beta law: the guard of the slow one (and of the RLS line, whose
+    # memory of a slope could carry it off), and the centre of the channels' filters
     wf, af = alpha_beta(wf, af, h, z, delay, w_f)
     # the fast law's noise for the measured rate noise
     band = TUBE * math.sqrt(1.25 * r_bar * h * w_f)
@@ -422,7 +424,7 @@ def frequency_step(
     noise i, noise v, tracker) with the new states.
     """
     safe_dt = dt if dt > 0 else 1.0
-    w_c = n_p * tr[0]
+    w_c = n_p * tr[8]  # the fast (alpha-beta) estimate
     r_i, s_i, a_i, ch_i, n_i = channel_step(
         ch_i, n_i, dt, safe_dt, i1, i2, w_c, p_filter_t, p_off_tau, n_p, thr, ntau, floor_i2
     )
