@@ -53,7 +53,7 @@ def test_summarize_final_rms_and_truth_optional():
         (lambda: DriveParams(lambda1=0), "drive.lambda1"),
         (lambda: DriveParams(A0=-1), "drive.A0"),
         (lambda: EstimatorParams(method="kalman"), "estimator.method"),
-        (lambda: EstimatorParams(gain=0), "estimator.gain"),
+        (lambda: EstimatorParams(gain=-1.0), "estimator.gain"),
         (lambda: EstimatorParams(filter_T=-1), "estimator.filter_T"),
         (lambda: EstimatorParams(omega0=float("inf")), "estimator.omega0"),
         (lambda: MotorParams.from_mapping({"Lq": 1}), "motor.Lq"),

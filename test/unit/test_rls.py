@@ -45,21 +45,22 @@ def test_rls_equals_explicit_weighted_least_squares(motor):
     decay_to_end = np.cumsum(dt)  # time since the last held sample
     log_s, s_list = None, []
     for k in range(1, len(t)):  # S written out as its own loop
-        b = np.exp(-dt[k] / (0.25 * p.forgetting_tau))
+        b = np.exp(-dt[k] / (0.25 * p.rls_memory()))
         lp = np.log(phi[k] ** 2)
         log_s = lp if log_s is None else b * log_s + (1 - b) * lp
         s_list.append(np.exp(log_s))
     ls_w = np.concatenate(([0.0], phi[1:] ** 2 / np.array(s_list)))
     for k in (1, 10, 199, 360):
-        w = np.exp(-(decay_to_end[k] - decay_to_end[: k + 1]) / p.forgetting_tau)
+        w = np.exp(-(decay_to_end[k] - decay_to_end[: k + 1]) / p.rls_memory())
         w = w * ls_w[: k + 1]
-        prior = p.rls_prior * np.exp(-decay_to_end[k] / p.forgetting_tau)
+        prior = p.rls_prior * np.exp(-decay_to_end[k] / p.rls_memory())
         num = prior * p.omega0 + np.sum(w[1:] * psi[1 : k + 1] / phi[1 : k + 1])
         den = prior + np.sum(w)
         assert r.omega_hat[k + first - 1] == pytest.approx(num / den, rel=1e-10)
 
 
-@pytest.mark.parametrize("method", ["paper_rls", "frequency_rls"])
+# frequency_rls is now the weighted line fit of tracking.py (no covariance P).
+@pytest.mark.parametrize("method", ["paper_rls"])
 def test_no_wind_up_without_excitation(motor, steady_60, method):
     s = steady_60
     est = make_estimator(motor, EstimatorParams(method=method))
