@@ -102,7 +102,7 @@ def est_params(**kw) -> list[Parameter]:
     return [Parameter(k, value=v) for k, v in base.items()]
 
 
-def offline(duration=3.0, step_time=2.0, sample_rate=1000.0, method="paper", gain=20.0):
+def offline(duration=3.0, step_time=2.0, sample_rate=1000.0, method="paper", gain=0.0):
     """The same samples through the core's array API, with the same stamp rule."""
     s = simulate(
         paper_step(duration=duration, step_time=step_time),
