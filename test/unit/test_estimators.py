@@ -96,7 +96,14 @@ def test_frequency_at_jittered_stamps_stays_close(motor):
 def _loop(method, t, i_ab, v_ab, motor, p):
     if method == "paper":
         return paper_loop(
-            t, i_ab.tolist(), v_ab.tolist(), motor.L, motor.lambda_m, motor.n_p, p.law_gain(), p.omega0
+            t,
+            i_ab.tolist(),
+            v_ab.tolist(),
+            motor.L,
+            motor.lambda_m,
+            motor.n_p,
+            p.law_gain(),
+            p.omega0,
         )
     return frequency_loop(t, i_ab.tolist(), v_ab.tolist(), motor.n_p, p.gain, p.filter_T, p.omega0)
 

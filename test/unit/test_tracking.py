@@ -98,9 +98,7 @@ def robot():
 @pytest.fixture(scope="module")
 def robot_offsets():
     """The robot-joint motor, seed 7, phase offsets -0.4/+0.5 A (1 % of +-50 A), gain 1.02."""
-    return _case(
-        "robot", seed=7, current_offset_a=-0.4, current_offset_b=0.5, current_gain_b=1.02
-    )
+    return _case("robot", seed=7, current_offset_a=-0.4, current_offset_b=0.5, current_gain_b=1.02)
 
 
 @pytest.mark.parametrize("method", TRACKING)

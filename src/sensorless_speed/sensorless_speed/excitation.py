@@ -25,19 +25,18 @@ of rates is its SNR |x|^2 / N, the inverse variance of the angle it yields.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from . import tracking
 from .recurrence import linear_recurrence
 
 #: e^gamma: mean / geometric mean of an exponentially distributed variable.
-EXP_GAMMA = math.exp(0.5772156649015329)
+EXP_GAMMA = tracking.EXP_GAMMA
 
 
 #: Second differences averaged before a noise estimate counts (its log has a
 #: standard deviation of sqrt(pi^2 / 6 / 32) = 0.23 then).
-WARM_UP = 32
+WARM_UP = tracking.WARM_UP
 
 
 class NoiseFloor:
@@ -116,28 +115,18 @@ class NoiseFloor:
         self._count = int(st[o + 7])
 
     def step(self, dt: float, x: complex) -> float:
-        """:meth:`update` for one sample, in plain floats (IEEE results, no exceptions)."""
-        est = math.inf
-        if self._x2 is not None:
-            d2 = x - 2.0 * self._x1 + self._x2
-            e = max((d2.real * d2.real + d2.imag * d2.imag) * (1.0 / 6.0), self.floor2)
-            w = 1.0 - math.exp(-max(dt, 0.0) / self.tau)
-            log_e = math.log(e) if e > 0.0 else -math.inf
-            acc = (1.0 - w) * self._acc + w * (log_e + 1j)
-            self._acc = acc
-            count = self._count + 1
-            if count >= WARM_UP:
-                if acc.imag != 0.0:
-                    r = acc.real / acc.imag
-                else:
-                    r = math.nan if acc.real == 0.0 else math.copysign(math.inf, acc.real)
-                try:
-                    est = math.exp(r) * EXP_GAMMA
-                except OverflowError:
-                    est = math.inf
-                est = max(est, self.floor2)  # NaN stays NaN, as np.maximum
-            self._count = min(count, WARM_UP)
-        self._x2, self._x1 = self._x1, x
+        """:meth:`update` for one sample, in plain floats (IEEE results, no exceptions):
+        :func:`sensorless_speed.tracking.noise_step`, the step the kernel compiles."""
+        stored = 0 if self._x1 is None else (1 if self._x2 is None else 2)
+        x1 = self._x1 or 0j
+        x2 = self._x2 or 0j
+        state = (x1.real, x1.imag, x2.real, x2.imag, stored, *_ri(self._acc), self._count)
+        est, st = tracking.noise_step(state, dt, x.real, x.imag, self.tau, self.floor2)
+        stored = int(st[4])
+        self._x1 = complex(st[0], st[1])
+        self._x2 = complex(st[2], st[3]) if stored >= 2 else None
+        self._acc = complex(st[5], st[6])
+        self._count = int(st[7])
         return est
 
 

@@ -5,7 +5,10 @@ checks, stamp order, regression, noise floors, gradient or RLS law, running
 variance) compiled by numba into one loop over the samples. The loop is the
 same arithmetic in the same order as the plain-float path, so the kernel
 equals it to rounding (tested to 1e-12, bad input included); both equal the
-numpy array path, which stays the reference and the fallback.
+numpy array path, which stays the reference and the fallback. The frequency
+methods have no second copy here: the loop calls the steps of
+:mod:`sensorless_speed.tracking`, compiled in that module, which the float
+path runs as they are.
 
 The estimator's state goes in and out as one float64 vector (:data:`STATE`
 slots, filled by each class's ``_pack``/``_unpack``); parameters as another
@@ -36,7 +39,7 @@ NOISE_A, NOISE_B = 3, 11  # NoiseFloor: x1 (re, im), x2 (re, im), stored, acc (r
 INFO, LOG_S = 25, 27  # RLS Num + j Den (re, im); ln S (NaN: none yet)
 FLUX_X, FLUX_PREV, THETA, W_PLL = 28, 31, 36, 37  # flux_pll observer
 CH_I, CH_V, TRK = 38, 43, 48  # frequency: channels (tracking.CHANNEL) and tracker
-STATE = 66
+STATE = 64
 
 #: Parameter slots.
 (
@@ -75,8 +78,6 @@ METHOD_CODES = {
 MAX_INPUT = 1e12
 MAX_SPEED = 1e9
 MAX_STEP = 1e6
-WARM_UP = 32
-EXP_GAMMA = 1.7810724179901979
 
 
 #: numba is there and the environment (read at import) does not ask for numpy.
@@ -273,9 +274,22 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     ch_v = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4])
     o = TRK
     trk = (
-        st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5],
-        st[o + 6], st[o + 7], st[o + 8], st[o + 9], st[o + 10], st[o + 11],
-        st[o + 12], st[o + 13], st[o + 14], st[o + 15], st[o + 16], st[o + 17],
+        st[o],
+        st[o + 1],
+        st[o + 2],
+        st[o + 3],
+        st[o + 4],
+        st[o + 5],
+        st[o + 6],
+        st[o + 7],
+        st[o + 8],
+        st[o + 9],
+        st[o + 10],
+        st[o + 11],
+        st[o + 12],
+        st[o + 13],
+        st[o + 14],
+        st[o + 15],
     )
     off_tau, budget, bw_min = p[P_OFF_TAU], p[P_BUDGET], p[P_BW_MIN]
     info_r, info_i, log_s = st[INFO], st[INFO + 1], st[LOG_S]
@@ -298,24 +312,43 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
             n_bad += 1
         else:
             dt = 0.0 if math.isnan(last) else tk - last
-            if method == PAPER:
-                ps, ph, fl, na, nb = _paper_regress(
-                    na, nb, dt, a, b, c, d, lam, ind, n_p, thr, ntau, fl_i2, fl_v2
-                )
-            elif method == FREQUENCY:
-                w_hat = trk[0]
-            else:
-                ps, ph, fl, fx = _flux(fx, dt, a, b, c, d, ind, res, lam, ld_lq, rate_obs, wn, n_p)
             h = min(dt, MAX_STEP)
-            if method == FREQUENCY:
-                w, exc, target, _, _, ch_i, ch_v, na, nb, trk = _frequency(
-                    ch_i, ch_v, na, nb, trk, dt, a, b, c, d, filter_t, off_tau, n_p, thr,
-                    ntau, fl_i2, fl_v2, gain, budget, bw_min, rls, forget,
+            if method == FREQUENCY:  # regression and law in one step (tracking.py)
+                w, exc, ps, _, _, ch_i, ch_v, na, nb, trk = _frequency(
+                    ch_i,
+                    ch_v,
+                    na,
+                    nb,
+                    trk,
+                    dt,
+                    a,
+                    b,
+                    c,
+                    d,
+                    filter_t,
+                    off_tau,
+                    n_p,
+                    thr,
+                    ntau,
+                    fl_i2,
+                    fl_v2,
+                    gain,
+                    budget,
+                    bw_min,
+                    rls,
+                    forget,
                 )
-                ps, ph = target, 1.0 if exc else 0.0
-                if not exc:
-                    target = 0.0
+                ph = 1.0 if exc else 0.0
+                target = ps
             else:
+                if method == PAPER:
+                    ps, ph, fl, na, nb = _paper_regress(
+                        na, nb, dt, a, b, c, d, lam, ind, n_p, thr, ntau, fl_i2, fl_v2
+                    )
+                else:
+                    ps, ph, fl, fx = _flux(
+                        fx, dt, a, b, c, d, ind, res, lam, ld_lq, rate_obs, wn, n_p
+                    )
                 w, exc, target, rs = _law(
                     w_hat, info_r, info_i, log_s, rls, gain, forget, h, ps, ph, fl
                 )
@@ -340,7 +373,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     for j in range(5):
         st[CH_I + j] = ch_i[j]
         st[CH_V + j] = ch_v[j]
-    for j in range(18):
+    for j in range(16):
         st[TRK + j] = trk[j]
     st[INFO], st[INFO + 1], st[LOG_S] = info_r, info_i, log_s
     for j in range(8):
@@ -430,6 +463,6 @@ def warm_up() -> bool:
         st[LAST_T] = np.nan
         st[LOG_S] = np.nan
         st[TRK + 2] = np.nan
-        st[TRK + 17] = -1.0
+        st[TRK + 15] = -1.0
         run(t, x, x, st, p)
     return True

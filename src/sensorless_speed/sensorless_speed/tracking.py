@@ -8,8 +8,8 @@ without numba). There is no second (numpy) copy: changing a law is one edit.
 Measurement chain, per signal (current, voltage) x = alpha + j beta:
 
 1. Offset. A sensor offset is a standing vector; every stator quantity of a
-   turning motor rotates. The offset estimate m is the signal's running mean,
-   the running mean of what the fundamental leaves,
+   turning motor rotates. The offset estimate m is the running mean of what
+   the fundamental leaves,
 
        m[k] = m[k-1] + (1 - exp(-dt/tau)) (x[k] - m[k-1] - e^{j omega_c dt} y[k-1]),
        tau = offset_tau,
@@ -20,7 +20,7 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
    while the signals turn fast enough to tell them from the fundamental
    (a shorter mean at low speed couples with the speed estimate).
 2. Positive-sequence filter. A complex first-order band-pass centred at the
-   estimated electrical speed omega_c = n_p omega_hat,
+   electrical speed of the fast law below, omega_c = n_p omega_f,
 
        y[k] = a e^{j omega_c dt} y[k-1] + (1 - a) x[k],   a = exp(-dt/T),
 
@@ -31,8 +31,11 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
    input's rate whatever omega_c is, so the rate stays exact in steady state;
    at omega_c = 0 it is the low-pass (11). T = min(filter_T, FILTER_TURNS /
    |omega_c|): a few electrical radians of memory, so small fast motors get a
-   short filter. Its group delay at the centre, d = a dt / (1 - a) (about T),
-   is compensated by the speed law.
+   short filter. Centred on the speed, the filter adds no delay to the rate:
+   in the frame turning at omega_c a signal at omega_c is constant, and only a
+   difference omega - omega_c passes the low-pass of time constant T. The
+   phase increment itself is the rate half a step ago (d = dt/2, compensated
+   by the speed law).
 3. Rate and weight. The rate is the phase increment between successive
    filtered samples, angle(y[k] conj(y[k-1])) / (n_p dt) [rad/s mechanical],
    and its weight the SNR s = |y|^2 / (N (1 - a) / (1 + a)), N the noise
@@ -54,33 +57,42 @@ w_b [1/s], stable for any w_b dt, and of type 2: a constant acceleration
 leaves no steady error (the filter's delay included). Samples whose signals
 are all within their noise hold omega_hat (alpha_hat decays by p).
 
-Bandwidth from the signals (no ``estimator.gain``): the tracker's output
-noise for a white measurement of variance R per sample is 5/4 R dt w_b (the
-noise-equivalent bandwidth of (2 w s + w^2) / (s + w)^2), so the widest
-bandwidth whose noise stays within a fraction ``noise_budget`` of the speed is
+Bandwidth from the signals (no ``estimator.gain``). The rate's noise R per
+sample is measured from the rates themselves (:func:`rate_noise`). Two
+alpha-beta laws run on the same rates:
 
-    w_noise = (noise_budget |omega|)^2 / (1.25 R dt),
+- the fast law at w_f = BW_TURNS |omega_e| (at least ``min_bandwidth``): fast
+  enough for any transient the drive makes, and below omega_e, where the
+  6k +- 1 harmonics and the negative sequence sit;
+- the slow law at the widest bandwidth whose noise stays within a fraction
+  ``noise_budget`` of the speed. The output noise of the law for a white
+  measurement is 5/4 R dt w (the noise-equivalent bandwidth of
+  (2 w s + w^2) / (s + w)^2), so
 
-limited to w_b <= BW_TURNS |omega_e| (the 6k +- 1 harmonics and the negative
-sequence sit at multiples of omega_e: a bandwidth below omega_e keeps them
-out) and w_b >= ``min_bandwidth``, then smoothed in the log domain over five
-of its own time constants. The one tuning value is dimensionless (a relative
-noise), and every limit is in electrical radians, so one default serves a
-60-uH robot-joint motor at 20 kHz and a 2.2-kW machine at 4 kHz: the faster
-the signals turn and the cleaner they are, the faster the estimate. An
-explicit ``estimator.gain`` fixes w_b.
+      w_s = (noise_budget |omega|)^2 / (1.25 R dt),   min_bandwidth <= w_s <= w_f,
+
+  smoothed in the log domain over BW_SMOOTH of its own time constants.
+
+The output is the slow law, kept within TUBE standard deviations of the fast
+law's noise (sigma_f^2 = 1.25 R dt w_f) around the fast estimate: in steady
+state it has the slow law's noise, in a transient it follows the fast law
+as soon as it falls behind by more than that noise explains (the bandwidth
+reported is then w_f). The one tuning value is dimensionless (a relative
+noise) and every limit is in electrical radians, so one default serves a
+30-uH robot-joint motor at 20 kHz and a 2.2-kW machine at 4 kHz. An explicit
+``estimator.gain`` fixes the bandwidth of one law (no fast law; for
+``frequency_rls`` the fast law at ``gain`` still guards the line fit).
 
 ``frequency_rls``: the same front end and measurement, solved by exponentially
 weighted least squares of a straight line through the rates (speed and
-acceleration: type 2 as well), weights 1/R, memory forgetting_tau (auto:
-RLS_TURNS / w_b, the bandwidth above), kept as weighted means and centred
+acceleration: type 2 as well) in place of the slow law, weights 1/R, memory
+forgetting_tau (auto: RLS_TURNS / w_s), kept as weighted means and centred
 moments (:func:`rls_line`).
 """
 
 from __future__ import annotations
 
 import math
-
 
 #: The offset estimate learns while omega_e offset_tau exceeds this [rad].
 OFFSET_TURNS = 20.0
@@ -112,15 +124,12 @@ COMPILED = (
 )
 #: Channel state: offset (re, im), filtered (re, im), have.
 CHANNEL = 5
-#: Time constant of the measured noise of the fast law [s].
-SIGMA_TAU = 0.5
 #: Mean / geometric mean of a chi-square variable of one degree: e^(ln 2 + gamma).
 EXP_LOG_CHI2 = 3.5622757
 #: Tracker state: omega, alpha, log w_s (NaN: none yet), RLS sums W, tbar, zbar, Stt,
-#: Stz, fast omega, fast alpha, smoothed R, bandwidth in use, log-mean of
-#: (fast - slow)^2 and its weight, the last two rates, log-mean of their second
-#: difference and its weight (negative: no rate yet).
-TRACKER = 18
+#: Stz, fast omega, fast alpha, measured R, bandwidth in use, the last two rates,
+#: log-mean of their second difference and its weight (-1, -0.5: no, one rate yet).
+TRACKER = 16
 
 
 #: e^gamma: mean / geometric mean of an exponentially distributed variable.
@@ -164,7 +173,7 @@ def noise_step(ns, dt, xr, xi, tau, floor2, rot=0.0):
                 r = math.nan
             else:
                 r = math.copysign(math.inf, accr)
-            est = math.exp(r) * EXP_GAMMA
+            est = math.inf if r > 709.0 else math.exp(r) * EXP_GAMMA
             if not est >= floor2 and not math.isnan(est):
                 est = floor2
         count = min(count, float(WARM_UP))
@@ -185,20 +194,17 @@ def fresh_channel() -> tuple:
 
 def fresh_tracker(omega0: float) -> tuple:
     """Tracker state starting from omega0 [rad/s]."""
-    return (
-        omega0, 0.0, math.nan, 0.0, 0.0, 0.0, 0.0, 0.0, omega0, 0.0, 0.0, 0.0, 0.0, 0.0,
-        0.0, 0.0, 0.0, -1.0,
-    )
+    rls_sums = (0.0, 0.0, 0.0, 0.0, 0.0)
+    return (omega0, 0.0, math.nan, *rls_sums, omega0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0)
 
 
 def channel_step(ch, ns, dt, safe_dt, zr, zi, w_c, filter_t, off_tau, n_p, thr, ntau, floor2):
     """One sample of one signal: (rate, SNR, a, channel state, noise state)."""
     mr, mi, yr, yi, have = ch
     h = min(dt, 1e6)
-    tau = off_tau
-    if have != 0.0 and abs(w_c) * tau > OFFSET_TURNS:
+    if have != 0.0 and abs(w_c) * off_tau > OFFSET_TURNS:
         # the mean of what the fundamental (y, turned by one step) leaves
-        g = -math.expm1(-h / tau)
+        g = -math.expm1(-h / off_tau)
         c, s = math.cos(w_c * h), math.sin(w_c * h)
         mr += g * (zr - mr - (c * yr - s * yi))
         mi += g * (zi - mi - (s * yr + c * yi))
@@ -294,7 +300,7 @@ def rate_noise(tr, h, z, var, ntau):
     rates carry at high frequency (PWM, quantisation, dead time), which the SNR
     model R of :func:`fuse` does not. Until three rates are in, the model's R.
     """
-    z1, z2, lacc, lw = tr[14], tr[15], tr[16], tr[17]
+    z1, z2, lacc, lw = tr[12], tr[13], tr[14], tr[15]
     if lw == -1.0:  # the first rate
         return var, z, z2, 0.0, -0.5
     if lw == -0.5:  # the second
@@ -336,15 +342,33 @@ def tracker_step(tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau
     follows the fast law as soon as the slow one falls behind by more than
     the fast one's noise could explain.
     """
-    ws, al, log_bw, big_w, tbar, zbar, stt, stz, wf, af, r_bar, used, acc, wsum = tr[:14]
-    z1, z2, lacc, lw = tr[14:18]
+    ws, al, log_bw, big_w, tbar, zbar, stt, stz, wf, af, r_bar, used = tr[:12]
+    z1, z2, lacc, lw = tr[12:16]
     h = min(dt, 1e6)
     if not excited:
         bw = gain if gain > 0.0 else (bw_min if math.isnan(log_bw) else math.exp(log_bw))
         d = math.exp(-bw * h)
-        return ws, used, (
-            ws, al * d, log_bw, big_w, tbar, zbar, stt, stz, wf, af * d, r_bar, used, acc, wsum,
-            z1, z2, lacc, lw,
+        return (
+            ws,
+            used,
+            (
+                ws,
+                al * d,
+                log_bw,
+                big_w,
+                tbar,
+                zbar,
+                stt,
+                stz,
+                wf,
+                af * d,
+                r_bar,
+                used,
+                z1,
+                z2,
+                lacc,
+                lw,
+            ),
         )
     r_bar, z1, z2, lacc, lw = rate_noise(tr, h, z, var, ntau)
     if gain > 0.0:
@@ -363,9 +387,27 @@ def tracker_step(tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau
         om, al = alpha_beta(ws, al, h, z, delay, w_s)
     used = w_s
     if gain > 0.0 and not rls:
-        return om, used, (
-            om, al, log_bw, big_w, tbar, zbar, stt, stz, om, al, r_bar, used, acc, wsum,
-            z1, z2, lacc, lw,
+        return (
+            om,
+            used,
+            (
+                om,
+                al,
+                log_bw,
+                big_w,
+                tbar,
+                zbar,
+                stt,
+                stz,
+                om,
+                al,
+                r_bar,
+                used,
+                z1,
+                z2,
+                lacc,
+                lw,
+            ),
         )
     # the fast alpha-beta law: the guard of the slow one (and of the RLS line, whose
     # memory of a slope could carry it off), and the centre of the channels' filters
@@ -380,9 +422,27 @@ def tracker_step(tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau
         stz = af * stt
         zbar = om - af * (delay - tbar)
         used = w_f
-    return om, used, (
-        om, al, log_bw, big_w, tbar, zbar, stt, stz, wf, af, r_bar, used, acc, wsum,
-        z1, z2, lacc, lw,
+    return (
+        om,
+        used,
+        (
+            om,
+            al,
+            log_bw,
+            big_w,
+            tbar,
+            zbar,
+            stt,
+            stz,
+            wf,
+            af,
+            r_bar,
+            used,
+            z1,
+            z2,
+            lacc,
+            lw,
+        ),
     )
 
 
@@ -415,8 +475,28 @@ def rls_line(big_w, tbar, zbar, stt, stz, slope, h, z, var, delay, tau):
 
 
 def frequency_step(
-    ch_i, ch_v, n_i, n_v, tr, dt, i1, i2, v1, v2, p_filter_t, p_off_tau, n_p, thr, ntau,
-    floor_i2, floor_v2, gain, budget, bw_min, rls, forget,
+    ch_i,
+    ch_v,
+    n_i,
+    n_v,
+    tr,
+    dt,
+    i1,
+    i2,
+    v1,
+    v2,
+    p_filter_t,
+    p_off_tau,
+    n_p,
+    thr,
+    ntau,
+    floor_i2,
+    floor_v2,
+    gain,
+    budget,
+    bw_min,
+    rls,
+    forget,
 ):
     """One sample of ``frequency`` (rls False) or ``frequency_rls``.
 

@@ -15,10 +15,11 @@ PLL locks on the angle of eta,
 
 and the PLL's frequency d theta_pll/dt = omega_pll + k_p e, over n_p, is the
 mechanical speed (the integrator omega_pll alone would lag a ramp of
-acceleration a by 2 a / w_n). The PLL is type 2 (no steady lag on a ramp); its natural frequency w_n is ``pll_bandwidth``, or with 0 (the
-default) half the electrical speed (at least 50 rad/s,
-:func:`sensorless_speed.tracking.pll_bandwidth`), so that it keeps lock through
-the fast transients of small motors. With an explicit ``gain`` the PLL's
+acceleration a by 2 a / w_n). The PLL is type 2 (no steady lag on a ramp) and
+frequency-assisted (it acquires lock from any start); its natural frequency
+w_n is ``pll_bandwidth``, or with 0 (the default) half the electrical speed
+(at least 50 rad/s), so that it keeps lock through the fast transients of
+small motors (:func:`sensorless_speed.tracking.pll_step`). With an explicit ``gain`` the PLL's
 speed is smoothed by a first-order law of that bandwidth; without, it is the
 output as it is.
 
@@ -43,7 +44,6 @@ floats (about a microsecond per sample) on both paths; the compiled kernel
 
 from __future__ import annotations
 
-import cmath
 import math
 
 import numpy as np
@@ -140,7 +140,14 @@ class FluxPLLEstimator(SpeedEstimator):
         self._x = L * i + eta
         e0 = x0 - L * i0
         rate, self._theta, self._w_pll = tracking.pll_step(
-            self._theta, self._w_pll, eta.real, eta.imag, math.sqrt(r2_new), e0.real,
-            e0.imag, dt, p.pll_bandwidth,
+            self._theta,
+            self._w_pll,
+            eta.real,
+            eta.imag,
+            math.sqrt(r2_new),
+            e0.real,
+            e0.imag,
+            dt,
+            p.pll_bandwidth,
         )
         return rate / m.n_p, 1.0, True
