@@ -349,7 +349,7 @@ def test_stale_without_input(ros_single):
         ("motor.L", -1.0, "motor.L"),
         ("motor.n_p", 2.5, "motor.n_p"),
         ("estimator.method", "kalman", "estimator.method"),
-        ("estimator.gain", 0.0, "estimator.gain"),
+        ("estimator.gain", -1.0, "estimator.gain"),
         ("pair_buffer", 0, "pair_buffer"),
         ("not_a_parameter", 1.0, "not_a_parameter"),
     ],
@@ -369,7 +369,7 @@ def test_runtime_parameters_refused_or_applied(ros_single):
     assert not res.successful and "estimator.gain" in res.reason
     res = est.set_parameters([Parameter("motor.L", value=0.0)])[0]
     assert not res.successful and "motor.L" in res.reason
-    assert est.get_parameter("estimator.gain").value == 20.0
+    assert est.get_parameter("estimator.gain").value == 0.0  # 0: automatic
     assert est.set_parameters([Parameter("estimator.gain", value=50.0)])[0].successful
     assert est.session.estimator.params.gain == 50.0
     assert est.set_parameters([Parameter("estimator.method", value="frequency")])[0].successful

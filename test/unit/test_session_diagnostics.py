@@ -30,10 +30,6 @@ def test_good_input_is_ok():
     assert values["excitation"] == 1.0 and values["residual_relative"] < 1e-6
 
 
-@pytest.mark.xfail(
-    reason="issue 20 open: the tracking law moves 0.16 rad/s where the hold allows 0.01",
-    strict=False,
-)
 def test_signals_in_their_noise_warn_low_excitation_and_hold():
     s = EstimationSession(MotorParams(), EstimatorParams(method="frequency", omega0=3.0))
     ns, i, v = _rotating(1000)

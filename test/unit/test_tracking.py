@@ -19,6 +19,8 @@ from sensorless_speed.motors import TABLE_1, TABLE_1_FOC
 from sensorless_speed.params import EstimatorParams
 from sensorless_speed.scenarios import foc_ramp_load
 from sensorless_speed.simulate import simulate
+
+from sensorless_speed import tracking
 from sensorless_speed_ros.cli.compare import CASE_WINDOWS, foc_case, window_errors
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
@@ -69,11 +71,11 @@ def test_offset_estimate_and_no_offset_in_the_speed(method):
 
 @pytest.mark.parametrize("method", TRACKING)
 def test_start_up_within_one_percent_in_a_time_set_by_the_bandwidth(method):
-    """From omega0 = 0 to a 100 rad/s signal: within 1 % after 25 / (BW_TURNS omega_e)."""
+    """From omega0 = 0 to a 100 rad/s signal: within 1 % after 8 / (BW_TURNS omega_e) (measured: 6.2)."""
     fs, n_p, w = 4000.0, 3, 100.0
     t, i, v = _rotating(4000, fs, n_p * w, noise=0.01, seed=5)
     b = make_estimator(TABLE_1, EstimatorParams(method=method)).update(t, i, v)
-    t_settle = 25.0 / (0.5 * n_p * w)  # 0.17 s (measured: 0.144 s)
+    t_settle = 8.0 / (tracking.BW_TURNS * n_p * w)  # 0.107 s
     sel = t > t_settle
     assert np.max(np.abs(b.omega_hat[sel] - w)) < 0.01 * w
 
@@ -115,13 +117,13 @@ def test_robot_joint_motor_default_configuration(method, robot):
 
 @pytest.mark.parametrize("method", TRACKING)
 def test_robot_joint_motor_with_sensor_offsets(method, robot_offsets):
-    """Measured, short of the issue's targets (1 %, 0.1 %): 0.7 % idle, 1.5 % in the load
-    recovery, 0.18 % steady; asserted at those levels with some margin."""
+    """Measured: 0.28 % idle, 0.99 % in the load recovery, 0.15 % steady (the issue's
+    target there is 0.1 %: not met); asserted at 1 %, 1.2 % and 0.3 %."""
     s, motor, windows, floor = robot_offsets
     b = make_estimator(motor, EstimatorParams(method=method)).update(s.t, s.i_ab, s.v_ab)
     err = window_errors(s.t, b.omega_hat, s.omega, windows, floor)
     assert err["idle"] < 0.01
-    assert err["load recovery"] < 0.02
+    assert err["load recovery"] < 0.012
     assert err["steady"] < 0.003
 
 

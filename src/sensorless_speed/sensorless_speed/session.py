@@ -509,6 +509,7 @@ class EstimationSession:
             "samples_current_only": self.current_only,
             "samples_voltage_late": self.voltage_late,
             **self.zero,
+            **est.diagnostics(),
         }
         if self.truth_seen:
             values["error"] = self.error_last if self.error_last is not None else "n/a"

@@ -39,7 +39,9 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
 3. Rate and weight. The rate is the phase increment between successive
    filtered samples, angle(y[k] conj(y[k-1])) / (n_p dt) [rad/s mechanical],
    and its weight the SNR s = |y|^2 / (N (1 - a) / (1 + a)), N the noise
-   power of x from its second differences (:mod:`.excitation`). The tangential
+   power of x from its second differences taken along the rotation
+   (:func:`noise_step`); a sample within min_snr of N, or below half |y| (a
+   signal that has just dropped or vanished), has no weight. The tangential
    noise of the new sample, (1 - a) n / |y|, gives the rate a variance of
    (1 - a^2) / (2 s (n_p dt)^2); rates fused by weights s have
 
@@ -96,10 +98,16 @@ import math
 
 #: The offset estimate learns while omega_e offset_tau exceeds this [rad].
 OFFSET_TURNS = 20.0
+#: The channels' noise estimates rise this much faster than they fall [-].
+NOISE_UP = 10.0
+#: A sample below sqrt(DROP2) |y| (the signal dropped) carries no rate.
+DROP2 = 0.25
 #: Filter memory at most this many electrical radians [rad].
 FILTER_TURNS = 2.0
 #: Bandwidth at most this fraction of |omega_e| [-].
-BW_TURNS = 0.5
+BW_TURNS = 0.25
+#: Lowest bandwidth of the fast law [1/s] (start-up and low speed).
+FAST_MIN = 20.0
 #: Lowest automatic PLL natural frequency of flux_pll [rad/s].
 PLL_MIN = 50.0
 #: Smoothing of the bandwidth over this many of its time constants [-].
@@ -138,7 +146,7 @@ EXP_GAMMA = 1.7810724179901979
 WARM_UP = 32
 
 
-def noise_step(ns, dt, xr, xi, tau, floor2, rot=0.0):
+def noise_step(ns, dt, xr, xi, tau, floor2, rot=0.0, up=1.0):
     """NoiseFloor.step on a state tuple: (estimate, new state).
 
     State (x1 re, im, x2 re, im, stored, acc re, im, count); see
@@ -147,7 +155,9 @@ def noise_step(ns, dt, xr, xi, tau, floor2, rot=0.0):
     rotating by ``rot`` a step, x[k] - 2 r x[k-1] + r^2 x[k-2] with
     r = e^{j rot}: zero for a signal turning at omega_c, so that the curvature
     of a clean fast-turning signal does not count as noise (rot = 0: the plain
-    second difference).
+    second difference). With ``up`` > 1 a value above the running mean weighs
+    ``up`` times more: the estimate rises within a few samples when a clean
+    signal vanishes into its noise, and falls at the pace of ``tau``.
     """
     x1r, x1i, x2r, x2i, stored, accr, acci, count = ns
     est = math.inf
@@ -163,6 +173,8 @@ def noise_step(ns, dt, xr, xi, tau, floor2, rot=0.0):
         e = max((d2r * d2r + d2i * d2i) * (1.0 / 6.0), floor2)
         w = 1.0 - math.exp(-max(dt, 0.0) / tau)
         log_e = math.log(e) if e > 0.0 else -math.inf
+        if up != 1.0 and acci > 0.0 and log_e * acci > accr:
+            w = min(1.0, up * w)
         accr = (1.0 - w) * accr + w * log_e
         acci = (1.0 - w) * acci + w
         count += 1.0
@@ -210,7 +222,7 @@ def channel_step(ch, ns, dt, safe_dt, zr, zi, w_c, filter_t, off_tau, n_p, thr, 
         mi += g * (zi - mi - (s * yr + c * yi))
     xr = zr - mr
     xi = zi - mi
-    noise, ns = noise_step(ns, dt, zr, zi, ntau, floor2, w_c * h)
+    noise, ns = noise_step(ns, dt, zr, zi, ntau, floor2, w_c * h, NOISE_UP)
     if have == 0.0:
         return 0.0, 0.0, 0.0, (mr, mi, xr, xi, 1.0), ns
     T = filter_t
@@ -225,7 +237,11 @@ def channel_step(ch, ns, dt, safe_dt, zr, zi, w_c, filter_t, off_tau, n_p, thr, 
     wi = ni * yr - nr * yi
     rate = math.atan2(wi, wr) / (n_p * safe_dt)
     snr = 0.0
-    if (xr * xr + xi * xi) > thr * noise:
+    # The sample must stand out of its noise and of the filtered vector's decay: a
+    # signal that has just vanished leaves y turning on for several T while the
+    # noise estimate has not caught up yet.
+    x2 = xr * xr + xi * xi
+    if x2 > thr * noise and x2 > DROP2 * (yr * yr + yi * yi):
         den = noise * ((1.0 - a) / (1.0 + a))
         mag = math.hypot(wr, wi)
         if den != 0.0:
@@ -318,7 +334,7 @@ def bandwidths(tr, h, r, budget, bw_min, n_p):
     log_bw = tr[2]
     speed = max(abs(tr[0]), abs(tr[8]))
     hh = max(h, 1e-12)
-    w_f = min(max(BW_TURNS * n_p * speed, bw_min), 0.5 / hh)
+    w_f = min(max(BW_TURNS * n_p * speed, FAST_MIN, bw_min), 0.5 / hh)
     e = budget * speed
     w = e * e / (1.25 * r * hh) if r > 0.0 else w_f
     w = min(max(w, bw_min), w_f)

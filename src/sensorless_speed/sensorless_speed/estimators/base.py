@@ -183,6 +183,10 @@ class SpeedEstimator(ABC):
         self.last_t: float | None = None
         self._reset_regression()
 
+    def diagnostics(self) -> dict[str, float]:
+        """Method-specific values for the diagnostics (none by default)."""
+        return {}
+
     def set_params(self, params: EstimatorParams) -> None:
         """Change gain or other settings on the fly; the estimate is kept."""
         if params.method != self.method:

@@ -64,6 +64,10 @@ class FluxPLLEstimator(SpeedEstimator):
         self._theta = 0.0
         self._w_pll = self.motor.n_p * self.omega_hat
 
+    def diagnostics(self) -> dict[str, float]:
+        """The PLL's natural frequency in use [rad/s]."""
+        return {"bandwidth": tracking.pll_bandwidth(self.params.pll_bandwidth, self._w_pll)}
+
     def _pack(self, st) -> None:
         super()._pack(st)
         x, prev = self._x, self._prev

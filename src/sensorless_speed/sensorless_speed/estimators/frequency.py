@@ -26,8 +26,6 @@ variance and the residual mean what they mean for the other methods.
 
 from __future__ import annotations
 
-import math
-
 from .. import kernels, tracking
 from .base import SpeedEstimator
 
@@ -45,7 +43,6 @@ class FrequencyEstimator(SpeedEstimator):
         self._ns = [tracking.fresh_noise(), tracking.fresh_noise()]
         self._tr = tracking.fresh_tracker(self.omega_hat)
         self._last: tuple[float, bool, float] = (self.omega_hat, False, 0.0)
-        self.rate_variance = math.inf
 
     # -- what the diagnostics show --------------------------------------------
     @property
@@ -62,6 +59,17 @@ class FrequencyEstimator(SpeedEstimator):
         """Estimated offsets (i_alpha [A], i_beta [A], v_alpha [V], v_beta [V])."""
         ci, cv = self._ch
         return ci[0], ci[1], cv[0], cv[1]
+
+    def diagnostics(self) -> dict[str, float]:
+        """The bandwidth in use [1/s] and the estimated offsets [A, V]."""
+        ia, ib, va, vb = self.offsets
+        return {
+            "bandwidth": self.bandwidth,
+            "offset_i_alpha": ia,
+            "offset_i_beta": ib,
+            "offset_v_alpha": va,
+            "offset_v_beta": vb,
+        }
 
     # -- kernel state -----------------------------------------------------------
     def _pack(self, st) -> None:
@@ -92,7 +100,7 @@ class FrequencyEstimator(SpeedEstimator):
     def _regress_step(self, t, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
         p = self.params
         thr = p.min_snr**2
-        w, exc, z, var, _, ci, cv, ni, nv, tr = tracking.frequency_step(
+        w, exc, z, _, _, ci, cv, ni, nv, tr = tracking.frequency_step(
             self._ch[0],
             self._ch[1],
             self._ns[0],
@@ -119,8 +127,6 @@ class FrequencyEstimator(SpeedEstimator):
         self._ch = [ci, cv]
         self._ns = [ni, nv]
         self._tr = tr
-        if exc:
-            self.rate_variance = var
         self._last = (w, exc, z if exc else 0.0)
         return z, 1.0 if exc else 0.0, exc
 
