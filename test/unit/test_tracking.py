@@ -19,9 +19,9 @@ from sensorless_speed.motors import TABLE_1, TABLE_1_FOC
 from sensorless_speed.params import EstimatorParams
 from sensorless_speed.scenarios import foc_ramp_load
 from sensorless_speed.simulate import simulate
+from sensorless_speed_ros.cli.compare import CASE_WINDOWS, foc_case, window_errors
 
 from sensorless_speed import tracking
-from sensorless_speed_ros.cli.compare import CASE_WINDOWS, foc_case, window_errors
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 TRACKING = ("frequency", "frequency_rls")
@@ -71,7 +71,8 @@ def test_offset_estimate_and_no_offset_in_the_speed(method):
 
 @pytest.mark.parametrize("method", TRACKING)
 def test_start_up_within_one_percent_in_a_time_set_by_the_bandwidth(method):
-    """From omega0 = 0 to a 100 rad/s signal: within 1 % after 8 / (BW_TURNS omega_e) (measured: 6.2)."""
+    """From omega0 = 0 to a 100 rad/s signal: within 1 % after 8 / (BW_TURNS omega_e)
+    (measured: 6.2 / (BW_TURNS omega_e))."""
     fs, n_p, w = 4000.0, 3, 100.0
     t, i, v = _rotating(4000, fs, n_p * w, noise=0.01, seed=5)
     b = make_estimator(TABLE_1, EstimatorParams(method=method)).update(t, i, v)
