@@ -51,3 +51,24 @@ def test_flux_pll_streaming_equals_array(motor, short_step):
         for a, b in zip(cuts[:-1], cuts[1:])
     ]
     np.testing.assert_allclose(np.concatenate(parts), whole, rtol=1e-12, atol=1e-12)
+
+
+def test_flux_pll_loses_lock_with_l_or_lambda_too_high(motor, steady_60):
+    """The README's claim: with L x1.2 or lambda_m x1.1 flux_pll loses lock (its speed
+    more than 30 % off), with L x0.8, lambda_m x0.9 or R x1.5 it keeps it (1e-4)."""
+    from dataclasses import replace
+
+    s = steady_60
+    tail = s.t > 8.0
+    omega = float(np.mean(s.omega[tail]))
+    for name, factor, lost in (
+        ("L", 1.2, True),
+        ("lambda_m", 1.1, True),
+        ("L", 0.8, False),
+        ("lambda_m", 0.9, False),
+        ("R", 1.5, False),
+    ):
+        m = replace(motor, **{name: getattr(motor, name) * factor})
+        r = make_estimator(m, EstimatorParams(method="flux_pll")).update(s.t, s.i_ab, s.v_ab)
+        rel = abs(float(np.mean(r.omega_hat[tail])) - omega) / omega
+        assert (rel > 0.3) if lost else (rel < 1e-4), (name, factor, rel)

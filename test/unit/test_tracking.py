@@ -104,11 +104,16 @@ def robot_offsets():
     return _case("robot", seed=7, current_offset_a=-0.4, current_offset_b=0.5, current_gain_b=1.02)
 
 
+def _window_errors(case, method):
+    s, motor, windows, floor = case
+    b = make_estimator(motor, EstimatorParams(method=method)).update(s.t, s.i_ab, s.v_ab)
+    return b, window_errors(s.t, b.omega_hat, s.omega, windows, floor)
+
+
 @pytest.mark.parametrize("method", TRACKING)
 def test_robot_joint_motor_default_configuration(method, robot):
-    s, motor, windows, floor = robot
-    b = make_estimator(motor, EstimatorParams(method=method)).update(s.t, s.i_ab, s.v_ab)
-    err = window_errors(s.t, b.omega_hat, s.omega, windows, floor)
+    s = robot[0]
+    b, err = _window_errors(robot, method)
     assert err["idle"] < 0.01
     assert err["load recovery"] < 0.01
     assert err["steady"] < 0.001
@@ -120,9 +125,7 @@ def test_robot_joint_motor_default_configuration(method, robot):
 def test_robot_joint_motor_with_sensor_offsets(method, robot_offsets):
     """Measured: 0.28 % idle, 0.99 % in the load recovery, 0.15 % steady (the issue's
     target there is 0.1 %: not met); asserted at 1 %, 1.2 % and 0.3 %."""
-    s, motor, windows, floor = robot_offsets
-    b = make_estimator(motor, EstimatorParams(method=method)).update(s.t, s.i_ab, s.v_ab)
-    err = window_errors(s.t, b.omega_hat, s.omega, windows, floor)
+    _, err = _window_errors(robot_offsets, method)
     assert err["idle"] < 0.01
     assert err["load recovery"] < 0.012
     assert err["steady"] < 0.003
@@ -136,9 +139,8 @@ def ipm_offsets():
 
 @pytest.mark.parametrize("method", TRACKING)
 def test_ipm_with_sensor_offsets_and_mismatch(method, ipm_offsets):
-    s, motor, windows, floor = ipm_offsets
-    b = make_estimator(motor, EstimatorParams(method=method)).update(s.t, s.i_ab, s.v_ab)
-    err = window_errors(s.t, b.omega_hat, s.omega, windows, floor)
+    s = ipm_offsets[0]
+    b, err = _window_errors(ipm_offsets, method)
     assert err["idle"] < 0.01
     assert err["after load step"] < 0.005
     assert err["after speed step"] < 0.005
@@ -172,9 +174,11 @@ def test_table_1_ramp_not_tuned_on(method):
 @pytest.mark.parametrize("method", (*TRACKING, "flux_pll"))
 def test_ipm_ramps_through_zero(method):
     """The shipped ramp case at seed 5 (the windows table is seed 0)."""
-    s, motor, windows, floor = _case("ramps", seed=5)
-    b = make_estimator(motor, EstimatorParams(method=method)).update(s.t, s.i_ab, s.v_ab)
-    err = window_errors(s.t, b.omega_hat, s.omega, windows, floor)
+    _, err = _window_errors(_case("ramps", seed=5), method)
     assert err["ramp 2 pu/s"] < 0.01
     assert err["hold 0.9 pu"] < 0.01
     assert err["hold -0.5 pu"] < 0.01
+    if method != "flux_pll":  # a back-EMF observer does not hold through zero speed
+        # 1.7 % of the 0.1-pu floor measured (0.27 rad/s, 0.17 % of 1 pu): the issue's
+        # 1 % is not met there
+        assert err["ramp 3 pu/s through 0"] < 0.025

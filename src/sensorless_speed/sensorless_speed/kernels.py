@@ -219,11 +219,7 @@ def _law(omega, info_r, info_i, log_s, rls, gain, forget, dt, psi, phi, floor):
     a = math.exp(-dt / forget) if excited else 1.0
     # RLSMixin._weight_step
     phi2 = phi * phi if excited else 1.0
-    if phi2 == 1.0 and (math.isnan(log_s) or log_s == 0.0):
-        if excited:
-            log_s = 0.0
-        w = 1.0 if excited else 0.0
-    elif not excited:
+    if not excited:
         w = 0.0
     else:
         log_p = math.log(phi2) if phi2 > 0.0 else -math.inf

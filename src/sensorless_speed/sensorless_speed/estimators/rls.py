@@ -1,4 +1,8 @@
-"""Recursive least squares with forgetting on the paper's and the frequency regression.
+"""Recursive least squares with forgetting on the paper's regression (``paper_rls``).
+
+``frequency_rls`` is here by name only: its law, a weighted straight-line fit of
+the rates (type 2), is :func:`sensorless_speed.tracking.rls_line`, run by the
+frequency estimator's per-sample step.
 
 For one unknown, RLS with forgetting is the recursive form of exponentially
 weighted least squares:
@@ -14,8 +18,7 @@ least-squares one, sum(phi psi) / sum(phi^2): the gradient law's. But the
 memory is forgetting_tau seconds whatever the signal amplitudes: with raw
 phi^2 weights a high-current past would outweigh a low-current present for
 ln(ratio^2) forgetting times (9 tau after a 100:1 drop), while S (in the log
-domain) follows such a drop within about forgetting_tau. For ``frequency_rls``
-phi = 1 on excited samples: every one weighs 1.
+domain) follows such a drop within about forgetting_tau.
 
 with the prior Den[-1] = rls_prior, Num[-1] = rls_prior omega0; P = 1/Den is
 the RLS "covariance". Forgetting only while excited is the anti-windup: when
@@ -25,8 +28,8 @@ excitation returns. Both sums are linear recurrences with the same decay,
 evaluated together as one complex recurrence (Num + j Den).
 
 In steady state the estimate is psi/phi, the same fixed point as the
-gradient law (so ``paper_rls`` has the paper's bias and ``frequency_rls``
-none), reached without a gain to tune against the regressor's amplitude.
+gradient law (so ``paper_rls`` has the paper's bias), reached without a gain
+to tune against the regressor's amplitude.
 Samples below the excitation floor are skipped: neither weight nor forgetting.
 """
 
@@ -77,9 +80,6 @@ class RLSMixin:
         if phi.shape[0] == 0:
             return np.zeros(0)
         phi2 = np.where(excited, phi * phi, 1.0)
-        if bool(np.all(phi2 == 1.0)) and self._log_s in (None, 0.0):
-            self._log_s = 0.0 if excited.any() else self._log_s
-            return excited.astype(float)  # the normalised regressions: S = 1
         log_p = np.log(phi2)
         b = np.where(excited, np.exp(-dt / (0.25 * self.params.rls_memory(self.method))), 1.0)
         start = self._log_s
@@ -103,10 +103,6 @@ class RLSMixin:
     def _weight_step(self, dt: float, phi: float, excited: bool) -> float:
         """One sample of :meth:`_weights` in floats."""
         phi2 = phi * phi if excited else 1.0
-        if phi2 == 1.0 and self._log_s in (None, 0.0):
-            if excited:
-                self._log_s = 0.0
-            return 1.0 if excited else 0.0
         if not excited:
             return 0.0  # no weight, no forgetting: S kept
         log_p = math.log(phi2) if phi2 > 0.0 else -math.inf
