@@ -67,16 +67,6 @@ def _rotating(t, omega, n_p=3, theta0=0.2):
     return np.column_stack((np.cos(phase), np.sin(phase)))
 
 
-def _slope(t, err, lo, hi):
-    sel = (t > lo) & (t < hi) & (np.abs(err) > 1e-9)
-    return np.polyfit(t[sel], np.log(np.abs(err[sel])), 1)[0]
-
-
-@pytest.mark.xfail(
-    reason="asserts the first-order law's exponential decay at rate k; the type-2 law "
-    "(issue 20) decays as (1 + w t) e^(-w t): the test needs rewriting for it",
-    strict=False,
-)
 @pytest.mark.parametrize("method", ["frequency", "frequency_rls"])
 def test_bandwidth_is_the_same_after_a_100_to_1_amplitude_drop(method):
     # Current only (a drive that publishes no voltage): 5 A, then 0.05 A, then 5 A;
@@ -86,14 +76,23 @@ def test_bandwidth_is_the_same_after_a_100_to_1_amplitude_drop(method):
     omega = np.where(t >= 5.0, 35.0, omega)
     amp = np.where((t >= 2.0) & (t < 4.5), 0.05, 5.0)
     i = amp[:, None] * _rotating(t, omega)
-    p = EstimatorParams(method=method, gain=20.0)
-    r = estimate(t, i, np.zeros_like(i), MotorParams(), p)
+    w = 20.0
+    r = estimate(t, i, np.zeros_like(i), MotorParams(), EstimatorParams(method=method, gain=w))
     err = omega - r.omega_hat
-    high = _slope(t, err, 1.2, 1.6)
-    low = _slope(t, err, 3.2, 3.6)
-    rate = p.law_gain() if method == "frequency" else 1.0 / p.rls_memory()
-    assert high == pytest.approx(-rate, rel=0.1)
-    assert low == pytest.approx(high, rel=0.05)  # the same bandwidth at 1/100 the current
+    k1, k3, n = int(1.0 * FS), int(3.0 * FS), int(0.6 * FS)
+    high, low = err[k1 : k1 + n], err[k3 : k3 + n]
+    # the same response at 1/100 the current: the bandwidth does not see the amplitude
+    assert np.abs(high - low).max() < 0.02 * 5.0
+    if method == "frequency":
+        # closed form: the alpha-beta law C(s) = (2 w s + w^2) / s^2 acting on the
+        # speed error seen through the filter centred at the estimate, 1 / (1 + s T)
+        # (T = filter_T = 10 ms here): E / step = (1 + s T) s^2 / ((1 + s T) s^2 + C s^2)
+        from scipy import signal
+
+        T = EstimatorParams().filter_T
+        tau = np.arange(n) / FS
+        _, unit = signal.step(signal.lti([T, 1.0, 0.0, 0.0], [T, 1.0, 2 * w, w * w]), T=tau)
+        assert np.abs(high - 5.0 * unit).max() < 0.02 * 5.0  # measured: 0.046 rad/s
     for at in (2.5, 4.0, 4.99, 5.99):  # drop, low, after the rise, after the last step
         k = int(at * FS)
         assert abs(err[k]) < 1e-3 * omega[k]
@@ -127,7 +126,7 @@ def test_paper_rls_converges_within_5_tau_whatever_the_regressor_history():
 
 
 # -- field-oriented drives ----------------------------------------------------------
-def _foc_case(cfg, **drive_overrides):
+def _foc_case(cfg, seed=None, **drive_overrides):
     sim = load_params_file(CONFIG / f"{cfg}.yaml", "motor_sim")
     est = load_params_file(CONFIG / f"{cfg}.yaml", "speed_estimator")
     from sensorless_speed.params import DriveParams
@@ -138,7 +137,7 @@ def _foc_case(cfg, **drive_overrides):
         MotorParams.from_mapping(sim["motor"]),
         drive,
         sample_rate=sim["sample_rate"],
-        seed=sim.get("seed", 0),
+        seed=sim.get("seed", 0) if seed is None else seed,
     )
     return s, MotorParams.from_mapping(est["motor"])
 
@@ -151,24 +150,33 @@ FOC_CASES = {
 }
 
 
-@pytest.fixture(scope="module", params=list(FOC_CASES))
+@pytest.fixture(scope="module", params=[(c, seed) for c in FOC_CASES for seed in (0, 11)])
 def foc_run(request):
-    cfg, overrides = FOC_CASES[request.param]
-    return (request.param, *_foc_case(cfg, **overrides))
+    """Each FOC case at seed 0 (the compare table's) and 11 (held out)."""
+    case, seed = request.param
+    cfg, overrides = FOC_CASES[case]
+    return (f"{case}-seed{seed}", *_foc_case(cfg, seed=seed, **overrides))
 
 
 @pytest.mark.parametrize("method", ["frequency", "frequency_rls"])
 def test_frequency_methods_hold_through_idle_load_and_speed_steps(foc_run, method):
+    """The README's claims, default configuration: within 0.7 % at every sample of the
+    idle period and from 0.5 s after the load and speed steps on the Table 1 motor
+    with PWM and dead time (the worst case; measured 0.17-0.66 %), 0.2 % on the others
+    (measured 0.01-0.16 %); over the last second within 1.8e-4 (frequency_rls 4.5e-4
+    on the PWM case, measured 3.8-4.2e-4: its line follows the rates' own bias there)."""
     name, s, motor = foc_run
     r = estimate(s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method=method))
     rel = np.abs(r.omega_hat - s.omega) / np.maximum(np.abs(s.omega), 1e-9)
+    pwm = name.startswith("table1_pwm")
+    bound = 0.007 if pwm else 0.002
     # idle (after start-up), from 0.5 s after the load step and after the speed step
     for lo, hi in ((0.5, 1.0), (1.5, 2.0), (2.5, 3.5)):
         sel = (s.t >= lo) & (s.t <= hi)
-        assert rel[sel].max() < 0.01, (name, lo)
+        assert rel[sel].max() < bound, (name, lo)
     last = s.t >= s.t[-1] - 1.0
     final = abs(np.mean(r.omega_hat[last]) - np.mean(s.omega[last])) / np.mean(s.omega[last])
-    assert final < 1e-3, name
+    assert final < (4.5e-4 if pwm and method == "frequency_rls" else 1.8e-4), name
     # the idle current of the frictionless IPM is noise: only the voltage carries the speed
     if name.startswith("ipm"):
         idle = (s.t > 0.5) & (s.t < 1.0)

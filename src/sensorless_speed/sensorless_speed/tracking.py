@@ -33,9 +33,12 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
    |omega_c|): a few electrical radians of memory, so small fast motors get a
    short filter. Centred on the speed, the filter adds no delay to the rate:
    in the frame turning at omega_c a signal at omega_c is constant, and only a
-   difference omega - omega_c passes the low-pass of time constant T. The
-   phase increment itself is the rate half a step ago (d = dt/2, compensated
-   by the speed law).
+   difference omega - omega_c passes the low-pass of time constant T. So the
+   rate the law sees is omega_c + (omega - omega_c) / (1 + s T): with the law
+   C(s) = (2 w s + w^2) / s^2 below, a speed step leaves the error
+   E / step = (1 + s T) s^2 / ((1 + s T) s^2 + 2 w s + w^2) (the closed form
+   test_excitation.py checks). The phase increment itself is the rate half a
+   step ago (d = dt/2, compensated by the speed law).
 3. Rate and weight. The rate is the phase increment between successive
    filtered samples, angle(y[k] conj(y[k-1])) / (n_p dt) [rad/s mechanical],
    and its weight the SNR s = |y|^2 / (N (1 - a) / (1 + a)), N the noise
@@ -87,7 +90,7 @@ noise) and every limit is in electrical radians, so one default serves a
 
 ``frequency_rls``: the same front end and measurement, solved by exponentially
 weighted least squares of a straight line through the rates (speed and
-acceleration: type 2 as well) in place of the slow law, weights 1/R, memory
+acceleration: type 2 as well) in place of the slow law, weights 1/R (R measured), memory
 forgetting_tau (auto: RLS_TURNS / w_s), kept as weighted means and centred
 moments (:func:`rls_line`).
 """
@@ -394,8 +397,10 @@ def tracker_step(tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau
         w_s, w_f, log_bw = bandwidths(tr, h, r_bar, budget, bw_min, n_p)
     if rls:
         tau = forget if forget > 0.0 else RLS_TURNS / w_s
+        # weights: the measured rate noise (slowly varying), not the per-sample SNR
+        # model, which follows the harmonics' phase and would bias the line
         om, al, big_w, tbar, zbar, stt, stz = rls_line(
-            big_w, tbar, zbar, stt, stz, al, h, z, var, delay, tau
+            big_w, tbar, zbar, stt, stz, al, h, z, r_bar, delay, tau
         )
         if not math.isfinite(om):  # degenerate sums: start the fit again
             om, al, big_w, tbar, zbar, stt, stz = ws, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
@@ -433,10 +438,18 @@ def tracker_step(tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau
     lo, hi = wf - band, wf + band
     if om < lo or om > hi:  # the slow law falls behind: follow the fast one
         om = lo if om < lo else hi
-        al = af
-        # the RLS line moved onto (om, af): slope and level
-        stz = af * stt
-        zbar = om - af * (delay - tbar)
+        # anti-windup: pulled along, the slow law assumes no acceleration (its own
+        # update from a state it was pulled off winds up, the fast law's is too
+        # noisy: either makes it wander for 1/w_s after the transient); a steady
+        # ramp is followed at the tube's edge (frequency_rls's line learns it)
+        al = 0.0
+        if rls:
+            # the line is a fit of the rates, not a loop: it stays as it is and
+            # forgets at the fast law's pace while its output is held in the tube
+            k = math.exp(-w_f * h)
+            big_w *= k
+            stt *= k
+            stz *= k
         used = w_f
     return (
         om,

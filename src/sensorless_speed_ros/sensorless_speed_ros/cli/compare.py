@@ -30,7 +30,7 @@ from sensorless_speed.config import load_params_file
 from sensorless_speed.estimators import ESTIMATORS, estimate
 from sensorless_speed.metrics import format_table, summarize
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams
-from sensorless_speed.plots import plot_drive
+from sensorless_speed.plots import plot_drive, plot_estimates
 from sensorless_speed.regression import paper_steady_state_estimate
 from sensorless_speed.scenarios import constant, scenario_from_mapping
 from sensorless_speed.simulate import simulate
@@ -205,6 +205,7 @@ def run_cases(
             file=sys.stderr,
             flush=True,
         )
+        tracked = {}
         for method in methods:
             c0 = time.perf_counter()
             r = estimate(s.t, s.i_ab, s.v_ab, est_motor, EstimatorParams(method=method))
@@ -215,6 +216,11 @@ def run_cases(
             if name in CASE_WINDOWS:
                 win, floor = CASE_WINDOWS[name]
                 rows[-1]["windows"] = window_errors(s.t, r.omega_hat, s.omega, win, floor)
+                if method in ("frequency", "frequency_rls", "flux_pll"):
+                    tracked[method] = r.omega_hat
+        if out is not None and tracked:
+            title = f"{name}: default estimator settings"
+            plot_estimates(out / f"{name}_estimates.png", s.t, tracked, s.omega, title=title)
     return rows
 
 
