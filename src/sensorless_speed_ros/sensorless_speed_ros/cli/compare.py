@@ -58,6 +58,16 @@ FOC_CASES = {
         "foc_idle_load_step_ipm",
         {"current_offset_a": 0.2, "current_offset_b": -0.12, "current_gain_b": 1.02},
     ),
+    "foc_idle_load_step_pwm_offsets": (
+        "foc_idle_load_step",
+        {
+            "converter": "pwm",
+            "dead_time": 2e-6,
+            "current_offset_a": 0.1,
+            "current_offset_b": 0.15,
+            "current_gain_b": 0.98,
+        },
+    ),
     "foc_ramps_ipm": ("foc_ramps_ipm", {}),
     "foc_robot_joint": ("foc_robot_joint", {}),
     "foc_robot_joint_offsets": (
@@ -132,6 +142,7 @@ CASE_WINDOWS = {
     "foc_idle_load_step_ipm": (FOC_WINDOWS, 0.0),
     "foc_idle_load_step_ipm_zoh": (FOC_WINDOWS, 0.0),
     "foc_idle_load_step_ipm_offsets": (FOC_WINDOWS, 0.0),
+    "foc_idle_load_step_pwm_offsets": (FOC_WINDOWS, 0.0),
     # 0.2 s after each ramp starts and ends; 1 pu = 157.1 rad/s, floor 0.1 pu
     "foc_ramps_ipm": (
         (
