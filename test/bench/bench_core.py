@@ -3,8 +3,9 @@
 The implementations do the same work (input checks, regression, exact-step or
 RLS law, running variance, residual) and are checked to agree before timing:
 the numpy array path (kernel off), the numba kernel (sensorless_speed.kernels),
-plain-Python loops (test/reference_loops.py, paper and frequency) and C loops
-(ref_loops.c, cc -O2, every method).
+plain-Python loops (test/reference_loops.py for paper; the frequency methods'
+own per-sample path, tracking.py run by Python, which is all they have without
+numba) and C loops (ref_loops.c, cc -O2, every method).
 
 All figures of one run are measured side by side on the same data, so their
 ratios are meaningful on a shared, noisy machine; absolute numbers are not.
@@ -26,7 +27,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from reference_loops import frequency_loop, paper_loop  # noqa: E402
+from reference_loops import paper_loop  # noqa: E402
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams  # noqa: E402
 from sensorless_speed.scenarios import paper_step  # noqa: E402
 from sensorless_speed.simulate import simulate  # noqa: E402
@@ -58,9 +59,9 @@ def compiled_loops():
     head = [ctypes.c_long, dp, dp, dp]
     for name, n_double in (
         ("paper_loop", 7),
-        ("frequency_loop", 6),
+        ("frequency_loop", 9),
         ("paper_rls_loop", 8),
-        ("frequency_rls_loop", 7),
+        ("frequency_rls_loop", 10),
         ("flux_pll_loop", 10),
     ):
         fn = getattr(so, name)
@@ -71,25 +72,18 @@ def compiled_loops():
 
 def _c_args(method: str, motor: MotorParams, p: EstimatorParams) -> tuple[str, tuple]:
     """The C loop of a method and its parameters (ref_loops.c)."""
+    k = p.law_gain(method)
     if method == "paper":
-        return "paper_loop", (
-            motor.L,
-            motor.lambda_m,
-            float(motor.n_p),
-            p.gain,
-            0.0,
-            p.min_snr,
-            1.0,
-        )
+        return "paper_loop", (motor.L, motor.lambda_m, float(motor.n_p), k, 0.0, p.min_snr, 1.0)
+    tracking = (p.filter_T, p.offset_tau, p.noise_budget, p.min_bandwidth, 0.0, p.min_snr, 1.0)
     if method == "frequency":
-        return "frequency_loop", (float(motor.n_p), p.gain, p.filter_T, 0.0, p.min_snr, 1.0)
+        return "frequency_loop", (float(motor.n_p), k, *tracking)
     if method == "paper_rls":
-        args = (motor.L, motor.lambda_m, float(motor.n_p), p.forgetting_tau, p.rls_prior)
+        args = (motor.L, motor.lambda_m, float(motor.n_p), p.rls_memory(method), p.rls_prior)
         return "paper_rls_loop", (*args, 0.0, p.min_snr, 1.0)
     if method == "frequency_rls":
-        args = (float(motor.n_p), p.forgetting_tau, p.rls_prior, p.filter_T)
-        return "frequency_rls_loop", (*args, 0.0, p.min_snr, 1.0)
-    args = (motor.L, motor.R, motor.lambda_m, motor.Ld - motor.Lq, float(motor.n_p), p.gain)
+        return "frequency_rls_loop", (float(motor.n_p), k, p.rls_memory(method), *tracking)
+    args = (motor.L, motor.R, motor.lambda_m, motor.Ld - motor.Lq, float(motor.n_p), k)
     return "flux_pll_loop", (*args, p.observer_rate, p.pll_bandwidth, 0.0, 1.0)
 
 
@@ -125,15 +119,24 @@ def bench_estimators(n_samples: int = 2_000_000, n_loop: int = 200_000) -> list[
 
     for method in METHODS:
         p = EstimatorParams(method=method)
-        t_arr = best(lambda p=p: run(p, False))
+        # the frequency methods have no numpy array path: without numba they run the
+        # per-sample steps of tracking.py in Python, which is their "Python loop"
+        per_sample = method in ("frequency", "frequency_rls")
+        t_arr = None if per_sample else best(lambda p=p: run(p, False))
         t_ker = best(lambda p=p: run(p, True)) if kernels.enabled() else None
         t_loop = None
-        if method in ("paper", "frequency"):
-            ts, il, vl = t[:n_loop].tolist(), i_ab[:n_loop].tolist(), v_ab[:n_loop].tolist()
-            if method == "paper":
-                loop = lambda: paper_loop(ts, il, vl, motor.L, motor.lambda_m, motor.n_p, p.gain)
-            else:
-                loop = lambda: frequency_loop(ts, il, vl, motor.n_p, p.gain, p.filter_T)
+        ts, il, vl = t[:n_loop].tolist(), i_ab[:n_loop].tolist(), v_ab[:n_loop].tolist()
+        if method == "paper":
+            k = p.law_gain(method)
+            loop = lambda: paper_loop(ts, il, vl, motor.L, motor.lambda_m, motor.n_p, k)
+            t_loop = best(loop, 2) * n_samples / n_loop
+        elif per_sample:
+
+            def loop(p=p):
+                e = make_estimator(motor, p)
+                e.kernel = False
+                return e.update(t[:n_loop], i_ab[:n_loop], v_ab[:n_loop])
+
             t_loop = best(loop, 2) * n_samples / n_loop
         t_c = None
         if so is not None:
@@ -144,21 +147,31 @@ def bench_estimators(n_samples: int = 2_000_000, n_loop: int = 200_000) -> list[
             c = lambda fn=fn, args=args: fn(n_samples, t, i_ab, v_ab, *args, out, res)
             t_c = best(c)
             var_c = c()
-            ref = run(p, False)
-            assert np.allclose(out, ref.omega_hat, rtol=1e-9, atol=1e-9), f"C {method} disagrees"
-            assert np.isclose(var_c, ref.variance, rtol=1e-6), f"C {method} variance disagrees"
-            if t_ker is not None:
+            if per_sample:  # the Python path on the first n_loop samples, the kernel on all
+                head = loop()
+                assert np.allclose(out[:n_loop], head.omega_hat, rtol=1e-9, atol=1e-9), method
+                ref = run(p, True) if kernels.enabled() else None
+            else:
+                ref = run(p, False)
+            if ref is not None:
+                # 1e-4 rad/s: C's complex products round differently from the steps'
+                # real arithmetic, and where the slow law is right at the tube's edge
+                # rounding can flip the decision for a sample (1.6e-5 rad/s seen)
+                ok = np.allclose(out, ref.omega_hat, rtol=1e-9, atol=1e-4)
+                assert ok, f"C {method} disagrees"
+                assert np.isclose(var_c, ref.variance, rtol=1e-6), f"C {method} variance"
+            if t_ker is not None and not per_sample:
                 k = run(p, True)
                 assert np.allclose(k.omega_hat, ref.omega_hat, rtol=1e-12, atol=1e-12)
         rows.append(
             {
                 "method": method,
                 "samples": n_samples,
-                "array_Msps": n_samples / t_arr / 1e6,
+                "array_Msps": None if t_arr is None else n_samples / t_arr / 1e6,
                 "kernel_Msps": None if t_ker is None else n_samples / t_ker / 1e6,
                 "python_loop_Msps": None if t_loop is None else n_samples / t_loop / 1e6,
                 "compiled_loop_Msps": None if t_c is None else n_samples / t_c / 1e6,
-                "array_over_compiled": None if t_c is None else t_c / t_arr,
+                "array_over_compiled": None if t_c is None or t_arr is None else t_c / t_arr,
                 "kernel_over_compiled": None if t_c is None or t_ker is None else t_c / t_ker,
             }
         )
@@ -244,7 +257,7 @@ def main() -> list[str]:
 
     for r in bench_estimators():
         lines.append(
-            f"| {r['method']} | {r['array_Msps']:.1f} | {f(r['kernel_Msps'], '.1f')} | "
+            f"| {r['method']} | {f(r['array_Msps'], '.1f')} | {f(r['kernel_Msps'], '.1f')} | "
             f"{f(r['python_loop_Msps'], '.2f')} | {f(r['compiled_loop_Msps'], '.1f')} | "
             f"{f(r['array_over_compiled'], '.2f')} | {f(r['kernel_over_compiled'], '.2f')} |"
         )

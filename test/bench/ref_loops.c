@@ -1,5 +1,5 @@
 /* Compiled reference loops of the five estimators (the benchmarks' yardstick).
- * The same work as the estimators (test/reference_loops.py for paper and frequency):
+ * The same work as the estimators (test/reference_loops.py for paper):
  * input checks, noise floors (bias-corrected geometric mean of second differences),
  * regression, exact-step gradient law or RLS, running variance, residual; flux_pll's
  * observer and PLL. Built by bench_core.py with cc -O2. */
@@ -119,54 +119,209 @@ static double paper_core(long n, const double *t, const double *i_ab, const doub
     return var;
 }
 
+/* The frequency methods (sensorless_speed/tracking.py): per signal an offset estimate,
+ * a positive-sequence filter centred at the fast law, the rotation rate and its SNR
+ * against a noise floor taken along the rotation (rising NOISE_UP times faster than it
+ * falls); the fused rate, its noise measured from its second differences; a fast and a
+ * slow alpha-beta law (or a weighted line fit, rls) held in a tube around the fast one. */
+#define OFFSET_TURNS 20.0
+#define FILTER_TURNS 2.0
+#define BW_TURNS 0.25
+#define FAST_MIN 20.0
+#define BW_SMOOTH 5.0
+#define RLS_TURNS 2.0
+#define TUBE 3.0
+#define NOISE_UP 10.0
+#define DROP2 0.25
+#define EXP_LOG_CHI2 3.5622757
+
+static double noise_rot(noise_t *n, double dt, double complex x, double rot) {
+    double out = INFINITY;
+    if (n->have >= 2) {
+        double complex r = cos(rot) + I * sin(rot);
+        double complex d2 = rot == 0.0 ? x - 2.0 * n->x1 + n->x2
+                                       : x - 2.0 * (r * n->x1) + (r * r) * n->x2;
+        double e = fmax((creal(d2) * creal(d2) + cimag(d2) * cimag(d2)) / 6.0, n->floor2);
+        double c = 1.0 - exp(-fmax(dt, 0.0) / n->tau);
+        double le = log(e);
+        if (n->w > 0.0 && le * n->w > n->s) c = fmin(1.0, NOISE_UP * c);
+        n->s = (1.0 - c) * n->s + c * le;
+        n->w = (1.0 - c) * n->w + c;
+        if (++n->count >= WARM_UP) {
+            n->count = WARM_UP;
+            double r_ = n->s / n->w;
+            out = r_ > 709.0 ? INFINITY : fmax(exp(r_) * EXP_GAMMA, n->floor2);
+        }
+    }
+    n->x2 = n->x1;
+    n->x1 = x;
+    if (n->have < 2) n->have++;
+    return out;
+}
+
+typedef struct {
+    double complex m, y;
+    int have;
+    noise_t nz;
+} channel_t;
+
+/* one signal: its rate [rad/s mech] into *rate, its SNR returned, a into *a */
+static double channel(channel_t *c, double dt, double safe_dt, double complex z, double w_c,
+                      double T0, double off_tau, double n_p, double thr, double *rate,
+                      double *a_out) {
+    double h = fmin(dt, 1e6);
+    if (c->have && fabs(w_c) * off_tau > OFFSET_TURNS) {
+        double g = -expm1(-h / off_tau);
+        c->m += g * (z - c->m - (cos(w_c * h) + I * sin(w_c * h)) * c->y);
+    }
+    double complex x = z - c->m;
+    double noise = noise_rot(&c->nz, dt, z, w_c * h);
+    *rate = 0.0;
+    *a_out = 0.0;
+    if (!c->have) {
+        c->y = x;
+        c->have = 1;
+        return 0.0;
+    }
+    double T = fabs(w_c) * T0 > FILTER_TURNS ? FILTER_TURNS / fabs(w_c) : T0;
+    double a = exp(-h / T);
+    double complex yn = a * (cos(w_c * h) + I * sin(w_c * h)) * c->y + (1.0 - a) * x;
+    double complex prod = yn * conj(c->y);
+    *rate = carg(prod) / (n_p * safe_dt);
+    *a_out = a;
+    double snr = 0.0, x2 = creal(x) * creal(x) + cimag(x) * cimag(x);
+    double y2 = creal(c->y) * creal(c->y) + cimag(c->y) * cimag(c->y);
+    if (x2 > thr * noise && x2 > DROP2 * y2) snr = cabs(prod) / (noise * (1.0 - a) / (1.0 + a));
+    c->y = yn;
+    return snr;
+}
+
+static double ab_step(double *om, double *al, double h, double z, double delay, double w) {
+    double p = exp(-w * h);
+    if (w * h > 1.0) *al = 0.0;
+    double op = *om + *al * h, e = z - (op - *al * delay);
+    *om = op + (1.0 - p * p) * e;
+    if (h > 0.0) *al += (1.0 - p) * (1.0 - p) * e / h;
+    return *om;
+}
+
 static double frequency_core(long n, const double *t, const double *i_ab, const double *v_ab,
-                             double n_p, double k, rls_t *l, double T, double omega0,
+                             double n_p, double gain, int rls, double forget, double T0,
+                             double off_tau, double budget, double bw_min, double omega0,
                              double snr, double tau, double *out, double *res) {
-    double w = omega0, var = 0.0, t_prev = 0.0;
-    double complex z_f[2] = {0, 0};
+    double var = 0.0, t_prev = 0.0, thr = snr * snr;
+    double ws = omega0, al = 0.0, log_bw = NAN, wf = omega0, af = 0.0, r_bar = 0.0;
+    double W = 0.0, tbar = 0.0, zbar = 0.0, stt = 0.0, stz = 0.0;
+    double z1 = 0.0, z2 = 0.0, lacc = 0.0, lw = -1.0;
     int have_prev = 0;
-    noise_t nz[2];
-    noise_init(&nz[0], 0.1, 1e-6);
-    noise_init(&nz[1], 0.1, 1e-6);
+    channel_t ch[2] = {{0}, {0}};
+    noise_init(&ch[0].nz, 0.1, 1e-6);
+    noise_init(&ch[1].nz, 0.1, 1e-6);
     for (long m = 0; m < n; ++m) {
         double i1 = i_ab[2 * m], i2 = i_ab[2 * m + 1], v1 = v_ab[2 * m], v2 = v_ab[2 * m + 1];
         if (!valid(t[m], i1, i2, v1, v2) || (have_prev && t[m] <= t_prev)) {
-            out[m] = w;
+            out[m] = ws;
             res[m] = 0.0;
             continue;
         }
-        int fresh = !have_prev;
-        double dt = fresh ? 0.0 : fmin(t[m] - t_prev, MAX_STEP);
+        double dt = have_prev ? t[m] - t_prev : 0.0;
         t_prev = t[m];
         have_prev = 1;
-        double complex zs[2] = {i1 + I * i2, v1 + I * v2};
-        double num = 0.0, den = 0.0;
-        for (int c = 0; c < 2; ++c) {
-            double n_raw = noise_step(&nz[c], dt, zs[c]);
-            if (fresh) {
-                z_f[c] = zs[c];
-                continue;
+        double safe_dt = dt > 0 ? dt : 1.0, h = fmin(dt, MAX_STEP), w_c = n_p * wf;
+        double r_i, r_v, a_i, a_v;
+        double s_i = channel(&ch[0], dt, safe_dt, i1 + I * i2, w_c, T0, off_tau, n_p, thr,
+                             &r_i, &a_i);
+        double s_v = channel(&ch[1], dt, safe_dt, v1 + I * v2, w_c, T0, off_tau, n_p, thr,
+                             &r_v, &a_v);
+        double a = fmax(a_i, a_v);
+        s_i = s_i > thr ? s_i : 0.0;
+        s_v = s_v > thr ? s_v : 0.0;
+        double total = s_i + s_v, psi = 0.0, phi = 0.0;
+        if (!(total > 0.0)) {
+            double bw = gain > 0.0 ? gain : (isnan(log_bw) ? bw_min : exp(log_bw));
+            double d = exp(-bw * h);
+            al *= d;
+            af *= d;
+        } else {
+            double z = (s_i * r_i + s_v * r_v) / total, q = n_p * safe_dt;
+            double vmod = (1.0 - a * a) / (2.0 * q * q * total), delay = 0.5 * h;
+            /* the rates' own noise */
+            if (lw == -1.0) {
+                r_bar = vmod;
+                z1 = z;
+                lw = -0.5;
+            } else if (lw == -0.5) {
+                r_bar = vmod;
+                z2 = z1;
+                z1 = z;
+                lw = 0.0;
+            } else {
+                double d2 = z - 2.0 * z1 + z2, g = -expm1(-h / 0.1);
+                lacc = (1.0 - g) * lacc + g * log(fmax(d2 * d2 / 6.0, 1e-300));
+                lw = (1.0 - g) * lw + g;
+                r_bar = lw > 0.0 ? exp(lacc / lw) * EXP_LOG_CHI2 : vmod;
+                z2 = z1;
+                z1 = z;
             }
-            double a = exp(-dt / T);
-            double complex z_new = a * z_f[c] + (1.0 - a) * zs[c], prod = z_new * conj(z_f[c]);
-            z_f[c] = z_new;
-            double s_c = cabs(prod) / (n_raw * (1.0 - a) / (1.0 + a));
-            double r2 = creal(zs[c]) * creal(zs[c]) + cimag(zs[c]) * cimag(zs[c]);
-            if (r2 > snr * snr * n_raw && s_c > snr * snr) {
-                num += s_c * carg(prod) / (n_p * dt);
-                den += s_c;
+            double w_s, w_f;
+            if (gain > 0.0) {
+                w_s = w_f = gain;
+                log_bw = log(gain);
+            } else {
+                double speed = fmax(fabs(ws), fabs(wf)), hh = fmax(h, 1e-12);
+                w_f = fmin(fmax(fmax(BW_TURNS * n_p * speed, FAST_MIN), bw_min), 0.5 / hh);
+                double e = budget * speed;
+                double w = r_bar > 0.0 ? e * e / (1.25 * r_bar * hh) : w_f;
+                w = fmin(fmax(w, bw_min), w_f);
+                if (isnan(log_bw)) log_bw = log(w);
+                else log_bw += -expm1(-exp(log_bw) * hh / BW_SMOOTH) * (log(w) - log_bw);
+                w_s = exp(log_bw);
             }
-        }
-        double psi = 0.0, phi = 0.0;
-        if (den > 0 && fabs(num / den) < MAX_SPEED) {
-            double x = dt / tau;
-            psi = num / den;
+            double om;
+            if (rls) {
+                double ftau = forget > 0.0 ? forget : RLS_TURNS / w_s, fa = exp(-h / ftau);
+                double wt = 1.0 / r_bar, old = fa * W;
+                W = old + wt;
+                double dtau = -(tbar - h), dz = z - zbar, f = wt / W, c = wt * old / W;
+                tbar = (tbar - h) + f * dtau;
+                zbar += f * dz;
+                stt = fa * stt + c * dtau * dtau;
+                stz = fa * stz + c * dtau * dz;
+                if (stt > 0.0) al = stz / stt;
+                om = zbar + al * (delay - tbar);
+                if (!isfinite(om)) {
+                    om = ws;
+                    al = W = tbar = zbar = stt = stz = 0.0;
+                }
+            } else {
+                om = ws;
+                ab_step(&om, &al, h, z, delay, w_s);
+            }
+            if (gain > 0.0 && !rls) {
+                wf = om;
+                af = al;
+            } else {
+                ab_step(&wf, &af, h, z, delay, w_f);
+                double band = TUBE * sqrt(1.25 * r_bar * h * w_f);
+                if (om < wf - band || om > wf + band) {
+                    om = om < wf - band ? wf - band : wf + band;
+                    al = 0.0;
+                    if (rls) {
+                        double k = exp(-w_f * h);
+                        W *= k;
+                        stt *= k;
+                        stz *= k;
+                    }
+                }
+            }
+            ws = om;
+            psi = z;
             phi = 1.0;
-            w = law(l, k, w, dt, psi, 1.0);
-            var = exp(-x) * var - expm1(-x) * (psi - w) * (psi - w);
+            double x = h / tau;
+            var = exp(-x) * var - expm1(-x) * (z - ws) * (z - ws);
         }
-        out[m] = w;
-        res[m] = psi - w * phi;
+        out[m] = ws;
+        res[m] = psi - ws * phi;
     }
     return var;
 }
@@ -178,9 +333,11 @@ double paper_loop(long n, const double *t, const double *i_ab, const double *v_a
 }
 
 double frequency_loop(long n, const double *t, const double *i_ab, const double *v_ab,
-                      double n_p, double k, double T, double omega0, double snr, double tau,
-                      double *out, double *res) {
-    return frequency_core(n, t, i_ab, v_ab, n_p, k, NULL, T, omega0, snr, tau, out, res);
+                      double n_p, double gain, double T, double off_tau, double budget,
+                      double bw_min, double omega0, double snr, double tau, double *out,
+                      double *res) {
+    return frequency_core(n, t, i_ab, v_ab, n_p, gain, 0, 0.0, T, off_tau, budget, bw_min,
+                          omega0, snr, tau, out, res);
 }
 
 double paper_rls_loop(long n, const double *t, const double *i_ab, const double *v_ab, double L,
@@ -191,14 +348,16 @@ double paper_rls_loop(long n, const double *t, const double *i_ab, const double 
 }
 
 double frequency_rls_loop(long n, const double *t, const double *i_ab, const double *v_ab,
-                          double n_p, double F, double prior, double T, double omega0,
-                          double snr, double tau, double *out, double *res) {
-    rls_t l = {F, prior * omega0, prior, 0.0, 0};
-    return frequency_core(n, t, i_ab, v_ab, n_p, 0.0, &l, T, omega0, snr, tau, out, res);
+                          double n_p, double gain, double forget, double T, double off_tau,
+                          double budget, double bw_min, double omega0, double snr, double tau,
+                          double *out, double *res) {
+    return frequency_core(n, t, i_ab, v_ab, n_p, gain, 1, forget, T, off_tau, budget, bw_min,
+                          omega0, snr, tau, out, res);
 }
 
 /* flux_pll (estimators/flux_pll.py): the flux observer with the exact radial correction,
- * the PLL, and the normalised gradient law on psi = omega_pll / n_p, phi = 1. */
+ * the frequency-assisted PLL (tracking.pll_step), and the normalised gradient law on
+ * psi = the PLL's frequency / n_p, phi = 1 (gain 1e9 without an explicit gain). */
 double flux_pll_loop(long n, const double *t, const double *i_ab, const double *v_ab, double L,
                      double R, double lambda_m, double dL, double n_p, double k, double rate,
                      double wn, double omega0, double tau, double *out, double *res) {
@@ -222,6 +381,7 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
             if (!have_x) x = L * i + lambda_m;
             have_x = 1;
         } else {
+            double complex x0 = x;
             x += 0.5 * dt * ((v0 - R * i0) + (v - R * i));
             double complex eta = x - L * i;
             double r2 = creal(eta) * creal(eta) + cimag(eta) * cimag(eta);
@@ -231,11 +391,17 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
                 double r2n = lam2 * r2 / (r2 + (lam2 - r2) * exp(-rate * dt));
                 eta *= sqrt(r2n / r2);
                 x = L * i + eta;
+                double complex e0 = x0 - L * i0;
                 double err = (cimag(eta) * cos(theta) - creal(eta) * sin(theta)) / sqrt(r2n);
-                w_pll += wn * wn * err * dt;
-                theta = fmod(theta + (w_pll + 2.0 * wn * err) * dt, two_pi);
+                double w_n = wn > 0.0 ? wn : fmax(50.0, BW_TURNS * fabs(w_pll));
+                double complex pr = eta * conj(e0);
+                if (creal(pr) != 0.0 || cimag(pr) != 0.0)
+                    w_pll += -expm1(-w_n * dt) * (carg(pr) / dt - w_pll);
+                w_pll += w_n * w_n * err * dt;
+                double rate_e = w_pll + 2.0 * w_n * err;
+                theta = fmod(theta + rate_e * dt, two_pi);
                 if (theta < 0) theta += two_pi;
-                psi = w_pll / n_p;
+                psi = rate_e / n_p;
                 phi = 1.0;
             }
         }
