@@ -9,7 +9,6 @@ baseline of "a per-sample Python loop of the same method".
 
 from __future__ import annotations
 
-import cmath
 import math
 
 MAX_INPUT = 1e12
@@ -82,51 +81,6 @@ def paper_loop(
             w = (1.0 - omd) * w + omd * target
             x = dt / tau
             var = math.exp(-x) * var - math.expm1(-x) * (target - w) ** 2
-        out.append(w)
-        res.append(psi - w * phi)
-    return out, var, res, rejected
-
-
-def frequency_loop(
-    t, i_ab, v_ab, n_p, k, T, omega0=0.0, tau=1.0, snr=3.0, noise_tau=0.1, floor=1e-6
-):
-    """Rates of the filtered current and voltage fused by SNR, normalised law; as paper_loop."""
-    out, res = [], []
-    w, var, t_prev, rejected = omega0, 0.0, None, 0
-    z_f = [None, None]
-    noise = [_Noise(noise_tau, floor), _Noise(noise_tau, floor)]
-    for tk, (i1, i2), (v1, v2) in zip(t, i_ab, v_ab):
-        if not _valid(tk, i1, i2, v1, v2) or (t_prev is not None and tk <= t_prev):
-            rejected += 1
-            out.append(w)
-            res.append(0.0)
-            continue
-        fresh = t_prev is None
-        dt = 0.0 if fresh else min(tk - t_prev, MAX_STEP)
-        t_prev = tk
-        num = den = 0.0
-        for c, z in enumerate((complex(i1, i2), complex(v1, v2))):
-            n_raw = noise[c].step(dt, z)
-            if fresh:
-                z_f[c] = z
-                continue
-            a = math.exp(-dt / T)
-            z_new = a * z_f[c] + (1.0 - a) * z
-            prod = z_new * z_f[c].conjugate()
-            z_f[c] = z_new
-            amp2 = abs(prod)
-            s_c = amp2 / (n_raw * (1.0 - a) / (1.0 + a))
-            present = z.real * z.real + z.imag * z.imag > snr * snr * n_raw
-            if present and s_c > snr * snr:
-                num += s_c * cmath.phase(prod) / (n_p * dt)
-                den += s_c
-        psi = phi = 0.0
-        if den > 0 and abs(num / den) < MAX_SPEED:
-            psi, phi = num / den, 1.0
-            omd = -math.expm1(-k * dt)
-            w = (1.0 - omd) * w + omd * psi
-            x = dt / tau
-            var = math.exp(-x) * var - math.expm1(-x) * (psi - w) ** 2
         out.append(w)
         res.append(psi - w * phi)
     return out, var, res, rejected

@@ -147,18 +147,18 @@ def bench_estimators(n_samples: int = 2_000_000, n_loop: int = 200_000) -> list[
             c = lambda fn=fn, args=args: fn(n_samples, t, i_ab, v_ab, *args, out, res)
             t_c = best(c)
             var_c = c()
+            # 1e-4 rad/s: C's complex products round differently from the steps' real
+            # arithmetic, and where the slow law is right at the tube's edge rounding
+            # can flip the decision for a sample (1.6e-5 rad/s seen)
+            tol = {"rtol": 1e-9, "atol": 1e-4 if per_sample else 1e-9}
             if per_sample:  # the Python path on the first n_loop samples, the kernel on all
                 head = loop()
-                assert np.allclose(out[:n_loop], head.omega_hat, rtol=1e-9, atol=1e-9), method
+                assert np.allclose(out[:n_loop], head.omega_hat, **tol), method
                 ref = run(p, True) if kernels.enabled() else None
             else:
                 ref = run(p, False)
             if ref is not None:
-                # 1e-4 rad/s: C's complex products round differently from the steps'
-                # real arithmetic, and where the slow law is right at the tube's edge
-                # rounding can flip the decision for a sample (1.6e-5 rad/s seen)
-                ok = np.allclose(out, ref.omega_hat, rtol=1e-9, atol=1e-4)
-                assert ok, f"C {method} disagrees"
+                assert np.allclose(out, ref.omega_hat, **tol), f"C {method} disagrees"
                 assert np.isclose(var_c, ref.variance, rtol=1e-6), f"C {method} variance"
             if t_ker is not None and not per_sample:
                 k = run(p, True)

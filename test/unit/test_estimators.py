@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from reference_loops import frequency_loop, paper_loop
+from reference_loops import paper_loop
 from sensorless_speed.estimators import estimate, make_estimator
 from sensorless_speed.params import EstimatorParams, MotorParams
 from sensorless_speed.recurrence import linear_recurrence
@@ -94,22 +94,13 @@ def test_frequency_at_jittered_stamps_stays_close(motor):
 
 
 def _loop(method, t, i_ab, v_ab, motor, p):
-    if method == "paper":
-        return paper_loop(
-            t,
-            i_ab.tolist(),
-            v_ab.tolist(),
-            motor.L,
-            motor.lambda_m,
-            motor.n_p,
-            p.law_gain(),
-            p.omega0,
-        )
-    return frequency_loop(t, i_ab.tolist(), v_ab.tolist(), motor.n_p, p.gain, p.filter_T, p.omega0)
+    assert method == "paper"
+    return paper_loop(
+        t, i_ab.tolist(), v_ab.tolist(), motor.L, motor.lambda_m, motor.n_p, p.law_gain(), p.omega0
+    )
 
 
-# frequency: its law is tracking.frequency_step, run as it is without numba and
-# compiled with it (test_small_path); the independent loop here is the earlier law.
+# the frequency methods' independent oracle is the C loop: test_tracking_oracle.py
 @pytest.mark.parametrize("method", ["paper"])
 def test_array_api_matches_independent_loop(motor, short_step, method):
     sc, s = short_step
@@ -122,8 +113,7 @@ def test_array_api_matches_independent_loop(motor, short_step, method):
     assert rejected == r.n_rejected == 0
 
 
-# frequency: its law is tracking.frequency_step, run as it is without numba and
-# compiled with it (test_small_path); the independent loop here is the earlier law.
+# the frequency methods' independent oracle is the C loop: test_tracking_oracle.py
 @pytest.mark.parametrize("method", ["paper"])
 def test_array_api_matches_loop_on_bad_input(motor, short_step, method):
     _, s = short_step

@@ -12,15 +12,8 @@ back-EMF (the hidden assumption of step (30)); in general the ratio is
 X / (n_p (lambda_m X / a_v + L a_i^2)) with X = i1 v2 - i2 v1
 (:func:`paper_steady_state_estimate`).
 
-Frequency regression, from the current filtered by (11), x_f = 1/(T p + 1) i:
-the rotation rate of x_f is omega_e in steady state whatever R, L, lambda_m.
-In continuous time psi_f = (x_f1 x_d2 - x_f2 x_d1) / n_p with x_d = p x_f and
-phi_f = |x_f|^2. Sampled, x_f1 x_d2 - x_f2 x_d1 = |x_f|^2 d(angle x_f)/dt, and
-the angle increment between successive filtered samples,
-angle(z[k] conj(z[k-1])) with z = x_f1 + j x_f2, is exact for a rotating
-vector at any sample rate (below Nyquist, |omega_e dt| < pi), where a finite
-difference is not. So phi_f[k] = |z[k]| |z[k-1]| and
-psi_f[k] = phi_f[k] angle(z[k] conj(z[k-1])) / (n_p dt[k]).
+The frequency methods' rates (the regression psi = omega, phi = 1 of
+rotation rates) are computed per sample in :mod:`sensorless_speed.tracking`.
 """
 
 from __future__ import annotations
@@ -28,7 +21,6 @@ from __future__ import annotations
 import numpy as np
 
 from .params import MotorParams
-from .recurrence import linear_recurrence
 
 
 def paper_regression(
@@ -73,29 +65,3 @@ def paper_steady_state_estimate(
     a_i2 = np.sum(i_ab**2, axis=1)
     a_v = np.hypot(v_ab[:, 0], v_ab[:, 1])
     return X / (motor.n_p * (motor.lambda_m * X / a_v + motor.L * a_i2))
-
-
-def lowpass(t_step: np.ndarray, x: np.ndarray, T: float, x0: complex | float) -> np.ndarray:
-    """Filter (11), 1/(T p + 1), over samples with steps dt (irregular allowed).
-
-    Exact for an input held between samples: x_f[k] = a x_f[k-1] + (1 - a) x[k]
-    with a = exp(-dt[k] / T).
-    """
-    a = np.exp(-t_step / T)
-    return linear_recurrence(a, (1.0 - a) * x, x0)
-
-
-def frequency_regression(
-    z: np.ndarray, z_prev: complex, dt: np.ndarray, motor: MotorParams
-) -> tuple[np.ndarray, np.ndarray]:
-    """psi_f [A^2 rad/s] and phi_f [A^2] from filtered current samples z (complex).
-
-    ``z_prev`` is the filtered sample before z[0]; ``dt`` the steps [s] (> 0).
-    """
-    zp = np.empty_like(z)
-    zp[0] = z_prev
-    zp[1:] = z[:-1]
-    w = z * np.conj(zp)
-    phi = np.abs(w)
-    psi = phi * np.angle(w) / (motor.n_p * dt)
-    return psi, phi

@@ -1,0 +1,107 @@
+"""The tracking laws against an independent implementation: the C loops of
+test/bench/ref_loops.c (written apart from tracking.py, in complex arithmetic), on the
+paper's scenario, on the robot-joint motor under FOC with PWM and on bad input.
+
+Agreement to 1e-4 rad/s: the two round differently, and where the slow law sits at
+the tube's edge a rounding difference can flip its decision for a sample (1.6e-5 rad/s
+seen on 300 k samples). Skipped where no C compiler is found.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sensorless_speed.estimators import make_estimator
+from sensorless_speed.params import EstimatorParams
+from sensorless_speed.simulate import simulate
+from sensorless_speed_ros.cli.compare import foc_case
+
+BENCH = Path(__file__).resolve().parents[1] / "bench"
+sys.path.insert(0, str(BENCH))
+import bench_core  # noqa: E402
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+METHODS = ("frequency", "frequency_rls", "flux_pll")
+
+
+@pytest.fixture(scope="module")
+def so():
+    lib = bench_core.compiled_loops()
+    if lib is None:
+        pytest.skip("no C compiler: the C reference loops cannot be built")
+    return lib
+
+
+def _c(so, method, motor, p, t, i, v):
+    name, args = bench_core._c_args(method, motor, p)
+    out = np.empty(len(t))
+    res = np.empty(len(t))
+    t, i, v = (np.ascontiguousarray(x, dtype=float) for x in (t, i, v))
+    var = getattr(so, name)(len(t), t, i, v, *args, out, res)
+    return out, var
+
+
+def _python(method, motor, p, t, i, v, kernel):
+    e = make_estimator(motor, p)
+    e.kernel = kernel
+    return e.update(t, i, v)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    sc, drive, motor, plant, fs, seed = foc_case(CONFIG / "foc_robot_joint.yaml", {})
+    from dataclasses import replace
+
+    s = simulate(replace(sc, duration=0.6), plant, drive, sample_rate=fs, seed=seed)
+    return s, motor
+
+
+@pytest.mark.parametrize("kernel", [False, True])
+@pytest.mark.parametrize("method", METHODS)
+def test_equals_the_c_loop_on_the_paper_scenario(so, motor, short_step, method, kernel):
+    _, s = short_step
+    p = EstimatorParams(method=method)
+    out, var = _c(so, method, motor, p, s.t, s.i_ab, s.v_ab)
+    r = _python(method, motor, p, s.t, s.i_ab, s.v_ab, kernel)
+    np.testing.assert_allclose(r.omega_hat, out, rtol=1e-9, atol=1e-4)
+    assert r.variance == pytest.approx(var, rel=1e-6)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_equals_the_c_loop_on_the_robot_motor(so, robot, method):
+    s, motor = robot
+    p = EstimatorParams(method=method)
+    out, _ = _c(so, method, motor, p, s.t, s.i_ab, s.v_ab)
+    r = _python(method, motor, p, s.t, s.i_ab, s.v_ab, True)
+    np.testing.assert_allclose(r.omega_hat, out, rtol=1e-9, atol=1e-4)
+    # and the comparison is not vacuous: the estimate tracks the truth (idle, and
+    # from 15 ms after the load step at 0.5 s)
+    sel = ((s.t > 0.2) & (s.t < 0.5)) | (s.t > 0.515)
+    assert np.max(np.abs(out[sel] - s.omega[sel]) / s.omega[sel]) < 0.01
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_equals_the_c_loop_on_bad_input(so, motor, short_step, method):
+    _, s = short_step
+    rng = np.random.default_rng(9)
+    n = 6000
+    t, i, v = s.t[:n].copy(), s.i_ab[:n].copy(), s.v_ab[:n].copy()
+    for k, kind in zip(rng.choice(np.arange(1, n), 300, replace=False), rng.integers(0, 5, 300)):
+        if kind == 0:
+            i[k, 0] = np.nan
+        elif kind == 1:
+            v[k, 1] = np.inf
+        elif kind == 2:
+            i[k, 1] = 1e13
+        elif kind == 3:
+            t[k] = t[k - 1]
+        else:
+            i[k] = 0.0
+    p = EstimatorParams(method=method)
+    out, _ = _c(so, method, motor, p, t, i, v)
+    r = _python(method, motor, p, t, i, v, False)
+    np.testing.assert_allclose(r.omega_hat, out, rtol=1e-9, atol=1e-4)
+    assert r.n_rejected > 100
