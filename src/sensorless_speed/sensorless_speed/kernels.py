@@ -25,6 +25,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
+import types
 
 import numpy as np
 
@@ -391,8 +392,14 @@ def kernel():
 
         opts = {"cache": True, "error_model": "numpy", "nogil": True}
         g = globals()
-        # the tracking steps are compiled in their own module, where they call each other
-        t = vars(tracking)
+        # the tracking steps call each other by name: compile copies of them bound to
+        # a namespace of their own, where each name is the compiled one (the module's
+        # functions stay plain Python for the float path: a call into numba from
+        # Python costs more than the step)
+        t = dict(vars(tracking))
+        for name in tracking.COMPILED:
+            f = t[name]
+            t[name] = types.FunctionType(f.__code__, t, f.__name__, f.__defaults__)
         for name in tracking.COMPILED:
             t[name] = njit(**opts)(t[name])
         g["_noise"] = t["noise_step"]

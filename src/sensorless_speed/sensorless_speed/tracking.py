@@ -352,127 +352,66 @@ def bandwidths(tr, h, r, budget, bw_min, n_p):
 def tracker_step(tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau, rls, forget):
     """The speed law of one sample: (omega_hat, bandwidth in use, new tracker state).
 
-    With ``gain`` > 0 one tracker (alpha-beta, or the RLS line with memory
-    forgetting_tau or RLS_TURNS/gain) at that bandwidth. Without, two: a fast
-    alpha-beta tracker at w_f = BW_TURNS |omega_e| and the slow law at the
-    noise-budget bandwidth w_s; the slow estimate is kept within TUBE standard
-    deviations of the fast one's noise (sigma_f^2 = 1.25 R dt w_f), so in
-    steady state the output has the slow law's noise and in a transient it
-    follows the fast law as soon as the slow one falls behind by more than
-    the fast one's noise could explain.
+    With ``gain`` > 0 one alpha-beta law at that bandwidth (the RLS line, memory
+    forgetting_tau or RLS_TURNS/gain, keeps a fast law at ``gain`` as its guard).
+    Without, two: a fast alpha-beta law at w_f = BW_TURNS |omega_e| and the slow
+    law at the noise-budget bandwidth w_s; the slow estimate is kept within TUBE
+    standard deviations of the fast one's noise (sigma_f^2 = 1.25 R dt w_f), so
+    in steady state the output has the slow law's noise and in a transient it
+    follows the fast law as soon as the slow one falls behind by more than the
+    fast one's noise could explain.
     """
     ws, al, log_bw, big_w, tbar, zbar, stt, stz, wf, af, r_bar, used = tr[:12]
     z1, z2, lacc, lw = tr[12:16]
     h = min(dt, 1e6)
-    if not excited:
+    if not excited:  # held; the accelerations fade
         bw = gain if gain > 0.0 else (bw_min if math.isnan(log_bw) else math.exp(log_bw))
         d = math.exp(-bw * h)
-        return (
-            ws,
-            used,
-            (
-                ws,
-                al * d,
-                log_bw,
-                big_w,
-                tbar,
-                zbar,
-                stt,
-                stz,
-                wf,
-                af * d,
-                r_bar,
-                used,
-                z1,
-                z2,
-                lacc,
-                lw,
-            ),
-        )
-    r_bar, z1, z2, lacc, lw = rate_noise(tr, h, z, var, ntau)
-    if gain > 0.0:
-        w_s, w_f = gain, gain
-        log_bw = math.log(gain)
+        al *= d
+        af *= d
     else:
-        w_s, w_f, log_bw = bandwidths(tr, h, r_bar, budget, bw_min, n_p)
-    if rls:
-        tau = forget if forget > 0.0 else RLS_TURNS / w_s
-        # weights: the measured rate noise (slowly varying), not the per-sample SNR
-        # model, which follows the harmonics' phase and would bias the line
-        om, al, big_w, tbar, zbar, stt, stz = rls_line(
-            big_w, tbar, zbar, stt, stz, al, h, z, r_bar, delay, tau
-        )
-        if not math.isfinite(om):  # degenerate sums: start the fit again
-            om, al, big_w, tbar, zbar, stt, stz = ws, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    else:
-        om, al = alpha_beta(ws, al, h, z, delay, w_s)
-    used = w_s
-    if gain > 0.0 and not rls:
-        return (
-            om,
-            used,
-            (
-                om,
-                al,
-                log_bw,
-                big_w,
-                tbar,
-                zbar,
-                stt,
-                stz,
-                om,
-                al,
-                r_bar,
-                used,
-                z1,
-                z2,
-                lacc,
-                lw,
-            ),
-        )
-    # the fast alpha-beta law: the guard of the slow one (and of the RLS line, whose
-    # memory of a slope could carry it off), and the centre of the channels' filters
-    wf, af = alpha_beta(wf, af, h, z, delay, w_f)
-    # the fast law's noise for the measured rate noise
-    band = TUBE * math.sqrt(1.25 * r_bar * h * w_f)
-    lo, hi = wf - band, wf + band
-    if om < lo or om > hi:  # the slow law falls behind: follow the fast one
-        om = lo if om < lo else hi
-        # anti-windup: pulled along, the slow law assumes no acceleration (its own
-        # update from a state it was pulled off winds up, the fast law's is too
-        # noisy: either makes it wander for 1/w_s after the transient); a steady
-        # ramp is followed at the tube's edge (frequency_rls's line learns it)
-        al = 0.0
+        r_bar, z1, z2, lacc, lw = rate_noise(tr, h, z, var, ntau)
+        if gain > 0.0:
+            w_s, w_f = gain, gain
+            log_bw = math.log(gain)
+        else:
+            w_s, w_f, log_bw = bandwidths(tr, h, r_bar, budget, bw_min, n_p)
         if rls:
-            # the line is a fit of the rates, not a loop: it stays as it is and
-            # forgets at the fast law's pace while its output is held in the tube
-            k = math.exp(-w_f * h)
-            big_w *= k
-            stt *= k
-            stz *= k
-        used = w_f
-    return (
-        om,
-        used,
-        (
-            om,
-            al,
-            log_bw,
-            big_w,
-            tbar,
-            zbar,
-            stt,
-            stz,
-            wf,
-            af,
-            r_bar,
-            used,
-            z1,
-            z2,
-            lacc,
-            lw,
-        ),
-    )
+            tau = forget if forget > 0.0 else RLS_TURNS / w_s
+            # weights: the measured rate noise (slowly varying), not the per-sample
+            # SNR model, which follows the harmonics' phase and would bias the line
+            ws, al, big_w, tbar, zbar, stt, stz = rls_line(
+                big_w, tbar, zbar, stt, stz, al, h, z, r_bar, delay, tau
+            )
+            if not math.isfinite(ws):  # degenerate sums: start the fit again
+                ws, al, big_w, tbar, zbar, stt, stz = tr[0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        else:
+            ws, al = alpha_beta(ws, al, h, z, delay, w_s)
+        used = w_s
+        if gain > 0.0 and not rls:
+            wf, af = ws, al
+        else:
+            # the fast law: the guard of the slow one (and of the RLS line, whose
+            # memory of a slope could carry it off), and the channels' centre
+            wf, af = alpha_beta(wf, af, h, z, delay, w_f)
+            band = TUBE * math.sqrt(1.25 * r_bar * h * w_f)
+            if ws < wf - band or ws > wf + band:  # the slow law falls behind
+                ws = wf - band if ws < wf - band else wf + band
+                # anti-windup: pulled along, the slow law assumes no acceleration
+                # (its own update from a state it was pulled off winds up, the fast
+                # law's is too noisy: either makes it wander for 1/w_s after the
+                # transient); a steady ramp is followed at the tube's edge
+                al = 0.0
+                if rls:
+                    # the line is a fit of the rates, not a loop: it stays as it is
+                    # and forgets at the fast law's pace while it is held in the tube
+                    k = math.exp(-w_f * h)
+                    big_w *= k
+                    stt *= k
+                    stz *= k
+                used = w_f
+    state = (ws, al, log_bw, big_w, tbar, zbar, stt, stz, wf, af, r_bar, used)
+    return ws, used, state + (z1, z2, lacc, lw)
 
 
 def rls_line(big_w, tbar, zbar, stt, stz, slope, h, z, var, delay, tau):
