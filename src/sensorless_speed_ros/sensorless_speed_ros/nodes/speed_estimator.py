@@ -33,7 +33,7 @@ from geometry_msgs.msg import TwistWithCovarianceStamped, Vector3Stamped
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from sensorless_speed.estimators import needs_voltage
-from sensorless_speed.params import EstimatorParams, MotorParams, field_defaults
+from sensorless_speed.params import PAPER_METHODS, EstimatorParams, MotorParams, field_defaults
 from sensorless_speed.session import EstimationSession
 from std_msgs.msg import Float64MultiArray
 
@@ -139,9 +139,10 @@ class EstimatorBody:
             self.create_timer(cfg["diagnostics_period"], self._diagnostics, clock=steady),
         ]
         m, e = cfg["motor"], cfg["estimator"]
+        auto = e.auto_bandwidth and e.method not in PAPER_METHODS
+        gain = "from the signals" if auto else f"{e.law_gain(e.method):g}"
         self.get_logger().info(
-            f"method {e.method}, gain {e.gain:g}, L {m.L:g} H, lambda_m {m.lambda_m:g} Wb, "
-            f"n_p {m.n_p}"
+            f"method {e.method}, gain {gain}, L {m.L:g} H, lambda_m {m.lambda_m:g} Wb, n_p {m.n_p}"
         )
 
     def _stop_estimating(self) -> None:
