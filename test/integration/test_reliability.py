@@ -116,13 +116,14 @@ def test_burst_at_ten_times_the_rate_is_processed_or_counted(procs, domain):
         send(1000, 1000.0)
 
         def accounted():
-            # every sent pair is processed or counted missing; a pair that arrives
-            # after a later one (its halves reordered under load) is counted in both:
-            # as missing when the gap was seen, then as rejected (out of order)
+            # every sent pair is processed, counted missing, or (a half whose partner
+            # was lost in the burst, with no later pair to reveal the gap) pending; a
+            # pair that arrives after a later one (its halves reordered under load) is
+            # counted twice: as missing when the gap was seen, then as rejected
             if not probe.diag:
                 return False
             d = probe.diag[-1][2]
-            total = int(d["samples_in"]) + int(d["samples_missing"])
+            total = int(d["samples_in"]) + int(d["samples_missing"]) + int(d["samples_pending"])
             return k <= total <= k + int(d["stamps_bad"]) + int(d["stamps_outlier"])
 
         assert ctx.spin_until(accounted, 90.0), (  # a loaded machine catches up slowly
