@@ -356,7 +356,7 @@ class EstimatorParams:
         gamma lambda_m^2 of the flux observer [1/s] (``flux_pll``).
     pll_bandwidth : float
         Natural frequency w_n of the PLL [rad/s] (``flux_pll``, damping 1);
-        0 (the default): half the electrical speed, at least 50 rad/s.
+        0 (the default): a quarter of the electrical speed, at least 50 rad/s.
     """
 
     method: str = "paper"

@@ -66,7 +66,7 @@ Bandwidth from the signals (no ``estimator.gain``). The rate's noise R per
 sample is measured from the rates themselves (:func:`rate_noise`). Two
 alpha-beta laws run on the same rates:
 
-- the fast law at w_f = BW_TURNS |omega_e| (at least ``min_bandwidth``): fast
+- the fast law at w_f = BW_TURNS |omega_e| (at least FAST_MIN, ``min_bandwidth``): fast
   enough for any transient the drive makes, and below omega_e, where the
   6k +- 1 harmonics and the negative sequence sit;
 - the slow law at the widest bandwidth whose noise stays within a fraction

@@ -17,7 +17,7 @@ and the PLL's frequency d theta_pll/dt = omega_pll + k_p e, over n_p, is the
 mechanical speed (the integrator omega_pll alone would lag a ramp of
 acceleration a by 2 a / w_n). The PLL is type 2 (no steady lag on a ramp) and
 frequency-assisted (it acquires lock from any start); its natural frequency
-w_n is ``pll_bandwidth``, or with 0 (the default) half the electrical speed
+w_n is ``pll_bandwidth``, or with 0 (the default) a quarter of the electrical speed
 (at least 50 rad/s), so that it keeps lock through the fast transients of
 small motors (:func:`sensorless_speed.tracking.pll_step`). With an explicit ``gain`` the PLL's
 speed is smoothed by a first-order law of that bandwidth; without, it is the
