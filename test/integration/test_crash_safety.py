@@ -175,9 +175,14 @@ def test_full_disk_stops_with_one_line_and_keeps_what_was_written(
         # everything up to the last checkpoint is readable
         declared = _declared(bag)
         s = bg.read_samples(bag)
-        assert declared > 0 and len(s.ns) >= declared // 2 - 1, (declared, len(s.ns))
+        # every message the last checkpoint declared is there; pairs may lack the
+        # halves that the writer thread had not written yet (it writes in intake order)
+        found = rc.recover(bag)
+        ids = {t.id for t in found.topics if t.topic.endswith(("current_ab", "voltage_ab"))}
+        kept = sum(1 for m in found.messages if m[0] in ids)
+        assert declared > 0 and kept >= declared, (declared, kept)
+        assert len(s.ns) >= declared // 2 - 1001, (declared, len(s.ns))
         assert s.warning is not None
-        assert rc.recover(bag).messages
     finally:
         for p in (sim, rec):
             if p is not None:

@@ -418,8 +418,10 @@ def test_recorder_checkpoints_twice_a_period_and_warns_when_one_is_slow(
         )
     )
     assert ctx.spin_until(lambda: len(calls) >= 5, 20.0)
+    started = len(calls)
     level, text, values = _recorder_status(ctx)
-    assert int(values["checkpoints"]) >= 5
+    # the writer thread checkpoints: one may still be under way when the status is made
+    assert int(values["checkpoints"]) >= started - 1
     slowest = float(values["checkpoint_max_ms"])
     if slow:
         assert level == 1 and "crash may lose more than checkpoint_period" in text, text

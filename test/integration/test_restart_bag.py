@@ -104,5 +104,6 @@ def test_player_into_estimator_equals_validate_across_the_restart(restart_bag, p
     _, arrays, _, _ = speed_validate.validate(
         samples, MotorParams(), EstimatorParams(), ["frequency"]
     )
-    assert probe.speed[-1][1] == pytest.approx(arrays["frequency"][-1], abs=1e-9)
-    assert est.stop() == 0
+    code = est.stop()
+    assert probe.speed[-1][1] == pytest.approx(arrays["frequency"][-1], abs=1e-9), est.output()
+    assert code == 0

@@ -1,7 +1,12 @@
 """bag_player: replays a rosbag2 bag onto its topics, in time order.
 
 rate 1.0 is real time (bag time against the wall clock), N is N times faster,
-0 is as fast as possible (with a short pause every 200 messages). ``loop`` starts
+0 is as fast as possible: flow-controlled, the publishers are RELIABLE
+KEEP_ALL, so DDS holds the player back while its slowest KEEP_ALL subscriber
+(speed_estimator, bag_recorder) has a full queue; nothing is lost to a slow
+reader. Playing starts when ``wait_for_subscribers`` subscribers (true: one,
+an integer: that many, false: none) are matched and have acknowledged the
+first message, at every rate. ``loop`` starts
 again at the end (the stamps then jump back, which a speed_estimator answers
 with a reset); ``start_offset`` skips the first seconds of the bag; ``topics`` filters
 (default the measurement and truth topics; ``[all]`` for every topic);
@@ -18,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -26,7 +32,16 @@ from sensorless_speed.params import ParameterError
 from .. import bag as bg
 from .. import convert as cv
 from .bag_recorder import _type_class
-from .common import OK, SubscriberGate, SuiteNode, data_qos, diagnostic_array, run
+from .common import (
+    OK,
+    SubscriberGate,
+    SuiteNode,
+    data_qos,
+    diagnostic_array,
+    input_qos,
+    run,
+    subscriber_wait,
+)
 
 DEFAULTS: dict[str, Any] = {
     "bag": "",
@@ -35,7 +50,7 @@ DEFAULTS: dict[str, Any] = {
     "start_offset": 0.0,
     "topics": [cv.TOPIC_CURRENT, cv.TOPIC_VOLTAGE, cv.TOPIC_SAMPLES, cv.TOPIC_TRUTH],
     "publish_clock": False,
-    "wait_for_subscribers": -1,
+    "wait_for_subscribers": True,
     "qos_depth": 1000,
 }
 
@@ -58,11 +73,7 @@ class BagPlayerNode(SuiteNode):
         self.rate = float(rate)
         self.loop = bool(tree.get("loop"))
         self.publish_clock = bool(tree.get("publish_clock"))
-        wait = tree.get("wait_for_subscribers")
-        if isinstance(wait, bool) or not isinstance(wait, int) or wait < -1:
-            raise ParameterError(f"wait_for_subscribers must be an integer >= -1, got {wait!r}")
-        # -1 (auto): at rate 0 wait for one subscriber, so nothing plays into the void
-        self.wait_for = (1 if self.rate == 0 else 0) if wait < 0 else wait
+        self.wait_for = subscriber_wait(tree)
         # Default: the measurements and the truth, not the recorded estimator
         # outputs (which would clash with a live estimator); ["all"] plays all.
         wanted = [t for t in (tree.get("topics") or []) if t]
@@ -88,7 +99,10 @@ class BagPlayerNode(SuiteNode):
             except (ImportError, AttributeError, ValueError):
                 self.get_logger().warning(f"skipping {c.topic}: type {c.msgtype} not available")
                 continue
-            qos = data_qos(depth) if short != cv.TOPIC_DIAGNOSTICS else 50
+            if short == cv.TOPIC_DIAGNOSTICS:
+                qos = 50
+            else:  # as fast as possible is as fast as the readers take: KEEP_ALL
+                qos = input_qos(0) if self.rate == 0 else data_qos(depth)
             if c.topic not in self.pubs:
                 self.pubs[c.topic] = self.create_publisher(cls, c.topic, qos)
             conns.append(c)
@@ -147,7 +161,6 @@ class BagPlayerNode(SuiteNode):
         if self._it is None:
             self._restart()
         t_start = time.monotonic()
-        sent = 0
         while time.monotonic() - t_start < 0.05:
             if self._pending is None:
                 self._pending = next(self._it, None)
@@ -164,27 +177,40 @@ class BagPlayerNode(SuiteNode):
                 due = self.wall0 + (ts - self.start_ns) / 1e9 / self.rate
                 if time.monotonic() < due:
                     break
-            self.pubs[conn.topic].publish(raw)
+            try:
+                self.pubs[conn.topic].publish(raw)
+            except RCLError:
+                # a KEEP_ALL reader stayed full beyond DDS's blocking time: the
+                # same message again at the next tick
+                break
             if self.pub_clock is not None:
                 msg = ClockMsg()
                 msg.clock = cv.time_msg(ts)
                 self.pub_clock.publish(msg)
             self._pending = None
             self.played += 1
-            sent += 1
-            if self.rate == 0 and sent % 200 == 0:
-                # A short pause per 200 messages lets the readers drain
-                # (caps rate 0 near the few thousand messages/s a Python node takes).
-                for p in self.pubs.values():
-                    p.wait_for_all_acked(Duration(seconds=0.02))
         frac = self.played / max(self.total, 1) - self.loops
         if frac >= self._next_report:
             self.get_logger().info(f"played {100 * frac:.0f} % ({self.played} messages)")
             self._next_report += 0.1
 
     def _finish(self) -> None:
-        for p in self.pubs.values():
-            p.wait_for_all_acked(Duration(seconds=3.0))
+        # Reliable delivery needs the writers alive until the readers acknowledged;
+        # a KEEP_ALL reader that was full acknowledges at DDS's next heartbeat
+        # (seconds), so wait as long as readers are there and keep acknowledging.
+        waiting = list(self.pubs.values())
+        give_up = time.monotonic() + 60.0
+        while waiting and time.monotonic() < give_up:
+            waiting = [
+                p
+                for p in waiting
+                if p.get_subscription_count() > 0
+                and not p.wait_for_all_acked(Duration(seconds=1.0))
+            ]
+        if waiting:
+            self.get_logger().warning(
+                f"{len(waiting)} topic(s) not acknowledged by their readers within 60 s"
+            )
         self.get_logger().info(f"finished: {self.played} messages played")
         self.done = True
 

@@ -7,6 +7,21 @@ bags. On SIGINT/SIGTERM, at the end of the input (``stop_after_idle``), or when
 the node is destroyed, the bag is flushed and closed with its metadata.yaml.
 An existing bag is never overwritten unless ``overwrite`` is true.
 
+Keeping up (rosbag2's recorder does the same with its message cache): the
+subscription callbacks only take serialized messages (each wake-up takes
+everything already waiting, up to ``drain`` a topic) and append them to a
+queue; a writer thread stamps, writes and checkpoints them, so an fsync never
+stops the intake. The subscriptions are RELIABLE KEEP_ALL by default
+(``qos_depth`` 0): a KEEP_ALL publisher such as bag_player is then held back
+by DDS instead of overrunning the recorder.
+
+Nothing is lost silently: the publication sequence numbers that the middleware
+hands each message show every gap between a publisher and the recorder
+(stamps do on periodic topics where there are none), and a full queue
+(``queue_limit`` messages) drops and counts. The diagnostics report
+``messages_lost`` and ``lost/<topic>``, a WARN line is logged while messages
+are lost, and the closing line ends with ``, L lost``.
+
 Crash safety (SIGKILL, power loss), either storage: every half
 ``checkpoint_period`` (and once at start) the recorder puts what it has on
 disk, fsynced: mcap closes its pending chunk (a file cut anywhere keeps its
@@ -26,19 +41,22 @@ from __future__ import annotations
 import shutil
 import sqlite3
 import struct
+import threading
 import time
+from collections import deque
 from pathlib import Path
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.serialization import deserialize_message
+from sensorless_speed.loss import LossBook
 from sensorless_speed.params import ParameterError
 from std_msgs.msg import Float64MultiArray
 
 from .. import bag as bg
 from .. import convert as cv
-from .common import OK, WARN, SuiteNode, data_qos, diagnostic_array, run
+from .common import OK, WARN, SuiteNode, diagnostic_array, input_qos, number, run
 
 DEFAULTS: dict[str, Any] = {
     "output": "",
@@ -46,10 +64,17 @@ DEFAULTS: dict[str, Any] = {
     "topics": [t for t in bg.SUITE_TOPICS if t not in (cv.TOPIC_CLOCK,)],
     "overwrite": False,
     "compress": False,
-    "qos_depth": 1000,
+    "qos_depth": 0,
     "stop_after_idle": 0.0,
     "checkpoint_period": 1.0,
+    "queue_limit": 200_000,
+    "drain": 1000,
 }
+
+#: topics whose header stamps are periodic (loss from stamp gaps without sequence numbers)
+_PERIODIC = (cv.TOPIC_CURRENT, cv.TOPIC_VOLTAGE, cv.TOPIC_TRUTH)
+#: how long the writer thread sleeps when its queue is empty [s]
+_IDLE_SLEEP = 0.002
 
 _CLOCK = struct.Struct("<iI")
 #: what a full disk or a failing device raises from the writers
@@ -104,6 +129,13 @@ class BagRecorderNode(SuiteNode):
                 f"topics: {', '.join(unknown)} not a suite topic (known: "
                 f"{', '.join(bg.SUITE_TOPICS)})"
             )
+        period = tree.get("checkpoint_period")
+        if isinstance(period, bool) or not isinstance(period, (int, float)) or period < 0:
+            raise ParameterError(f"checkpoint_period must be >= 0 [s], got {period!r}")
+        depth = number(tree, "qos_depth", int, 0)
+        self._queue_limit = number(tree, "queue_limit", int, 1)
+        self._drain = number(tree, "drain", int, 0)
+        idle = number(tree, "stop_after_idle", float, 0)
         self.path = Path(out)
         if self.path.exists():
             if not tree.get("overwrite"):
@@ -111,33 +143,23 @@ class BagRecorderNode(SuiteNode):
                     f"output {self.path} exists; set overwrite:=true to replace it"
                 )
             shutil.rmtree(self.path)
-        period = tree.get("checkpoint_period")
-        if isinstance(period, bool) or not isinstance(period, (int, float)) or period < 0:
-            raise ParameterError(f"checkpoint_period must be >= 0 [s], got {period!r}")
-        self.writer = bg.open_writer(self.path, storage, bool(tree.get("compress")))
+        #: the bag is closed (or a write failed): the writer thread stops
         self.closed = False
+        #: callbacks queue messages (False from finish() on)
+        self._accepting = True
         self.count = 0
         self.per_topic: dict[str, int] = {}
+        self.loss = LossBook()
+        self._lost_reported = 0
+        self.queue_max = 0
         self.done = False
         self.exit_code = 0
         self._last_msg = time.monotonic()
-        self._idle = float(tree.get("stop_after_idle") or 0.0)
-        depth = int(tree.get("qos_depth") or 1000)
-        self._subs = []
-        for t in topics:
-            key = t if t in bg.SUITE_TOPICS else t.lstrip("/")
-            msgtype = bg.SUITE_TOPICS[key]
-            conn = bg.add_topic(self.writer, self.resolve_topic_name(key), msgtype, depth)
-            stamp = _stamp_of(key, msgtype)
-            qos = data_qos(depth) if key != cv.TOPIC_DIAGNOSTICS else 50
-            self.per_topic[key] = 0
-            self._subs.append(
-                self.create_subscription(
-                    _type_class(msgtype), key, self._make_cb(conn, stamp, key), qos, raw=True
-                )
-            )
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(1.0, self._diagnostics, clock=steady)
+        self._idle = idle
+        self._queue: deque = deque()
+        #: topics with more than one publisher: their sequence numbers interleave
+        #: (diagnostics has one publisher per node by design)
+        self._shared: set[str] = {cv.TOPIC_DIAGNOSTICS}
         self._period = float(period)
         # a crash during a checkpoint loses what the one before did not save:
         # two checkpoints a period keep the loss under the period
@@ -150,16 +172,131 @@ class BagRecorderNode(SuiteNode):
         self.checkpoint_max_s = 0.0
         #: per topic, the stamp of its first message since the last checkpoint
         self._unsaved: dict[str, int] = {}
-        if period > 0:
-            self._checkpoint()
-            self.create_timer(self._interval, self._checkpoint, clock=steady)
+        keys = [t if t in bg.SUITE_TOPICS else t.lstrip("/") for t in topics]
+        self._topic_names = {k: self.resolve_topic_name(k) for k in keys}
+        # The writer lives in its own thread from the start (sqlite3 connections
+        # belong to the thread that made them); a failure to open is raised here.
+        self._opened = threading.Event()
+        self._open_error: BaseException | None = None
+        self._conns: dict[str, Any] = {}
+        self._thread = threading.Thread(
+            target=self._write_loop,
+            args=(storage, bool(tree.get("compress")), depth or 1000),
+            name="bag_writer",
+            daemon=True,
+        )
+        self._thread.start()
+        self._opened.wait()
+        if self._open_error is not None:
+            raise self._open_error
+        self._subs = []
+        for key in keys:
+            msgtype = bg.SUITE_TOPICS[key]
+            stamp = _stamp_of(key, msgtype)
+            qos = input_qos(depth) if key != cv.TOPIC_DIAGNOSTICS else 50
+            self.per_topic[key] = 0
+            self.loss.counter(key)
+            conn = self._conns[key]
+            sub = self.create_subscription(
+                _type_class(msgtype), key, self._make_cb(conn, stamp, key), qos, raw=True
+            )
+            self._subs.append((key, conn, stamp, sub))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0, self._diagnostics, clock=steady)
         self.pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, 10)
         self.get_logger().info(f"recording {len(topics)} topics into {self.path} ({storage})")
 
+    # -- intake (executor thread) -------------------------------------------------------
     def _make_cb(self, conn, stamp, key):
-        def cb(raw: bytes) -> None:
-            if self.closed:
+        periodic = key in _PERIODIC
+        counter = self.loss.counter(key)
+        queue = self._queue
+        sub_ref: list = []
+
+        def take(raw: bytes, info) -> None:
+            if key in self._shared:
+                counter.received += 1
+            else:
+                seq = info.get("publication_sequence_number") if info else None
+                ns = None
+                if seq is None and periodic:
+                    try:
+                        ns = bg.header_stamp_ns(raw)
+                    except struct.error:
+                        ns = None
+                counter.observe(seq, ns)
+            if len(queue) >= self._queue_limit:
+                self.loss.drop(key)
                 return
+            queue.append((conn, key, stamp, raw))
+
+        def cb(raw: bytes, info) -> None:
+            if not self._accepting:
+                return
+            take(raw, info)
+            if not sub_ref:
+                sub_ref.extend(s for k, _, _, s in self._subs if k == key)
+            sub = sub_ref[0]
+            # one wake-up takes what is already waiting (its cost is per wake-up)
+            with sub.handle:
+                for _ in range(self._drain):
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                    if taken is None:
+                        break
+                    take(*taken)
+            if key != cv.TOPIC_DIAGNOSTICS:  # diagnostics (its own too) do not keep it busy
+                self._last_msg = time.monotonic()
+            n = len(queue)
+            if n > self.queue_max:
+                self.queue_max = n
+
+        return cb
+
+    def _take_waiting(self) -> None:
+        """Everything still waiting in the readers (at the end of the recording)."""
+        for *_, sub in self._subs:
+            cb = sub.callback
+            while True:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
+                    break
+                cb(*taken)
+
+    # -- storage (writer thread) ----------------------------------------------------------
+    def _write_loop(self, storage: str, compress: bool, depth: int) -> None:
+        try:
+            self.writer = bg.open_writer(self.path, storage, compress)
+            for key, name in self._topic_names.items():
+                self._conns[key] = bg.add_topic(self.writer, name, bg.SUITE_TOPICS[key], depth)
+            if self._period > 0:
+                self._checkpoint()
+        except BaseException as exc:  # raised again by __init__, in the node's thread
+            self._open_error = exc
+            return
+        finally:
+            self._opened.set()
+        self._write_queue()
+        if not self.closed:
+            self.closed = True
+            try:
+                self.writer.close()
+                bg.fsync_dir(self.path)
+            except WRITE_ERRORS as exc:
+                self._fail(exc)
+
+    def _write_queue(self) -> None:
+        queue = self._queue
+        interval_ns = self._interval * 1e9
+        while not self.closed:
+            if not queue:
+                if not self._accepting:
+                    return
+                time.sleep(_IDLE_SLEEP)
+                if self._period > 0 and time.monotonic() - self._cp_wall >= self._interval:
+                    self._checkpoint()
+                continue
+            conn, key, stamp, raw = queue.popleft()
             try:
                 ts = stamp(raw)
             except Exception:
@@ -173,16 +310,13 @@ class BagRecorderNode(SuiteNode):
                 return
             self.count += 1
             self.per_topic[key] += 1
-            self._last_msg = now = time.monotonic()
             if self._period > 0:
-                # The timer alone may run late under load: also checkpoint when a
-                # topic's unsaved messages span an interval of their own stamps,
-                # so that each topic loses less than checkpoint_period to a crash.
+                # Also checkpoint when a topic's unsaved messages span an interval
+                # of their own stamps: each topic loses less than checkpoint_period
+                # to a crash even when the recorder runs behind the wall clock.
                 first = self._unsaved.setdefault(key, ts)
-                if ts - first >= self._interval * 1e9 or now - self._cp_wall >= self._interval:
+                if ts - first >= interval_ns or time.monotonic() - self._cp_wall >= self._interval:
                     self._checkpoint()
-
-        return cb
 
     def _checkpoint(self) -> None:
         if self.closed:
@@ -202,6 +336,7 @@ class BagRecorderNode(SuiteNode):
     def _fail(self, exc: Exception) -> None:
         """A write failed (disk full, I/O error): stop recording, keep what is on disk."""
         self.closed = self.done = True
+        self._accepting = False
         self.exit_code = 2
         why = getattr(exc, "strerror", None) or exc
         self.get_logger().error(
@@ -210,12 +345,30 @@ class BagRecorderNode(SuiteNode):
             f"bag_reindex {self.path} finalises the bag)"
         )
 
+    # -- reporting (executor thread) -------------------------------------------------------
+    def _check_publishers(self) -> None:
+        for key, name in self._topic_names.items():
+            if key not in self._shared and self.count_publishers(name) > 1:
+                # interleaved numbers would read as gaps: this topic counts no loss by them
+                self._shared.add(key)
+                self.get_logger().warning(
+                    f"{key} has more than one publisher: its losses cannot be counted "
+                    "by sequence numbers"
+                )
+
     def _diagnostics(self) -> None:
+        self._check_publishers()
         if self._idle > 0 and self.count and time.monotonic() - self._last_msg > self._idle:
             self.done = True
         level, text = (
             (OK, f"recording into {self.path}") if self.count else (WARN, "no messages yet")
         )
+        lost = self.loss.total
+        new, self._lost_reported = lost - self._lost_reported, lost
+        if new > 0:
+            where = ", ".join(f"{k} {v}" for k, v in self.loss.by_topic().items() if v)
+            level, text = WARN, f"{new} messages lost in the last second ({lost} in all: {where})"
+            self.get_logger().warning(text)
         slowest, self.checkpoint_max_s = self.checkpoint_max_s, 0.0
         if self._period > 0 and slowest >= self._interval:
             level, text = (
@@ -223,6 +376,7 @@ class BagRecorderNode(SuiteNode):
                 f"a checkpoint took {slowest * 1e3:.0f} ms, half checkpoint_period or "
                 "more: a crash may lose more than checkpoint_period",
             )
+        queue_max, self.queue_max = self.queue_max, len(self._queue)
         self.pub_diag.publish(
             diagnostic_array(
                 self,
@@ -231,26 +385,30 @@ class BagRecorderNode(SuiteNode):
                 text,
                 {
                     "messages": self.count,
+                    "messages_lost": lost,
                     "bag": str(self.path),
                     "checkpoints": self.checkpoints,
                     "checkpoints_slow": self.checkpoints_slow,
                     "checkpoint_max_ms": round(slowest * 1e3, 3),
+                    "queue_max": queue_max,
                     **{f"messages {k}": v for k, v in self.per_topic.items()},
+                    **{f"lost/{k}": self.loss.lost(k) for k in self.per_topic},
                 },
             )
         )
 
     def finish(self) -> None:
-        """Flush and close the bag (metadata.yaml)."""
-        if not self.closed:
-            self.closed = True
-            try:
-                self.writer.close()
-                bg.fsync_dir(self.path)
-            except WRITE_ERRORS as exc:
-                self._fail(exc)
-                return
-            self.get_logger().info(f"bag closed: {self.count} messages in {self.path}")
+        """Take what is waiting; the writer thread writes it and closes the bag."""
+        if not self._accepting and not self._thread.is_alive():
+            return
+        if self._accepting:
+            self._take_waiting()
+            self._accepting = False
+        self._thread.join()
+        if self.exit_code == 0:
+            self.get_logger().info(
+                f"bag closed: {self.count} messages in {self.path}, {self.loss.total} lost"
+            )
 
     def destroy_node(self) -> None:
         self.finish()

@@ -36,6 +36,21 @@ def data_qos(depth: int) -> QoSProfile:
     )
 
 
+def input_qos(depth: int = 0) -> QoSProfile:
+    """What the suite's subscribers ask for: reliable, KEEP_ALL (``depth`` 0) or keep-last.
+
+    KEEP_ALL lets a KEEP_ALL publisher (bag_player) be held back by DDS while the
+    reader's queue is full instead of overrunning it; from a keep-last publisher
+    nothing changes but the reader's capacity (its resource limits, about 5000
+    samples with rmw_fastrtps either way).
+    """
+    if depth <= 0:
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_ALL, depth=1, reliability=ReliabilityPolicy.RELIABLE
+        )
+    return data_qos(depth)
+
+
 class SuiteParams:
     """Parameters from a flat default table, validated (a mixin for Node and LifecycleNode).
 
@@ -145,6 +160,16 @@ def number(
         what = "an integer" if kind is int else "a finite number"
         raise ParameterError(f"{key} must be {what}{bound}, got {v!r}")
     return kind(v)
+
+
+def subscriber_wait(tree: Mapping[str, Any], key: str = "wait_for_subscribers") -> int:
+    """How many matched subscribers a publisher waits for: true = 1, false = 0, or a count."""
+    v = tree.get(key)
+    if isinstance(v, bool):
+        return int(v)
+    if isinstance(v, int) and v >= 0:
+        return v
+    raise ParameterError(f"{key} must be true, false or a number of subscribers >= 0, got {v!r}")
 
 
 def flag(tree: Mapping[str, Any], key: str) -> bool:

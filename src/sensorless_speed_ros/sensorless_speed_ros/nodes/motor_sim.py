@@ -12,6 +12,10 @@ stamp) or motor/samples_ab (batch_size > 1), the truth on motor/joint_state,
 /clock (publish_clock) and diagnostics. Sample stamps are simulation time,
 from zero (time_origin "zero") or from the wall clock at start ("now").
 
+Start: the first sample waits until ``wait_for_subscribers`` readers (true: one,
+an integer: that many, false: none) are matched and have acknowledged it,
+at every real_time_factor, so that nothing is published into the void.
+
 Pacing: real_time_factor 1 follows the wall clock, N runs N times faster, 0
 runs as fast as the simulation computes (about 30x real time at 1 kHz). Samples
 are never skipped: when generation cannot keep up the simulation runs slower
@@ -45,6 +49,7 @@ from .common import (
     flag,
     number,
     run,
+    subscriber_wait,
 )
 
 DEFAULTS: dict[str, Any] = {
@@ -61,7 +66,7 @@ DEFAULTS: dict[str, Any] = {
     "max_step": 2.5e-4,
     "qos_depth": 1000,
     "truth_every": 10,
-    "wait_for_subscribers": -1,
+    "wait_for_subscribers": True,
 }
 
 
@@ -85,7 +90,6 @@ def build(tree: dict[str, Any]) -> dict[str, Any]:
         ("qos_depth", int, 1, False),
         ("truth_every", int, 1, False),
         ("seed", int, 0, False),
-        ("wait_for_subscribers", int, -1, False),
     ):
         out[key] = number(tree, key, kind, minimum, strict)
     if drive_mode(drive, scenario) == "foc":
@@ -95,8 +99,8 @@ def build(tree: dict[str, Any]) -> dict[str, Any]:
         raise ParameterError(
             f"scenario {scenario.name} is written for drive.mode foc, not {drive.mode}"
         )
-    if out["wait_for_subscribers"] < 0:  # auto: as fast as possible must not run into the void
-        out["wait_for_subscribers"] = 1 if out["real_time_factor"] == 0 else 0
+    # nothing is published into the void: the clock starts when the readers are there
+    out["wait_for_subscribers"] = subscriber_wait(tree)
     out["publish_clock"] = flag(tree, "publish_clock")
     if tree.get("time_origin") not in ("zero", "now"):
         raise ParameterError(

@@ -33,6 +33,7 @@ from geometry_msgs.msg import TwistWithCovarianceStamped, Vector3Stamped
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from sensorless_speed.estimators import needs_voltage
+from sensorless_speed.loss import LossBook
 from sensorless_speed.params import PAPER_METHODS, EstimatorParams, MotorParams, field_defaults
 from sensorless_speed.session import EstimationSession
 from std_msgs.msg import Float64MultiArray
@@ -40,7 +41,16 @@ from std_msgs.msg import Float64MultiArray
 from sensorless_speed import kernels
 
 from .. import convert as cv
-from .common import LEVEL_NAMES, SuiteNode, data_qos, diagnostic_array, flag, number, run
+from .common import (
+    LEVEL_NAMES,
+    SuiteNode,
+    data_qos,
+    diagnostic_array,
+    flag,
+    input_qos,
+    number,
+    run,
+)
 
 DEFAULTS: dict[str, Any] = {
     **{f"motor.{k}": v for k, v in field_defaults(MotorParams).items()},
@@ -103,6 +113,14 @@ class EstimatorBody:
         qos = data_qos(cfg["qos_depth"])
         self.pub_speed = make_publisher(TwistWithCovarianceStamped, cv.TOPIC_SPEED, qos)
         self.pub_reg = make_publisher(Float64MultiArray, cv.TOPIC_REGRESSION, qos)
+        # inputs KEEP_ALL: a KEEP_ALL publisher (bag_player at rate 0) waits for us
+        qos = input_qos(0)
+        #: messages lost on the way, from publication sequence numbers (as bag_recorder)
+        self.loss = LossBook()
+        self._loss_i = self.loss.counter(cv.TOPIC_CURRENT)
+        self._loss_v = self.loss.counter(cv.TOPIC_VOLTAGE)
+        self._loss_b = self.loss.counter(cv.TOPIC_SAMPLES)
+        self._lost_logged = 0
         # diagnostics stay a plain publisher: an inactive managed node still reports
         self.pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, 10)
         self._sub_i = self.create_subscription(
@@ -193,11 +211,12 @@ class EstimatorBody:
         return time.time_ns()
 
     def _on_current(self, msg: Vector3Stamped) -> None:
-        self._half("i", msg)
+        # the events executor hands no MessageInfo: a message without its number
+        self._half("i", msg, None)
         self._drain()
 
     def _on_voltage(self, msg: Vector3Stamped) -> None:
-        self._half("v", msg)
+        self._half("v", msg, None)
         self._drain()
 
     def _count_voltage_publishers(self) -> None:
@@ -211,8 +230,9 @@ class EstimatorBody:
             and not needs_voltage(self.cfg["estimator"].method)
         )
 
-    def _half(self, stream: str, msg: Vector3Stamped) -> None:
+    def _half(self, stream: str, msg: Vector3Stamped, seq: int | None) -> None:
         ns = cv.stamp_ns(msg.header.stamp)
+        (self._loss_i if stream == "i" else self._loss_v).observe(seq, ns)
         v = msg.vector
         x, y, zero = cv.vector_to_ab(msg.header.frame_id, v.x, v.y, v.z)
         if zero is not None:
@@ -252,7 +272,7 @@ class EstimatorBody:
                         taken = sub.handle.take_message(sub.msg_type, sub.raw)
                         if taken is None:
                             break
-                        self._half(stream, taken[0])
+                        self._half(stream, taken[0], taken[1].get("publication_sequence_number"))
                         got += 1
             budget -= got
             if got == 0:
@@ -269,7 +289,9 @@ class EstimatorBody:
         self._last_input = time.monotonic()
         tables = []
         budget = self.cfg["max_group"]
+        seq = None
         while msg is not None:
+            self._loss_b.observe(seq)
             try:
                 tables.append(cv.parse_samples(msg))
             except cv.MalformedMessage as exc:
@@ -282,7 +304,7 @@ class EstimatorBody:
                 with sub.handle:
                     taken = sub.handle.take_message(sub.msg_type, sub.raw)
                 if taken is not None:
-                    msg = taken[0]
+                    msg, seq = taken[0], taken[1].get("publication_sequence_number")
         if not tables:
             return
         self._flush()  # keep time order with any per-sample input
@@ -358,6 +380,17 @@ class EstimatorBody:
                 f"waiting for {cv.TOPIC_VOLTAGE}: method {method} needs the voltage "
                 "(frequency and frequency_rls run on the current alone)"
             )
+        lost = self.loss.total
+        values["messages_lost"] = lost
+        for topic, n in self.loss.by_topic().items():
+            values[f"lost/{topic}"] = n
+        if lost > self._lost_logged:
+            where = ", ".join(f"{k} {v}" for k, v in self.loss.by_topic().items() if v)
+            self.get_logger().warning(
+                f"{lost - self._lost_logged} input messages lost since the last report "
+                f"({lost} in all: {where})"
+            )
+            self._lost_logged = lost
         values["level"] = level  # numeric too, for plotting tools (PlotJuggler, Foxglove)
         # readers matched by estimator/speed: who hears the estimate (and a readiness
         # signal: an estimate published before a reader matched is lost to it)
@@ -381,7 +414,7 @@ class EstimatorBody:
         self.get_logger().info(
             f"stopped: {s.samples_in} samples in, {s.samples_used} used, {s.samples_rejected} "
             f"rejected, {s.pairer.dropped} unpaired, {s.resets} resets; "
-            f"omega_hat {s.estimator.omega_hat:.6f} rad/s"
+            f"omega_hat {s.estimator.omega_hat:.6f} rad/s, {self.loss.total} lost"
         )
 
 
