@@ -104,3 +104,71 @@ def test_current_only_as_separate_processes(procs, domain):
     assert math.isclose(float(values["zero_sequence_current"]), 0.05, rel_tol=1e-9)
     assert probe.speed[-1][1] == pytest.approx(20.0, rel=1e-6)
     assert est.stop() == 0
+
+
+def test_a_silent_voltage_publisher_times_out_and_a_returning_voltage_pairs_again(ros_single):
+    """A voltage publisher that is matched but never publishes: after voltage_timeout of
+    currents the frequency method runs on the current alone (the currents that waited
+    included, so the estimate equals the core's on the whole current), the diagnostics
+    say why; a voltage that then arrives is paired again and counted."""
+    import rclpy
+
+    ctx = ros_single
+    est = ctx.add(
+        SpeedEstimatorNode(
+            context=ctx.context,
+            parameter_overrides=[
+                Parameter("estimator.method", value="frequency"),
+                Parameter("diagnostics_period", value=0.2),
+                Parameter("voltage_timeout", value=0.3),
+            ],
+        )
+    )
+    drive = ctx.add(rclpy.create_node("drive", context=ctx.context))
+    pub_i = drive.create_publisher(Vector3Stamped, cv.TOPIC_CURRENT, data_qos(1000))
+    pub_v = drive.create_publisher(Vector3Stamped, cv.TOPIC_VOLTAGE, data_qos(1000))
+    probe = Probe(ctx)
+    assert ctx.spin_until(
+        lambda: pub_i.get_subscription_count() > 0 and est._voltage_publishers > 0, 10.0
+    )
+    import time
+
+    t, i_ab = _phase_currents()
+    k = 0
+    started = time.monotonic()
+    # currents only, slowly enough that the timeout passes while they arrive
+    while not est._voltage_silent and k < N // 2:
+        pub_i.publish(cv.vector3_stamped(10**12 + k * 1_000_000, *i_ab[k]))
+        k += 1
+        if k % 20 == 0:
+            ctx.spin_until(lambda: False, 0.02)
+    assert est._voltage_silent, "the silent voltage never timed out"
+    waited = time.monotonic() - started
+    for j in range(k, k + 200):  # more currents on their own
+        pub_i.publish(cv.vector3_stamped(10**12 + j * 1_000_000, *i_ab[j]))
+    k += 200
+    assert ctx.spin_until(lambda: est.session.samples_in == k, 10.0), (est.session.samples_in, k)
+    assert ctx.spin_until(lambda: probe.diag and probe.diag[-1][2]["samples_in"] == str(k), 5.0), (
+        probe.diag[-1:]
+    )
+    level, text, values = probe.diag[-1]
+    assert values["inputs"] == "current" and level == 1
+    assert "silent" in text and "runs on the current alone" in text, text
+    assert values["voltage_timeouts"] == "1" and values["samples_unpaired"] == "0"
+    r = estimate(
+        t[:k], i_ab[:k], np.zeros((k, 2)), MotorParams(), EstimatorParams(method="frequency")
+    )
+    assert est.session.estimator.omega_hat == pytest.approx(r.omega_hat[-1], abs=1e-9)
+    assert waited >= 0.3  # not before voltage_timeout of currents
+    # the voltage comes back: pairs again, counted
+    v_ab = 0.5 * i_ab
+    for j in range(k, k + 100):
+        stamp = 10**12 + j * 1_000_000
+        pub_i.publish(cv.vector3_stamped(stamp, *i_ab[j]))
+        pub_v.publish(cv.vector3_stamped(stamp, *v_ab[j]))
+    k += 100
+    assert ctx.spin_until(lambda: est.voltage_returns == 1 and est.session.samples_in >= k, 10.0)
+    assert ctx.spin_until(
+        lambda: probe.diag and probe.diag[-1][2]["inputs"] == "current+voltage", 5.0
+    ), probe.diag[-1:]
+    assert probe.diag[-1][2]["voltage_returns"] == "1"

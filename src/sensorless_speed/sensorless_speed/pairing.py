@@ -48,6 +48,13 @@ class StampPairer:
         """Samples waiting for a partner."""
         return len(self._wait["a"]) + len(self._wait["b"])
 
+    def take(self, stream: str) -> list[tuple[int, tuple]]:
+        """Remove and return the samples of ``stream`` waiting for a partner, oldest first."""
+        mine = self._wait[stream]
+        out = list(mine.items())
+        mine.clear()
+        return out
+
     def clear(self) -> int:
         """Drop every waiting sample (counted); returns how many."""
         n = self.pending

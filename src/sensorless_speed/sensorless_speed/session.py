@@ -207,6 +207,16 @@ class EstimationSession:
         self.pending.append((ns, x, y, 0.0, 0.0))
         self.current_only += 1
 
+    def release_currents(self) -> int:
+        """Estimate the currents waiting for a voltage on the current alone; returns how many.
+
+        For a voltage that fell silent: what waited for it is not dropped.
+        """
+        waiting = self.pairer.take("a")
+        for ns, (x, y) in waiting:
+            self.add_current_only(ns, x, y)
+        return len(waiting)
+
     def note_zero_sequence(self, stream: str, zero: float) -> None:
         """The zero sequence of a phase (abc) sample: reported (largest since start), not used."""
         key = "zero_sequence_current" if stream == "i" else "zero_sequence_voltage"

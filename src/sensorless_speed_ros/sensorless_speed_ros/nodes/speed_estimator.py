@@ -7,7 +7,11 @@ Vector3Stamped whose frame_id ends in ``abc`` holds phase values a, b, c
 diagnostics, not used). With a method that needs only the current
 (``frequency``, ``frequency_rls``) and no publisher of motor/voltage_ab, the
 currents are estimated alone, without waiting for pairs (diagnostics key
-``inputs``: ``current``; else ``current+voltage``). Runs the
+``inputs``: ``current``; else ``current+voltage``). The same holds when a
+voltage publisher is there but silent: after ``voltage_timeout`` seconds of
+currents without a voltage these methods run on the current alone (with the
+currents that waited), the diagnostics say why, and a voltage that comes
+back is paired again (counted in ``voltage_returns``). Runs the
 core estimator named by estimator.method with the samples' own stamps and
 publishes estimator/speed, optionally estimator/regression, and diagnostics
 at about 1 Hz. All the logic lives in
@@ -58,6 +62,7 @@ DEFAULTS: dict[str, Any] = {
     "publish_regression": False,
     "diagnostics_period": 1.0,
     "stale_timeout": 2.0,
+    "voltage_timeout": 1.0,
     "pair_buffer": 1000,
     "qos_depth": 1000,
     "process_period": 0.02,
@@ -68,7 +73,13 @@ DEFAULTS: dict[str, Any] = {
     "excitation_warn": 0.5,
 }
 
-_POSITIVE = ("diagnostics_period", "stale_timeout", "process_period", "reset_jump")
+_POSITIVE = (
+    "diagnostics_period",
+    "stale_timeout",
+    "voltage_timeout",
+    "process_period",
+    "reset_jump",
+)
 _COUNTS = ("pair_buffer", "qos_depth", "max_group", "stamp_confirm")
 
 
@@ -147,6 +158,13 @@ class EstimatorBody:
         self.last_status: tuple[int, str, dict] | None = None
         self._voltage_seen = False
         self._voltage_publishers = 0
+        #: monotonic times of the newest voltage and of the first current [s]
+        self._last_voltage: float | None = None
+        self._first_current: float | None = None
+        #: a voltage publisher exists but fell silent: running on the current alone
+        self._voltage_silent = False
+        self.voltage_timeouts = 0
+        self.voltage_returns = 0
         # stamps estimated on the current alone (bounded): their voltage, if one comes
         # after the voltage publisher is discovered, is counted late, not unpaired
         self._alone: OrderedDict[int, None] = OrderedDict()
@@ -197,6 +215,7 @@ class EstimatorBody:
                     "residual_warn",
                     "excitation_warn",
                     "stale_timeout",
+                    "voltage_timeout",
                 )
             }
         )
@@ -211,11 +230,13 @@ class EstimatorBody:
         return time.time_ns()
 
     def _on_current(self, msg: Vector3Stamped) -> None:
+        self._last_input = time.monotonic()
         # the events executor hands no MessageInfo: a message without its number
         self._half("i", msg, None)
         self._drain()
 
     def _on_voltage(self, msg: Vector3Stamped) -> None:
+        self._last_input = time.monotonic()
         self._half("v", msg, None)
         self._drain()
 
@@ -223,14 +244,34 @@ class EstimatorBody:
         self._voltage_publishers = self.count_publishers(self._topic_v)
 
     def _current_only(self) -> bool:
-        """No voltage exists on the bus and the method can do without it."""
-        return (
-            not self._voltage_seen
-            and self._voltage_publishers == 0
-            and not needs_voltage(self.cfg["estimator"].method)
+        """No voltage exists on the bus (or it fell silent) and the method can do without it."""
+        if needs_voltage(self.cfg["estimator"].method):
+            return False
+        if self._voltage_silent:
+            return True
+        if not self._voltage_seen and self._voltage_publishers == 0:
+            return True
+        since = self._last_voltage if self._last_voltage is not None else self._first_current
+        if since is None or self._last_input - since <= self.cfg["voltage_timeout"]:
+            return False
+        self._voltage_silent = True
+        self.voltage_timeouts += 1
+        released = self.session.release_currents()
+        self.get_logger().warning(
+            f"no {cv.TOPIC_VOLTAGE} for {self._last_input - since:.1f} s "
+            f"({self._voltage_publishers} publisher(s)): {self.cfg['estimator'].method} runs on "
+            f"the current alone ({released} waiting currents taken)"
         )
+        return True
+
+    def _voltage_back(self) -> None:
+        self._voltage_silent = False
+        self.voltage_returns += 1
+        self.get_logger().info(f"{cv.TOPIC_VOLTAGE} is back: current and voltage paired again")
 
     def _half(self, stream: str, msg: Vector3Stamped, seq: int | None) -> None:
+        if self._last_input is None:
+            self._last_input = time.monotonic()
         ns = cv.stamp_ns(msg.header.stamp)
         (self._loss_i if stream == "i" else self._loss_v).observe(seq, ns)
         v = msg.vector
@@ -239,11 +280,16 @@ class EstimatorBody:
             self.session.note_zero_sequence(stream, zero)
         if stream == "v":
             self._voltage_seen = True
+            self._last_voltage = self._last_input
+            if self._voltage_silent:
+                self._voltage_back()
             if self._alone and ns in self._alone:
                 # its current was estimated alone before this publisher was discovered
                 del self._alone[ns]
                 self.session.voltage_late += 1
                 return
+        if stream == "i" and self._first_current is None:
+            self._first_current = self._last_input
         if stream == "i" and self._current_only():
             self.session.add_current_only(ns, x, y)
             self._alone[ns] = None
@@ -391,6 +437,14 @@ class EstimatorBody:
                 f"({lost} in all: {where})"
             )
             self._lost_logged = lost
+        if self._voltage_silent:
+            level = max(level, 1) if level != 3 else level
+            text = (
+                f"{cv.TOPIC_VOLTAGE} silent for more than {self.cfg['voltage_timeout']:g} s "
+                f"({self._voltage_publishers} publisher(s)): {method} runs on the current alone"
+            )
+        values["voltage_timeouts"] = self.voltage_timeouts
+        values["voltage_returns"] = self.voltage_returns
         values["level"] = level  # numeric too, for plotting tools (PlotJuggler, Foxglove)
         # readers matched by estimator/speed: who hears the estimate (and a readiness
         # signal: an estimate published before a reader matched is lost to it)
