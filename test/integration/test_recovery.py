@@ -182,6 +182,16 @@ def test_bag_cut_at_200_offsets_never_fails_and_recovers_monotonically(written, 
     # the whole file: every message; a cut inside the header: none
     assert ns[-1] == len(written["msgs"]) and counts[-1][3] == everything
     assert pairs[-1] == N_PAIRS and min(ns) < ns[-1]
+    # what a cut keeps: the messages wholly before it, less what the last checkpoint
+    # had not saved (mcap: the open chunk); sqlite3's pages hold the rows less densely
+    total = len(written["msgs"])
+    per_checkpoint = total * CHECKPOINT_EVERY // N_PAIRS
+    share = 1.0 if storage == "mcap" else 0.7
+    for off, n, _p, _r in counts:
+        floor = share * total * off / size - 2 * per_checkpoint
+        assert n >= floor, (off, size, n, floor)
+    half = min(counts, key=lambda c: abs(c[0] - size / 2))
+    assert half[1] >= (0.35 if storage == "mcap" else 0.4) * total, half[:3]
 
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])

@@ -121,8 +121,10 @@ class BagSamples:
     #: largest |zero-sequence| of phase (``*abc``) current and voltage, None if none
     zero_current: float | None = None
     zero_voltage: float | None = None
-    #: one line when the bag was recovered (never closed, or cut), else None
+    #: one line when the bag was recovered (never closed, cut, damaged), else None
     warning: str | None = None
+    #: damaged messages that did not decode (skipped)
+    undecodable: int = 0
 
 
 def _progress(done: int, total: int, t0: float) -> None:
@@ -154,10 +156,15 @@ class BagSource:
     recovery found (see :mod:`.recovery`) and :meth:`warning` says it in one line.
     """
 
-    def __init__(self, path: Path, reader: Reader | None = None, recovery=None):
+    def __init__(
+        self, path: Path, reader: Reader | None = None, recovery=None, why: str = "unfinalised"
+    ):
         self.path = path
         self.reader = reader
         self.recovery = recovery
+        #: why the index was not used: "metadata" (missing or unreadable),
+        #: "index" (the storage file broke the index's reading), "unfinalised"
+        self.why = why
         if reader is not None:
             self.connections = list(reader.connections)
             self.start_time = reader.start_time if reader.message_count else 0
@@ -176,22 +183,37 @@ class BagSource:
                 yield by_id[cid], ts, raw
 
     def warning(self) -> str | None:
-        """One line for the user when the bag was recovered, else None."""
+        """One line for the user when the bag was recovered, else None: what was damaged
+        (metadata.yaml, the storage file, the end of the recording) and what it cost."""
         rec = self.recovery
         if rec is None:
             return None
+        found = len(rec.messages)
+        declared = _declared_messages(self.path)
+        of = f" of the {declared} that metadata.yaml declares" if declared else ""
         extra = f"; {'; '.join(rec.notes)}" if rec.notes else ""
-        if rec.finalised and rec.bytes_ignored == 0:
-            head = (
-                f"{self.path}: no usable metadata.yaml: read {len(rec.messages)} messages "
-                f"from {rec.file.name}"
+        if rec.damaged_records:
+            damage = (
+                f"damaged storage file {rec.file.name}: stepped over {rec.damaged_records} "
+                f"damaged record(s) ({rec.damaged_bytes} bytes)"
             )
-        else:
+            if declared and declared > found:
+                damage += f", {declared - found} messages lost"
+            head = f"{self.path}: {damage}; read {found} messages{of}"
+        elif not rec.finalised or rec.bytes_ignored:
             what = "not finalised" if rec.bytes_ignored == 0 else "not finalised or cut"
             head = (
                 f"{self.path}: recording {what} ({rec.storage}): recovered "
-                f"{len(rec.messages)} complete messages, ignored {rec.bytes_ignored} bytes"
+                f"{found} complete messages{of}, ignored {rec.bytes_ignored} bytes"
             )
+        elif self.why == "index" or declared:
+            head = (
+                f"{self.path}: the storage file {rec.file.name} does not read through its "
+                f"index: read {found} complete messages{of}"
+            )
+        else:
+            head = f"{self.path}: no usable metadata.yaml: read {found} messages from "
+            head += rec.file.name
         return f"{head}{extra}; repair it with: bag_reindex {self.path}"
 
     def close(self) -> None:
@@ -199,12 +221,23 @@ class BagSource:
             self.reader.close()
 
 
-def _recovered(path: Path) -> BagSource:
+def _declared_messages(path: Path) -> int | None:
+    """The message count a bag's metadata.yaml declares, None when it cannot be read."""
+    import yaml
+
+    try:
+        info = yaml.safe_load((Path(path) / "metadata.yaml").read_text())
+        return int(info["rosbag2_bagfile_information"]["message_count"]) or None
+    except Exception:
+        return None
+
+
+def _recovered(path: Path, why: str = "unfinalised") -> BagSource:
     """The bag read from its storage file's complete messages; BagError if none can be."""
     from . import recovery as rc
 
     try:
-        return BagSource(path, None, rc.recover(path))
+        return BagSource(path, None, rc.recover(path), why)
     except rc.RecoveryError as exc:
         raise BagError(str(exc)) from None
     except OSError as exc:
@@ -237,12 +270,15 @@ def open_bag(path: str | Path) -> BagSource:
             rc.storage_file(path)
         except rc.RecoveryError:
             raise BagError(f"{path}: cannot open bag: {first}") from None
+        return _recovered(path, "metadata")
     elif meta is not None:
         try:
             rc.storage_file(path)
         except rc.RecoveryError:
             raise BagError(f"{path}: not a rosbag2 bag (no metadata.yaml)") from None
-    return _recovered(path)
+    return _recovered(
+        path, "metadata" if meta is not None and not meta.is_file() else "unfinalised"
+    )
 
 
 class IndexBroken(Exception):
@@ -313,7 +349,7 @@ def stream_samples(
     (after :class:`IndexBroken`).
     """
     path = Path(path)
-    source = _recovered(path) if recovered else open_bag(path)
+    source = _recovered(path, "index") if recovered else open_bag(path)
     try:
         return SampleStream(source, path, topics or {}, joint)
     except BaseException:
@@ -392,6 +428,8 @@ class SampleStream:
         self.messages = 0
         self.samples = 0
         self.malformed = 0
+        #: messages that did not decode (damaged), skipped
+        self.undecodable = 0
         self.zero = {cv.TOPIC_CURRENT: None, cv.TOPIC_VOLTAGE: None}
         self.counts = {cv.TOPIC_CURRENT: 0, cv.TOPIC_VOLTAGE: 0, cv.TOPIC_SAMPLES: 0}
         self.pairer = WindowPairer()
@@ -401,8 +439,12 @@ class SampleStream:
 
     @property
     def warning_line(self) -> str | None:
-        """One line when the bag was recovered (never closed, or cut), else None."""
-        return self.source_bag.warning()
+        """One line when the bag was recovered or held damaged messages, else None."""
+        text = self.source_bag.warning()
+        if self.undecodable:
+            note = f"{self.undecodable} damaged messages did not decode and were skipped"
+            text = f"{text}; {note}" if text else f"{self.path}: {note}"
+        return text
 
     @property
     def mixed(self) -> bool:
@@ -435,6 +477,10 @@ class SampleStream:
             if self.source_bag.reader is not None:
                 raise IndexBroken(_one_line(exc)) from None
             raise BagError(f"{self.path}: corrupt bag: {_one_line(exc)}") from None
+        if self.source_bag.reader is not None and self.messages < self.total:
+            # the index ended early without an error (a damaged record in a chunk):
+            # the file read record by record may hold more
+            raise IndexBroken(f"read {self.messages} of the {self.total} indexed messages")
         self._check_end()
 
     def _items(self):
@@ -455,13 +501,15 @@ class SampleStream:
         if pending.get(cv.TOPIC_TRUTH):
             raws = pending[cv.TOPIC_TRUTH]
             if self._index is None:
-                first = _deserialize_lenient(raws[0], SUITE_TOPICS[cv.TOPIC_TRUTH])
-                self._index = _joint_index(list(first.name), self.joint, self.path)
-            yield ("truth", *truth_arrays(raws, self.joint, self.path, self._index))
+                self._index = _joint_index(_first_names(raws), self.joint, self.path)
+            bad = [0]
+            yield ("truth", *truth_arrays(raws, self.joint, self.path, self._index, bad))
+            self.undecodable += bad[0]
         vec = {}
         for topic in (cv.TOPIC_CURRENT, cv.TOPIC_VOLTAGE):
             raws = pending.get(topic, [])
-            ns, xy, zero = _vectors(raws)
+            ns, xy, zero, bad = _vectors(raws)
+            self.undecodable += bad
             self.counts[topic] += ns.shape[0]
             if zero is not None:
                 prev = self.zero[topic]
@@ -533,7 +581,8 @@ class SampleStream:
             "inputs": "current" if self.current_only else "current+voltage",
             "zero_current": self.zero[cv.TOPIC_CURRENT],
             "zero_voltage": self.zero[cv.TOPIC_VOLTAGE],
-            "warning": self.source_bag.warning(),
+            "warning": self.warning_line,
+            "undecodable": self.undecodable,
         }
 
     def close(self) -> None:
@@ -697,14 +746,19 @@ def _joint_layout(raw: bytes) -> tuple[np.ndarray, int, int] | None:
 
 
 def truth_arrays(
-    raws: list, joint: str | None, path: Path, index: int | None = None
+    raws: list,
+    joint: str | None,
+    path: Path,
+    index: int | None = None,
+    bad: list[int] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Stamps [ns] and rotor speeds of serialized JointState messages, in their order.
 
     The rotor's entry is ``index``, else chosen from the first message's names
     (see :func:`_joint_index`); entries without a finite velocity are left out.
     Messages that share one layout (the same length and structure bytes) are
-    read in one numpy view; the others are deserialized one by one.
+    read in one numpy view; the others are deserialized one by one, and one
+    that does not decode is left out (counted in ``bad[0]`` when given).
     """
     n = len(raws)
     ns = np.zeros(n, dtype=np.int64)
@@ -712,8 +766,7 @@ def truth_arrays(
     if n == 0:
         return ns, w
     if index is None:
-        first = _deserialize_lenient(raws[0], SUITE_TOPICS[cv.TOPIC_TRUTH])
-        index = _joint_index(list(first.name), joint, path)
+        index = _joint_index(_first_names(raws), joint, path)
     lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=n)
     slow: list[int] = []
     for length in np.unique(lengths).tolist():
@@ -733,12 +786,27 @@ def truth_arrays(
         w[k] = rows[:, off : off + 8].copy().view("<f8")[:, 0]
         slow.extend(idx[~same].tolist())
     for k in slow:
-        msg = _deserialize_lenient(raws[k], SUITE_TOPICS[cv.TOPIC_TRUTH])
+        try:
+            msg = _deserialize_lenient(raws[k], SUITE_TOPICS[cv.TOPIC_TRUTH])
+        except Exception:  # damaged: left out, counted
+            if bad is not None:
+                bad[0] += 1
+            continue
         if len(msg.velocity) > index:
             ns[k] = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
             w[k] = float(msg.velocity[index])
     keep = np.isfinite(w)
     return ns[keep], w[keep]
+
+
+def _first_names(raws: list) -> list[str]:
+    """The joint names of the first truth message that decodes."""
+    for raw in raws:
+        try:
+            return list(_deserialize_lenient(raw, SUITE_TOPICS[cv.TOPIC_TRUTH]).name)
+        except Exception:
+            continue
+    return []
 
 
 def _deserialize_lenient(raw, msgtype: str):
@@ -845,38 +913,60 @@ def batch_rows(raw: bytes | memoryview) -> np.ndarray:
     return np.frombuffer(buf, "<f8", n * c, pos + 8 * off).reshape(n, c)
 
 
-def _vectors(raws: list) -> tuple[np.ndarray, np.ndarray, float | None]:
-    """Stamps, (alpha, beta) and the largest |zero sequence| of Vector3Stamped messages.
+def _vectors(raws: list) -> tuple[np.ndarray, np.ndarray, float | None, int]:
+    """Stamps, (alpha, beta), the largest |zero sequence| and the count of undecodable messages.
 
     CDR layout: 4-byte encapsulation, int32 sec, uint32 nanosec, uint32 length
     of frame_id + its bytes (NUL included), padding to 8, then x, y, z float64.
-    Messages of one length share one layout and are decoded in one numpy view;
-    a frame_id ending in ``abc`` marks phase values, Clarke-transformed.
+    Messages of one length share one layout and are decoded in one numpy view
+    (the layout of the group's most common structure bytes: a damaged message
+    does not set it); the others are decoded one by one, and a message that does
+    not decode is left out and counted. A frame_id ending in ``abc`` marks phase
+    values, Clarke-transformed.
     """
     n = len(raws)
     ns = np.empty(n, dtype=np.int64)
     xyz = np.empty((n, 3))
     phase = np.zeros(n, dtype=bool)
+    good = np.ones(n, dtype=bool)
     lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=n)
-    for length in np.unique(lengths):
+    slow: list[int] = []
+    for length in np.unique(lengths).tolist():
         idx = np.flatnonzero(lengths == length)
-        first = bytes(raws[idx[0]])
-        flen = struct.unpack_from("<I", first, 12)[0]
-        off = 16 + flen
-        off += (-(off - 4)) % 8  # align to 8 relative to the CDR body
-        if first[:2] not in (b"\x00\x01",) or off + 24 > length:
-            for k in idx:  # unusual encoding: decode one by one
-                m = TYPESTORE.deserialize_cdr(raws[k], "geometry_msgs/msg/Vector3Stamped")
-                ns[k] = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-                xyz[k] = (m.vector.x, m.vector.y, m.vector.z)
-                phase[k] = m.header.frame_id.endswith("abc")
+        if length < 16 + 8 + 24:
+            slow.extend(idx.tolist())
             continue
         buf = _rows_of(raws, idx, int(length))
-        ns[idx] = _header_stamps(buf)
-        xyz[idx] = buf[:, off : off + 24].copy().view("<f8")
+        head = buf[:, np.r_[0:4, 12:16]]
+        keys, inverse, counts = np.unique(head, axis=0, return_inverse=True, return_counts=True)
+        ref = keys[int(np.argmax(counts))].tobytes()
+        flen = struct.unpack_from("<I", ref, 4)[0]
+        off = 16 + flen
+        off += (-(off - 4)) % 8  # align to 8 relative to the CDR body
+        if ref[:2] != b"\x00\x01" or off + 24 > length:
+            slow.extend(idx.tolist())  # unusual encoding: decode one by one
+            continue
+        same = inverse.reshape(-1) == int(np.argmax(counts))
+        rows = buf[same]
+        k = idx[same]
+        ns[k] = _header_stamps(rows)
+        xyz[k] = rows[:, off : off + 24].copy().view("<f8")
         if flen >= 4:  # the last three characters before the NUL
-            tail = buf[:, 16 + flen - 4 : 16 + flen - 1]
-            phase[idx] = np.all(tail == np.frombuffer(b"abc", dtype=np.uint8), axis=1)
+            tail = rows[:, 16 + flen - 4 : 16 + flen - 1]
+            phase[k] = np.all(tail == np.frombuffer(b"abc", dtype=np.uint8), axis=1)
+        slow.extend(idx[~same].tolist())
+    for k in slow:
+        try:
+            m = TYPESTORE.deserialize_cdr(raws[k], "geometry_msgs/msg/Vector3Stamped")
+        except Exception:  # a damaged message: skipped and counted, like a bad sample live
+            good[k] = False
+            continue
+        ns[k] = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+        xyz[k] = (m.vector.x, m.vector.y, m.vector.z)
+        phase[k] = m.header.frame_id.endswith("abc")
+    bad = n - int(good.sum())
+    if bad:
+        ns, xyz, phase = ns[good], xyz[good], phase[good]
     xy = xyz[:, :2].copy()
     zero_max = None
     if phase.any():
@@ -884,7 +974,7 @@ def _vectors(raws: list) -> tuple[np.ndarray, np.ndarray, float | None]:
         xy[phase, 0], xy[phase, 1] = a, b
         with np.errstate(invalid="ignore"):
             zero_max = float(np.nanmax(np.abs(z))) if np.isfinite(z).any() else None
-    return ns, xy, zero_max
+    return ns, xy, zero_max, bad
 
 
 def checkpoint(writer: Writer) -> bool:

@@ -78,6 +78,9 @@ class Recovery:
     finalised: bool
     #: messages whose topic the file no longer describes (dropped)
     orphans: int = 0
+    #: damaged records stepped over, and their bytes (mcap)
+    damaged_records: int = 0
+    damaged_bytes: int = 0
     notes: list[str] = field(default_factory=list)
 
     @property
@@ -132,25 +135,94 @@ class _McapState:
         self.channels: dict[int, tuple[int, str, str, str]] = {}
         self.messages: list[tuple[int, int, bytes]] = []
         self.hashes: dict[str, str] = {}
+        #: damaged stretches stepped over: (records, bytes) at the top level and in chunks
+        self.damaged_records = 0
+        self.damaged_bytes = 0
 
 
-def _mcap_records(buf: memoryview, pos: int, end: int, st: _McapState, top: bool) -> int:
-    """Parse the records in buf[pos:end]; returns where the last complete one ends."""
+#: opcodes of the records an mcap file may hold (a damaged opcode is none of them)
+_MCAP_OPS = frozenset(range(0x01, 0x11))
+
+
+def _chunk_fits(buf: memoryview, pos: int, end: int) -> bool:
+    """A chunk record starts at pos: its length fields agree with each other."""
+    if buf[pos] != 0x06 or pos + 9 + 40 > end:
+        return False
+    (length,) = _U64.unpack_from(buf, pos + 1)
+    body = pos + 9
+    if body + length > end:
+        return False
+    (clen,) = _U32.unpack_from(buf, body + 28)
+    if clen > 32 or body + 32 + clen + 8 > end:
+        return False
+    (rlen,) = _U64.unpack_from(buf, body + 32 + clen)
+    return 8 + 8 + 8 + 4 + 4 + clen + 8 + rlen == length
+
+
+def _message_fits(buf: memoryview, pos: int, end: int, st: _McapState, t0: int, t1: int) -> bool:
+    """A message record of a known channel, stamped within its chunk, starts at pos."""
+    if buf[pos] != 0x05 or pos + 9 + 22 > end:
+        return False
+    (length,) = _U64.unpack_from(buf, pos + 1)
+    if length < 22 or pos + 9 + length > end:
+        return False
+    cid, _seq, log_time, _pub = _MSG.unpack_from(buf, pos + 9)
+    return cid in st.channels and t0 <= log_time <= t1
+
+
+def _resync(buf: memoryview, pos: int, end: int, fits) -> int:
+    """The next position after pos where a record fits, or end."""
+    data = buf.obj if isinstance(buf.obj, (bytes, bytearray)) else bytes(buf)
+    op = 0x06 if fits is _chunk_fits else 0x05
+    p = pos + 1
+    while True:
+        p = data.find(op, p, end)
+        if p < 0:
+            return end
+        if fits(buf, p, end):
+            return p
+        p += 1
+
+
+def _mcap_records(
+    buf: memoryview,
+    pos: int,
+    end: int,
+    st: _McapState,
+    top: bool,
+    window: tuple[int, int] = (0, 2**64 - 1),
+) -> int:
+    """Parse the records in buf[pos:end]; returns where the last complete one ends.
+
+    A damaged record (an impossible opcode or length) is stepped over to the
+    next record that fits (a chunk whose length fields agree, inside a chunk a
+    message of a known channel stamped within the chunk's time window): the
+    damage costs what it hit, not the rest of the file.
+    """
     from rosbags.rosbag2.storage_mcap import decompress
+
+    def fits(b, p, e):
+        return _message_fits(b, p, e, st, *window)
 
     while pos + 9 <= end:
         op = buf[pos]
         (length,) = _U64.unpack_from(buf, pos + 1)
         body = pos + 9
         stop = body + length
-        if stop > end:
-            break  # the record is cut: everything from here on is ignored
+        if op not in _MCAP_OPS or stop > end:
+            nxt = _resync(buf, pos, end, _chunk_fits if top else fits)
+            if nxt >= end and top:
+                break  # the record is cut (or nothing fits after it): the end of the data
+            st.damaged_records += 1
+            st.damaged_bytes += nxt - pos
+            pos = nxt
+            continue
         try:
             if op == 0x05:
                 cid, _seq, log_time, _pub = _MSG.unpack_from(buf, body)
                 st.messages.append((cid, log_time, bytes(buf[body + 22 : stop])))
             elif op == 0x06 and top:
-                (size,) = _U64.unpack_from(buf, body + 16)
+                t0, t1, size = struct.unpack_from("<QQQ", buf, body)
                 (crc,) = _U32.unpack_from(buf, body + 24)
                 compression, p = _string(buf, body + 28)
                 (csize,) = _U64.unpack_from(buf, p)
@@ -160,7 +232,7 @@ def _mcap_records(buf: memoryview, pos: int, end: int, st: _McapState, top: bool
                 raw = bytes(buf[p : p + csize])
                 data = raw if not compression else decompress(raw, compression, size, crc)
                 inner = memoryview(data)
-                _mcap_records(inner, 0, len(data), st, top=False)
+                _mcap_records(inner, 0, len(data), st, top=False, window=(t0, t1))
             elif op == 0x03:
                 (sid,) = _U16.unpack_from(buf, body)
                 name, p = _string(buf, body + 2)
@@ -179,7 +251,8 @@ def _mcap_records(buf: memoryview, pos: int, end: int, st: _McapState, top: bool
                 if name == "rosbag2":
                     _mcap_hashes(_mcap_map(buf, p).get("serialized_metadata", ""), st)
         except Exception:  # a damaged record of complete length: skip it alone
-            pass
+            st.damaged_records += 1
+            st.damaged_bytes += stop - pos
         pos = stop
     return pos
 
@@ -214,7 +287,9 @@ def scan_mcap(file: Path) -> Recovery:
         topics.append(
             RecoveredTopic(cid, topic, name, encoding or "cdr", qos, st.hashes.get(topic, ""), text)
         )
-    return _finish("mcap", file, topics, st.messages, len(data), used, finalised)
+    rec = _finish("mcap", file, topics, st.messages, len(data), used, finalised)
+    rec.damaged_records, rec.damaged_bytes = st.damaged_records, st.damaged_bytes
+    return rec
 
 
 def _finish(
