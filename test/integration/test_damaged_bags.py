@@ -73,7 +73,7 @@ def test_random_byte_damage_costs_the_damaged_messages_only(clean_bag, tmp_path,
 def test_speed_validate_on_a_damaged_bag_exits_0_with_one_warning(clean_bag, tmp_path, capsys):
     # seeded damage that hits a chunk's records (found by the search below, not tuned)
     for seed in range(50):
-        bag, where = _damaged(clean_bag, tmp_path / f"s{seed}", 64, seed)
+        bag, _ = _damaged(clean_bag, tmp_path / f"s{seed}", 64, seed)
         s = bg.read_samples(bag)
         if s.warning and "damaged" in s.warning:
             break
