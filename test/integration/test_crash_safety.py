@@ -89,8 +89,11 @@ def test_sigkill_mid_recording_loses_at_most_one_checkpoint_period(procs, domain
             received = _kill_when_recorded(ctx, probe, rec, n)
             assert received >= n
             samples = _validated_samples(bag, capsys)
-            # recorded seconds = received / RATE; a pair needs its voltage too (1 spare)
-            assert samples >= (received / RATE - PERIOD) * RATE - 1, (storage, n, received)
+            # recorded seconds = received / RATE; a pair needs its voltage too (1 spare).
+            # Checkpoints come every half period: a kill loses the half period since
+            # the last one, plus what the checkpoint itself and delivery take (0.2 s)
+            lost_s = (received - samples) / RATE
+            assert lost_s <= PERIOD / 2 + 0.2, (storage, n, received, samples)
             assert samples <= received + RATE * 2  # and nothing made up
             with capsys.disabled():  # the measured loss, for the record (pytest -s)
                 print(
