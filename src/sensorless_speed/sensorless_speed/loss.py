@@ -18,7 +18,7 @@ no MessageInfo) is counted as received and closes one place of the next gap.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 #: stamp gaps count only beyond this many periods (jitter of a sample clock)
 STAMP_GAP_PERIODS = 1.5
@@ -49,6 +49,7 @@ class LossCounter:
     _last_ns: int | None = None
     _period_ns: int = 0
     _learnt: int = 0
+    _steps: list = field(default_factory=list)
 
     def observe(self, seq: int | None, stamp_ns: int | None = None) -> int:
         """Record one message; returns how many this one shows lost before it.
@@ -87,10 +88,11 @@ class LossCounter:
         step = ns - last
         if step <= 0:  # a restart or reordering: no claim
             return 0
-        if self._learnt < STAMP_LEARN or step < self._period_ns:
-            # the period is the smallest step seen (a loss only makes steps longer)
-            self._period_ns = step if self._period_ns == 0 else min(self._period_ns, step)
+        if self._learnt < STAMP_LEARN:
+            # the period: the median of the first steps (robust to jitter and a few losses)
+            self._steps.append(step)
             self._learnt += 1
+            self._period_ns = sorted(self._steps)[len(self._steps) // 2]
             return 0
         if step <= STAMP_GAP_PERIODS * self._period_ns:
             return 0
