@@ -12,7 +12,14 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-MODULES = ["bench_core", "bench_foc", "bench_validate", "bench_stream", "bench_ros", "bench_recorder"]
+MODULES = [
+    "bench_core",
+    "bench_foc",
+    "bench_validate",
+    "bench_stream",
+    "bench_ros",
+    "bench_recorder",
+]
 
 
 def main() -> int:
