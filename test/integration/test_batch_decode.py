@@ -9,6 +9,7 @@ alignments), data offsets, wrong layouts and cuts.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -173,7 +174,7 @@ def test_truth_view_equals_deserializing_each_message(
         m.effort = [2.0] * n_eff
         raws.append(serialize_message(m))
     joint = names[-1] if len(names) > 1 else None
-    ns, w = bg.truth_arrays(raws, joint, bg.Path("x"))
+    ns, w = bg.truth_arrays(raws, joint, Path("x"))
     want_ns, want_w = [], []
     for raw in raws:  # independent: rosbags' deserializer, one message at a time
         msg = bg._deserialize_lenient(raw, "sensor_msgs/msg/JointState")

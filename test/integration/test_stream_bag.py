@@ -116,7 +116,7 @@ def hostile_bag(tmp_path_factory):
 def test_a_bag_read_in_small_chunks_equals_one_chunk(hostile_bag, monkeypatch):
     whole = bg.read_samples(hostile_bag)  # every message in one decoding step
     assert whole.messages < bg.CHUNK_MESSAGES and whole.unpaired > 0
-    monkeypatch.setattr(bg, "CHUNK_MESSAGES", 37)
+    monkeypatch.setattr(bg.reader, "CHUNK_MESSAGES", 37)
     small = bg.read_samples(hostile_bag)
     for k in ("ns", "i_ab", "v_ab", "truth_ns", "truth_omega"):
         np.testing.assert_array_equal(getattr(small, k), getattr(whole, k))
@@ -147,7 +147,7 @@ def test_speed_validate_output_does_not_depend_on_chunks(
         return capsys.readouterr().out
 
     table = run("one")
-    monkeypatch.setattr(bg, "CHUNK_MESSAGES", 50)
+    monkeypatch.setattr(bg.reader, "CHUNK_MESSAGES", 50)
     assert run("small") == table
     assert (tmp_path / "one.csv").read_bytes() == (tmp_path / "small.csv").read_bytes()
     assert (tmp_path / "one.json").read_text() == (tmp_path / "small.json").read_text()
