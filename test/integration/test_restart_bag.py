@@ -97,7 +97,12 @@ def test_player_into_estimator_equals_validate_across_the_restart(restart_bag, p
                 and probe.diag[-1][2].get("resets") == "1"
             ),
             15.0,
-        ), (probe.speed[-3:], probe.diag[-1:] if probe.diag else None)
+        ), (
+            probe.speed[-3:],
+            probe.diag[-1:] if probe.diag else None,
+            player.output(),
+            est.output(),
+        )
     finally:
         ctx.close()
     samples = bg.read_samples(path)

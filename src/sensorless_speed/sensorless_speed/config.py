@@ -124,7 +124,16 @@ def ros_scalar(text: str, quoted: bool) -> bool | int | float | str:
     return text
 
 
+#: the tags a params file may carry (implicit ones included); anything else is refused
+_TAGS = {
+    f"tag:yaml.org,2002:{t}"
+    for t in ("str", "int", "float", "bool", "null", "seq", "map", "timestamp", "merge")
+}
+
+
 def _ros_node(node: yaml.Node, where: str) -> Any:
+    if node.tag not in _TAGS:
+        raise ParameterError(f"not valid YAML for ROS 2: tag {node.tag!r} at {where or 'top'}")
     if isinstance(node, yaml.ScalarNode):
         return ros_scalar(node.value, node.style in ("'", '"'))
     if isinstance(node, yaml.SequenceNode):

@@ -3,8 +3,9 @@
 rate 1.0 is real time (bag time against the wall clock), N is N times faster,
 0 is as fast as possible: flow-controlled, the publishers are RELIABLE
 KEEP_ALL, so DDS holds the player back while its slowest KEEP_ALL subscriber
-(speed_estimator, bag_recorder) has a full queue; nothing is lost to a slow
-reader. Playing starts when ``wait_for_subscribers`` subscribers (true: one,
+(speed_estimator, bag_recorder) has a full queue, and every 200 messages it
+waits up to 20 ms for the readers' acknowledgements (so that readers rarely
+fill and the topics stay in step); nothing is lost to a slow reader. Playing starts when ``wait_for_subscribers`` subscribers (true: one,
 an integer: that many, false: none) are matched and have acknowledged the
 first message, at every rate. ``loop`` starts
 again at the end (the stamps then jump back, which a speed_estimator answers
@@ -42,6 +43,9 @@ from .common import (
     run,
     subscriber_wait,
 )
+
+#: messages published at rate 0 between waits for every reader's acknowledgement
+IN_FLIGHT = 200
 
 DEFAULTS: dict[str, Any] = {
     "bag": "",
@@ -189,6 +193,15 @@ class BagPlayerNode(SuiteNode):
                 self.pub_clock.publish(msg)
             self._pending = None
             self.played += 1
+            if self.rate == 0 and self.played % IN_FLIGHT == 0:
+                # A short wait for the readers' acknowledgements every IN_FLIGHT
+                # messages keeps the player near the pace readers take, so that they
+                # rarely fill up: a full KEEP_ALL reader refuses a message and takes it
+                # again only at DDS's next heartbeat (seconds), while the other topics
+                # run on (pairs drift apart). KEEP_ALL makes a full reader cost time,
+                # never messages.
+                for p in self.pubs.values():
+                    p.wait_for_all_acked(Duration(seconds=0.02))
         frac = self.played / max(self.total, 1) - self.loops
         if frac >= self._next_report:
             self.get_logger().info(f"played {100 * frac:.0f} % ({self.played} messages)")
