@@ -5,16 +5,17 @@ rate 1.0 is real time (bag time against the wall clock), N is N times faster,
 KEEP_ALL, so DDS holds the player back while its slowest KEEP_ALL subscriber
 (speed_estimator, bag_recorder) has a full queue, and every 200 messages it
 waits up to 20 ms for the readers' acknowledgements (so that readers rarely
-fill and the topics stay in step); nothing is lost to a slow reader. Playing starts when ``wait_for_subscribers`` subscribers (true: one,
-an integer: that many, false: none) are matched and have acknowledged the
-first message, at every rate. ``loop`` starts
-again at the end (the stamps then jump back, which a speed_estimator answers
-with a reset); ``start_offset`` skips the first seconds of the bag; ``topics`` filters
-(default the measurement and truth topics; ``[all]`` for every topic);
-``publish_clock`` publishes the bag time on /clock. Messages are
-published serialized, as recorded. Progress is logged every 10 %. A bag whose
-recorder crashed (no index) or that was cut is played from its complete
-messages, with one warning line.
+fill and the topics stay in step); nothing is lost to a slow reader.
+
+Playing starts when ``wait_for_subscribers`` subscribers (true: one, an
+integer: that many, false: none) are matched and have acknowledged the first
+message, at every rate. ``loop`` starts again at the end (the stamps then jump
+back, which a speed_estimator answers with a reset); ``start_offset`` skips
+the first seconds of the bag; ``topics`` filters (default the measurement and
+truth topics; ``[all]`` for every topic); ``publish_clock`` publishes the bag
+time on /clock. Messages are published serialized, as recorded. Progress is
+logged every 10 %. A bag whose recorder crashed (no index) or that was cut is
+played from its complete messages, with one warning line.
 """
 
 from __future__ import annotations
