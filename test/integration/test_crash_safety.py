@@ -290,3 +290,47 @@ def test_process_killed_before_its_first_message_leaves_a_recognisable_bag(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "0 complete messages recovered" in err[0], err
     assert os.path.isdir(bag)
+
+
+def test_sigkill_during_a_fast_run_keeps_all_but_the_last_second(procs, domain, tmp_path, capsys):
+    """The issue's case: recorder first, then motor_sim at real_time_factor 5 (5 kHz
+    pairs asked for; motor_sim makes what it can); SIGKILL of the recorder as soon as
+    the simulator's diagnostics report 40000 published pairs: the bag holds at least
+    the pairs published by then but one second's worth (at 5 kHz: 5000)."""
+    import time
+
+    bag = tmp_path / "fast"
+    rec = procs.start(
+        "sensorless_speed_ros.nodes.bag_recorder",
+        ["-p", f"output:={bag}", *PAIRS],
+        name="rec_fast",
+    )
+    deadline = time.monotonic() + 30
+    while "recording" not in rec.output() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    ctx = RosContext(domain)
+    try:
+        probe = DiagProbe(ctx)
+        procs.start(
+            "sensorless_speed_ros.nodes.motor_sim",
+            params(
+                {
+                    "scenario.name": "paper_step",
+                    "scenario.duration": "0.0",
+                    "real_time_factor": "5.0",
+                }
+            ),
+            name="sim_fast",
+        )
+        assert ctx.spin_until(
+            lambda: probe.value("motor_sim", "samples_published") >= 40_000, 120.0
+        ), (rec.output(), probe.last)
+        rec.signal(signal.SIGKILL)
+        published = int(probe.value("motor_sim", "samples_published"))
+        rec.wait(10)
+    finally:
+        ctx.close()
+    samples = _validated_samples(bag, capsys)
+    with capsys.disabled():
+        print(f"rtf 5: {published} published by the kill, {samples} in the bag")
+    assert samples >= published - 5 * RATE, (published, samples)

@@ -462,3 +462,80 @@ def test_latency_is_measured_on_the_node_clock(ros_single, sim_time):
         assert lat == pytest.approx(5.0, abs=1e-6)
     else:  # the wall clock moved on since base, by less than the test's run
         assert 0.0 <= lat < 60_000.0
+
+
+@pytest.mark.parametrize("how", ["queue", "reader"])
+def test_recorder_says_every_message_it_did_not_keep(ros_single, tmp_path, how):
+    """Losses forced two ways, a writer queue of 50 messages ("queue") or a keep-last
+    reader of 5 that takes one message a wake-up ("reader"): what the bag holds plus
+    what the recorder says it lost is what was sent, no more, no less."""
+    import rclpy
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensorless_speed_ros.nodes import bag_recorder as br
+
+    from sensorless_speed_ros import bag as bg
+
+    ctx = ros_single
+    over = [
+        Parameter("output", value=str(tmp_path / "bag")),
+        Parameter("topics", value=["motor/current_ab"]),
+        Parameter("checkpoint_period", value=0.0),
+    ]
+    if how == "queue":
+        over.append(Parameter("queue_limit", value=50))
+    else:
+        over += [Parameter("qos_depth", value=5), Parameter("drain", value=0)]
+    rec = ctx.add(br.BagRecorderNode(context=ctx.context, parameter_overrides=over))
+    if how == "queue":
+        # a writer that cannot keep up: every write takes 1 ms
+        real = rec.writer.write
+
+        def slow(conn, ts, raw):
+            import time
+
+            time.sleep(0.001)
+            real(conn, ts, raw)
+
+        rec.writer.write = slow
+    node = ctx.add(rclpy.create_node("burst", context=ctx.context))
+    pub = node.create_publisher(
+        Vector3Stamped,
+        cv.TOPIC_CURRENT,
+        QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+        ),
+    )
+    assert ctx.spin_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    sent = 3000
+    for k in range(sent):
+        pub.publish(cv.vector3_stamped(10**9 + k * 1_000_000, 1.0, 0.0))
+        if k % 500 == 0:
+            ctx.spin_until(lambda: False, 0.001)
+    last = 10**9 + (sent - 1) * 1_000_000
+    counter = rec.loss.counter(cv.TOPIC_CURRENT)
+    # a gap is seen by the message after it: wait for the last one (KEEP_LAST 10 at
+    # the publisher: the newest always arrives)
+    assert ctx.spin_until(lambda: counter._last_seq == sent, 20.0), counter._last_seq
+    rec.finish()
+    from rosbags.rosbag2 import Reader
+
+    with Reader(tmp_path / "bag") as r:
+        stamps = [bg.header_stamp_ns(raw) for _c, _t, raw in r.messages()]
+    lost = rec.loss.total
+    assert lost > 0, "nothing was lost: the case forced no loss"
+    assert len(stamps) + lost == sent, (len(stamps), lost, sent)
+    assert stamps == sorted(stamps)
+    if how == "reader":  # the reader's newest always arrives; a full queue may drop it
+        assert stamps[-1] == last
+
+
+def test_estimator_counts_gaps_in_the_publication_numbers(ros_single):
+    """The estimator reads the same numbers: a gap of 3 is 3 lost, said in its diagnostics."""
+    ctx = ros_single
+    est = ctx.add(SpeedEstimatorNode(context=ctx.context, parameter_overrides=est_params()))
+    for k, seq in enumerate((1, 2, 6, 7, None, 9, 12)):
+        est._half("i", cv.vector3_stamped(10**9 + k * 1_000_000, 1.0, 0.0), seq)
+    est._diagnostics()
+    values = est.last_status[2]
+    assert values["messages_lost"] == 3 + 0 + 2  # 3..5, none around the unnumbered 8, 10..11
+    assert values[f"lost/{cv.TOPIC_CURRENT}"] == 5
