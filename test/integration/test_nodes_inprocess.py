@@ -539,3 +539,62 @@ def test_estimator_counts_gaps_in_the_publication_numbers(ros_single):
     values = est.last_status[2]
     assert values["messages_lost"] == 3 + 0 + 2  # 3..5, none around the unnumbered 8, 10..11
     assert values[f"lost/{cv.TOPIC_CURRENT}"] == 5
+
+
+@pytest.mark.parametrize("method", ["flux_pll", "frequency"])
+def test_virtual_encoder_publishes_speed_and_the_flux_angle(ros_single, method):
+    """estimator/joint_state: velocity = omega_hat; position = the rotor angle for flux_pll
+    (against the simulator's true angle, up to the start's pole pitch), none for methods
+    without an angle; angle_error_rms in the diagnostics where the truth has a position."""
+    import math
+
+    ctx = ros_single
+    est = ctx.add(
+        SpeedEstimatorNode(
+            context=ctx.context,
+            parameter_overrides=est_params(**{"estimator.method": method, "joint_name": "axis"}),
+        )
+    )
+    sent: list = []
+    real = est.pub_joint.publish
+
+    def record(msg):
+        sent.append(
+            (cv.stamp_ns(msg.header.stamp), list(msg.name), list(msg.velocity), list(msg.position))
+        )
+        real(msg)
+
+    est.pub_joint.publish = record
+    speeds: list = []
+    real_speed = est._publish_speed
+
+    def speed(ns, w, var):
+        speeds.append((ns, w))
+        real_speed(ns, w, var)
+
+    est._publish_speed = speed
+    s = simulate(paper_step(duration=3.0, step_time=2.0), MotorParams(), DriveParams(), 1000.0)
+    ns = np.array([cv.sec_to_ns(t) for t in s.t], dtype=np.int64)
+    for a in range(0, len(s.t), 100):
+        b = min(a + 100, len(s.t))
+        est._on_batch(cv.samples_msg(s.t[a:b], s.i_ab[a:b], s.v_ab[a:b]))
+        for k in range(a, b, 10):
+            est._on_truth(cv.joint_state_msg(int(ns[k]), s.theta[k], s.omega[k], s.tau_e[k]))
+    est._diagnostics()
+    values = est.last_status[2]
+    assert sent and all(m[1] == ["axis"] for m in sent)
+    assert [(m[0], m[2][0]) for m in sent] == speeds  # velocity = omega_hat, each estimate
+    if method != "flux_pll":
+        assert all(m[3] == [] for m in sent) and "angle_error_rms" not in values
+        return
+    n_p = MotorParams().n_p
+    theta = dict(zip(ns.tolist(), s.theta.tolist(), strict=True))
+    late = [m for m in sent if m[0] >= cv.sec_to_ns(1.0)]
+    err = [math.remainder(n_p * (m[3][0] - theta[m[0]]), 2 * math.pi) / n_p for m in late]
+    assert max(abs(e) for e in err) < 0.05, max(abs(e) for e in err)
+    rms = float(values["angle_error_rms"])
+    assert 0.0 < rms < 0.5  # the start (PLL pulling in) included
+    # the position does not wrap: it grows with the rotor's turns
+    moved = late[-1][3][0] - late[0][3][0]
+    true_moved = theta[late[-1][0]] - theta[late[0][0]]
+    assert moved == pytest.approx(true_moved, abs=0.05)

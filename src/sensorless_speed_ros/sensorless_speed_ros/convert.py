@@ -24,6 +24,7 @@ TOPIC_SAMPLES = "motor/samples_ab"
 TOPIC_TRUTH = "motor/joint_state"
 TOPIC_SPEED = "estimator/speed"
 TOPIC_REGRESSION = "estimator/regression"
+TOPIC_JOINT_ESTIMATE = "estimator/joint_state"
 TOPIC_DIAGNOSTICS = "diagnostics"
 TOPIC_CLOCK = "/clock"
 
@@ -167,6 +168,32 @@ def joint_state_msg(ns: int, theta: float, omega: float, tau_e: float) -> JointS
     msg.velocity = [float(omega)]
     msg.effort = [float(tau_e)]
     return msg
+
+
+def encoder_msg(
+    ns: int, name: str, omega_hat: float, position: float | None, reuse: JointState | None = None
+) -> JointState:
+    """The virtual encoder -> estimator/joint_state: one joint, velocity omega_hat [rad/s],
+    position [rad, mechanical] where the method has one, else no position."""
+    msg = reuse if reuse is not None else JointState()
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    msg.header.stamp.sec = sec
+    msg.header.stamp.nanosec = nsec
+    if reuse is None:
+        msg.name = [name]
+    msg.velocity = [float(omega_hat)]
+    msg.position = [] if position is None else [float(position)]
+    return msg
+
+
+def parse_truth_position(msg: JointState) -> float | None:
+    """motor/joint_state -> the rotor's position [rad], None where it has none."""
+    names = list(msg.name)
+    idx = names.index("rotor") if "rotor" in names else (0 if len(names) <= 1 else None)
+    if idx is None or len(msg.position) <= idx:
+        return None
+    p = float(msg.position[idx])
+    return p if math.isfinite(p) else None
 
 
 def parse_truth(msg: JointState) -> float | None:

@@ -187,6 +187,10 @@ class SpeedEstimator(ABC):
         """Method-specific values for the diagnostics (none by default)."""
         return {}
 
+    def rotor_angle(self) -> float | None:
+        """The rotor's electrical angle at the newest sample [rad], where the method has one."""
+        return None
+
     def set_params(self, params: EstimatorParams) -> None:
         """Change gain or other settings on the fly; the estimate is kept."""
         if params.method != self.method:

@@ -68,6 +68,10 @@ class FluxPLLEstimator(SpeedEstimator):
         """The PLL's natural frequency in use [rad/s]."""
         return {"bandwidth": tracking.pll_bandwidth(self.params.pll_bandwidth, self._w_pll)}
 
+    def rotor_angle(self) -> float | None:
+        """The PLL's angle: the active flux's, i.e. the rotor d axis (electrical, rad)."""
+        return self._theta if self._x is not None else None
+
     def _pack(self, st) -> None:
         super()._pack(st)
         x, prev = self._x, self._prev

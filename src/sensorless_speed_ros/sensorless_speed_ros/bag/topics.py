@@ -26,6 +26,7 @@ SUITE_TOPICS: dict[str, str] = {
     cv.TOPIC_TRUTH: "sensor_msgs/msg/JointState",
     cv.TOPIC_SPEED: "geometry_msgs/msg/TwistWithCovarianceStamped",
     cv.TOPIC_REGRESSION: "std_msgs/msg/Float64MultiArray",
+    cv.TOPIC_JOINT_ESTIMATE: "sensor_msgs/msg/JointState",
     cv.TOPIC_DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
     cv.TOPIC_CLOCK: "rosgraph_msgs/msg/Clock",
 }

@@ -13,8 +13,11 @@ currents without a voltage these methods run on the current alone (with the
 currents that waited), the diagnostics say why, and a voltage that comes
 back is paired again (counted in ``voltage_returns``). Runs the
 core estimator named by estimator.method with the samples' own stamps and
-publishes estimator/speed, optionally estimator/regression, and diagnostics
-at about 1 Hz. All the logic lives in
+publishes estimator/speed, the virtual encoder estimator/joint_state (one
+joint, ``joint_name``: velocity omega_hat, position the rotor angle where the
+method has one, flux_pll; see :mod:`sensorless_speed.encoder`), optionally
+estimator/regression, and diagnostics at about 1 Hz (``angle_error_rms``
+where the truth has a position). All the logic lives in
 :class:`sensorless_speed.session.EstimationSession`; this node moves messages.
 
 Per-sample input is processed on arrival together with whatever else is
@@ -36,9 +39,16 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistWithCovarianceStamped, Vector3Stamped
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
+from sensorless_speed.encoder import VirtualEncoder
 from sensorless_speed.estimators import needs_voltage
 from sensorless_speed.loss import LossBook
-from sensorless_speed.params import PAPER_METHODS, EstimatorParams, MotorParams, field_defaults
+from sensorless_speed.params import (
+    PAPER_METHODS,
+    EstimatorParams,
+    MotorParams,
+    ParameterError,
+    field_defaults,
+)
 from sensorless_speed.session import EstimationSession
 from std_msgs.msg import Float64MultiArray
 
@@ -71,6 +81,7 @@ DEFAULTS: dict[str, Any] = {
     "stamp_confirm": 3,
     "residual_warn": 0.05,
     "excitation_warn": 0.5,
+    "joint_name": "rotor",
 }
 
 _POSITIVE = (
@@ -96,6 +107,10 @@ def build(tree: dict[str, Any]) -> dict[str, Any]:
     for key in _COUNTS:
         out[key] = number(tree, key, int, 1)
     out["publish_regression"] = flag(tree, "publish_regression")
+    name = tree.get("joint_name")
+    if not isinstance(name, str) or not name:
+        raise ParameterError(f"joint_name must be a non-empty string, got {name!r}")
+    out["joint_name"] = name
     return out
 
 
@@ -124,6 +139,10 @@ class EstimatorBody:
         qos = data_qos(cfg["qos_depth"])
         self.pub_speed = make_publisher(TwistWithCovarianceStamped, cv.TOPIC_SPEED, qos)
         self.pub_reg = make_publisher(Float64MultiArray, cv.TOPIC_REGRESSION, qos)
+        # the virtual encoder: where a robot stack reads its encoder
+        self.pub_joint = make_publisher(JointState, cv.TOPIC_JOINT_ESTIMATE, qos)
+        self.encoder = VirtualEncoder(cfg["motor"].n_p)
+        self._joint_out: JointState | None = None
         # inputs KEEP_ALL: a KEEP_ALL publisher (bag_player at rate 0) waits for us
         qos = input_qos(0)
         #: messages lost on the way, from publication sequence numbers (as bag_recorder)
@@ -189,7 +208,7 @@ class EstimatorBody:
             self.destroy_subscription(sub)
         for timer in self._timers_made:
             self.destroy_timer(timer)
-        for pub in (self.pub_speed, self.pub_reg):
+        for pub in (self.pub_speed, self.pub_reg, self.pub_joint):
             if hasattr(self, "destroy_lifecycle_publisher") and hasattr(pub, "on_activate"):
                 self.destroy_lifecycle_publisher(pub)
             else:
@@ -203,6 +222,11 @@ class EstimatorBody:
         if self.session is None:  # a managed node before configure: checked only
             return
         self.session.configure(cfg["motor"], cfg["estimator"])
+        if (
+            cfg["motor"].n_p != self.encoder.n_p
+            or cfg["estimator"].method != self.cfg["estimator"].method
+        ):
+            self.encoder = VirtualEncoder(cfg["motor"].n_p)
         if cfg["estimator"].method != self.cfg["estimator"].method:
             self.get_logger().info(f"method changed to {cfg['estimator'].method}")
         self.cfg.update(
@@ -216,9 +240,11 @@ class EstimatorBody:
                     "excitation_warn",
                     "stale_timeout",
                     "voltage_timeout",
+                    "joint_name",
                 )
             }
         )
+        self._joint_out = None  # the joint's name may have changed
 
     # -- input ----------------------------------------------------------------------
     def _now_ns(self) -> int:
@@ -372,9 +398,13 @@ class EstimatorBody:
             self.get_logger().warning(f"malformed motor/samples_ab refused: {exc}")
 
     def _on_truth(self, msg: JointState) -> None:
+        ns = cv.stamp_ns(msg.header.stamp)
         w = cv.parse_truth(msg)
         if w is not None:
-            self.session.add_truth(cv.stamp_ns(msg.header.stamp), w)
+            self.session.add_truth(ns, w)
+        pos = cv.parse_truth_position(msg)
+        if pos is not None:
+            self.encoder.add_truth(ns, pos)
 
     # -- output ---------------------------------------------------------------------
     def _flush(self) -> None:
@@ -385,6 +415,11 @@ class EstimatorBody:
         """estimator/speed; the session calls it before its bookkeeping (latency)."""
         self._speed_out = cv.speed_msg(stamp_ns, omega_hat, variance, reuse=self._speed_out)
         self.pub_speed.publish(self._speed_out)
+        pos = self.encoder.update(stamp_ns, self.session.estimator.rotor_angle(), omega_hat)
+        self._joint_out = cv.encoder_msg(
+            stamp_ns, self.cfg["joint_name"], omega_hat, pos, reuse=self._joint_out
+        )
+        self.pub_joint.publish(self._joint_out)
 
     def _publish(self, out) -> None:
         if out is None or out.stamp_ns is None:
@@ -392,6 +427,7 @@ class EstimatorBody:
         resets = self.session.resets
         if resets != self._resets_logged:
             self._resets_logged = resets
+            self.encoder.reset()
             self.get_logger().warning(self.session.last_event)
         if not out.emitted:  # a group split by a reset: its final estimate
             self._publish_speed(out.stamp_ns, out.omega_hat, out.variance)
@@ -443,6 +479,9 @@ class EstimatorBody:
                 f"{cv.TOPIC_VOLTAGE} silent for more than {self.cfg['voltage_timeout']:g} s "
                 f"({self._voltage_publishers} publisher(s)): {method} runs on the current alone"
             )
+        angle_rms = self.encoder.error_rms()
+        if angle_rms is not None:
+            values["angle_error_rms"] = angle_rms
         values["voltage_timeouts"] = self.voltage_timeouts
         values["voltage_returns"] = self.voltage_returns
         values["level"] = level  # numeric too, for plotting tools (PlotJuggler, Foxglove)
