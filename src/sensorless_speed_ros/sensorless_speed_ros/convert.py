@@ -186,24 +186,24 @@ def encoder_msg(
     return msg
 
 
-def parse_truth_position(msg: JointState) -> float | None:
-    """motor/joint_state -> the rotor's position [rad], None where it has none."""
+def _rotor_value(msg: JointState, values) -> float | None:
+    """The finite entry of ``values`` that belongs to the joint "rotor" (or the only one)."""
     names = list(msg.name)
     idx = names.index("rotor") if "rotor" in names else (0 if len(names) <= 1 else None)
-    if idx is None or len(msg.position) <= idx:
+    if idx is None or len(values) <= idx:
         return None
-    p = float(msg.position[idx])
-    return p if math.isfinite(p) else None
+    x = float(values[idx])
+    return x if math.isfinite(x) else None
+
+
+def parse_truth_position(msg: JointState) -> float | None:
+    """motor/joint_state -> the rotor's position [rad], None where it has none."""
+    return _rotor_value(msg, msg.position)
 
 
 def parse_truth(msg: JointState) -> float | None:
     """motor/joint_state -> omega [rad/s] of the joint "rotor" (or the only one)."""
-    names = list(msg.name)
-    idx = names.index("rotor") if "rotor" in names else (0 if len(names) <= 1 else None)
-    if idx is None or len(msg.velocity) <= idx:
-        return None
-    w = float(msg.velocity[idx])
-    return w if math.isfinite(w) else None
+    return _rotor_value(msg, msg.velocity)
 
 
 #: Batches of at most this many rows convert their stamps in plain floats.
