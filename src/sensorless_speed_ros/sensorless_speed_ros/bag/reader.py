@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -97,6 +98,11 @@ class BagSource:
             if cid in by_id and (start is None or ts >= start):
                 yield by_id[cid], ts, raw
 
+    @cached_property
+    def declared(self) -> int | None:
+        """The message count metadata.yaml declares (read once), None when unreadable."""
+        return _declared_messages(self.path)
+
     def warning(self) -> str | None:
         """One line for the user when the bag was recovered, else None: what was damaged
         (metadata.yaml, the storage file, the end of the recording) and what it cost."""
@@ -104,7 +110,7 @@ class BagSource:
         if rec is None:
             return None
         found = len(rec.messages)
-        declared = _declared_messages(self.path)
+        declared = self.declared
         of = f" of the {declared} that metadata.yaml declares" if declared else ""
         extra = f"; {'; '.join(rec.notes)}" if rec.notes else ""
         if rec.damaged_records:

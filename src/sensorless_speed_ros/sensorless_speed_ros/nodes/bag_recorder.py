@@ -190,6 +190,8 @@ class BagRecorderNode(SuiteNode):
         if self._open_error is not None:
             raise self._open_error
         self._subs = []
+        #: topic -> its subscription (a wake-up drains its own queue)
+        self._sub_of: dict[str, Any] = {}
         for key in keys:
             msgtype = bg.SUITE_TOPICS[key]
             stamp = _stamp_of(key, msgtype)
@@ -201,6 +203,7 @@ class BagRecorderNode(SuiteNode):
                 _type_class(msgtype), key, self._make_cb(conn, stamp, key), qos, raw=True
             )
             self._subs.append((key, conn, stamp, sub))
+            self._sub_of[key] = sub
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._diagnostics, clock=steady)
         self.pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, 10)
@@ -211,7 +214,6 @@ class BagRecorderNode(SuiteNode):
         periodic = key in _PERIODIC
         counter = self.loss.counter(key)
         queue = self._queue
-        sub_ref: list = []
 
         def take(raw: bytes, info) -> None:
             if key in self._shared:
@@ -234,9 +236,7 @@ class BagRecorderNode(SuiteNode):
             if not self._accepting:
                 return
             take(raw, info)
-            if not sub_ref:
-                sub_ref.extend(s for k, _, _, s in self._subs if k == key)
-            sub = sub_ref[0]
+            sub = self._sub_of[key]
             # one wake-up takes what is already waiting (its cost is per wake-up)
             with sub.handle:
                 for _ in range(self._drain):
