@@ -1,0 +1,842 @@
+"""Motor parameters (R, L_q, L_d, lambda_m) from a recording of normal operation.
+
+No encoder and no test sequence: the speed comes from the suite's
+parameter-free estimate (``frequency``, which needs only n_p) or from a
+recorded truth; the rotor angle is eliminated.
+
+The equations
+-------------
+The stator voltage equation of the PMSM (the paper's (4)-(6) with L_d, L_q,
+:class:`~sensorless_speed.params.MotorParams`) in the stator frame, written
+for the *active flux* psi_a = psi_s - L_q i (Boldea et al., "Active flux
+concept for motion-sensorless unified AC drives", IEEE Trans. Power Electron.
+23(5), 2008)::
+
+    u - R i - L_q di/dt = d/dt (m e^{j theta}),      m = lambda_m + (L_d - L_q) i_d
+
+integrated over a window [t_a, t_b] of the recording::
+
+    c_ab := int u dt - u_dt int s(i) dt - R int i dt - L_q (i_b - i_a)
+          = m_b e^{j theta_b} - m_a e^{j theta_a}                          (I1)
+
+``s(i)`` is the Clarke transform of the phase currents' signs and u_dt the
+dead-time voltage (each phase loses dead_time/T_s of u_dc against its
+current's sign), a nuisance parameter that would otherwise be read as
+resistance. The left side is linear in the parameters; the right side needs
+the rotor angle only through theta_b - theta_a = int omega_e dt, since
+with m_a = m_b = m::
+
+    |c_ab| = 2 m |sin((theta_b - theta_a)/2)|                              (I2)
+
+exactly, in transients as in steady state, for any rotor angle. The chord's
+direction gives the angle at the window's middle (c_ab / (j sin) is along
+e^{j theta_mid}), hence i_d there, so that m = lambda_m + (L_d - L_q) i_d
+separates L_d from L_q whenever i_d moves (MTPA under a load change).
+
+The windows span a fixed electrical rotation (``rotation``, default pi/2) so
+that the chord is large against the noise at every speed; one window starts
+every half window. The residuals of (I2) over all windows are minimised by
+scipy.optimize.least_squares over (lambda_m, R, L_q, L_d, u_dt), with the
+angle steps between overlapping neighbours as further residuals (I3: their
+chords' directions differ by the rotation between their middles, which a
+wrong L_q breaks in every current transient).
+
+The speed. With a recorded truth it is taken as it is. Without, it is the
+parameter-free ``frequency`` estimate, exact in a steady state (0.01 % here)
+but lagging in a transient, where a window's speed error would be a
+proportional lambda_m error. So the estimate is trusted only where it is
+steady (:func:`steady_samples`), and in each transient a speed correction
+(hat functions, one per pi of electrical rotation) is fitted jointly with
+the parameters: the rotor's speed changes slowly against the current's
+steps, so a smooth correction cannot mimic the chord direction jumps that a
+wrong L_q makes (I3), and the transients identify L_q, R and u_dt (their
+currents differ from the steady ones). The steady windows are fitted first;
+when the joint fit moves lambda_m from their value by more than 3 standard
+errors and 0.5 %, the transients are left out (their speed was not found).
+An inductance first guess of lambda_m / (3 |i|max) avoids L_q = 0, where the
+residuals of a steady state are flat in L_q.
+
+Standard errors are delete-one-block jackknife estimates over ``blocks``
+contiguous parts of the recording: they carry the noise and also how much the
+operating points disagree (model error, a biased speed in a transient),
+which an error from the residuals alone would not. A parameter whose
+standard error exceeds ``max_relative_error`` of its value stays in the fit
+(so that it biases nothing else) but is refused: not reported, not written.
+L_d is separated only when i_d spreads over more than a tenth of the largest
+current (1 to 99 % of the windows); otherwise the model is non-salient.
+
+Assumptions and their cost
+--------------------------
+- ``u`` is the voltage the inverter applied, averaged over each period (the
+  reference of a drive without saturation); the dead-time part is fitted.
+  A saturated or distorted inverter voltage biases R first.
+- The speed: a steady estimate's noise averages out over a window; a bias
+  of the estimate in a steady state biases lambda_m by the same fraction.
+- i is the current at the period's start; int i dt is the trapezoid of the
+  samples (a PWM drive samples at the carrier peak, where the ripple is zero).
+- m changes little within a window (m_a = m_b in (I2)): slow against the
+  window (a few ms), or the fast part of a transient is averaged.
+- A parameter that the recording does not determine (R with almost no
+  current, L_d with i_d at 0, lambda_m with no speed) is named with the
+  operation that would identify it and left out, never guessed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.sparse import csr_matrix
+from scipy.special import erf
+
+from .frames import clarke, inverse_clarke
+
+#: The fitted quantities: written to the params file (all but u_dt).
+PARAMETERS = ("lambda_m", "R", "L_q", "L_d", "u_dt")
+#: Units of the printed values.
+UNITS = {"lambda_m": "Wb", "R": "ohm", "L_q": "H", "L_d": "H", "u_dt": "V"}
+
+
+class IdentificationError(ValueError):
+    """The recording identifies nothing (one line, for the CLI's exit 2)."""
+
+
+@dataclass(frozen=True)
+class IdentifyOptions:
+    """Settings of :func:`identify`.
+
+    Attributes
+    ----------
+    rotation : float
+        Electrical rotation a window spans [rad] (I2).
+    max_window_s : float
+        Longest window [s]: at lower speeds the window spans less rotation,
+        and one that spans less than ``min_rotation`` is not used.
+    min_rotation : float
+        Smallest electrical rotation of a usable window [rad].
+    blocks : int
+        Contiguous parts of the recording for the jackknife standard errors.
+    max_relative_error : float
+        A parameter whose standard error exceeds this fraction of its value is
+        not identified.
+    dead_time : bool
+        Fit the dead-time voltage u_dt (else it is held at 0).
+    delay : int
+        Periods between a voltage's stamp and the period it is applied in: 0
+        (the suite's convention: motor_sim stamps the voltage of the period
+        that starts at the current's sample) or 1 (a drive that logs the
+        reference it will apply next period). It cannot be told from the
+        data in steady state, where it looks like an inductance.
+    """
+
+    rotation: float = math.pi / 2
+    max_window_s: float = 0.05
+    min_rotation: float = 0.2
+    blocks: int = 10
+    max_relative_error: float = 0.2
+    dead_time: bool = True
+    delay: int = 0
+
+
+@dataclass
+class Identification:
+    """What :func:`identify` found.
+
+    ``values`` holds every parameter that was identified or held (lambda_m,
+    R, L_q, L_d, u_dt; u_dt is not a motor parameter and is not written),
+    ``std_errors`` the standard errors of the identified ones, ``held`` the
+    names held at a given value, ``refused`` the parameters not identified
+    with the one-line reason, ``points`` for each identified parameter the
+    operating points that determined it.
+    """
+
+    values: dict[str, float]
+    std_errors: dict[str, float]
+    held: dict[str, float]
+    refused: dict[str, str]
+    points: dict[str, str]
+    windows: int
+    delay: int
+    rms_residual: float
+    salient: bool
+    notes: list[str] = field(default_factory=list)
+
+    def motor_section(self, n_p: int, scaling: str | None = None) -> dict[str, float | int | str]:
+        """The ``motor`` mapping of a params file: R, L or L_d/L_q, lambda_m, n_p."""
+        out: dict[str, float | int | str] = {}
+        v = self.values
+        known = set(self.std_errors) | set(self.held)
+        if "lambda_m" in known:
+            out["lambda_m"] = v["lambda_m"]
+        if "R" in known:
+            out["R"] = v["R"]
+        if "L_q" in known:
+            if self.salient and "L_d" in known:
+                out["L_d"] = v["L_d"]
+                out["L_q"] = v["L_q"]
+            else:
+                out["L"] = v["L_q"]
+        out["n_p"] = int(n_p)
+        if scaling:
+            out["scaling"] = scaling
+        return out
+
+
+@dataclass(frozen=True)
+class _Windows:
+    """The window sums of (I1), the rotation and the current's mean rotated to mid-window."""
+
+    a: np.ndarray  # start index
+    b: np.ndarray  # end index
+    U: np.ndarray  # int u dt [V s] (complex)
+    S: np.ndarray  # int s(i) dt [s] (complex)
+    B: np.ndarray  # int i dt [A s] (complex)
+    C: np.ndarray  # i_b - i_a [A] (complex)
+    dtheta: np.ndarray  # electrical rotation [rad]
+    Q: np.ndarray  # mean current rotated to the middle of the window [A] (complex)
+    t_mid: np.ndarray  # [s]
+    speed: np.ndarray  # mean electrical speed [rad/s]
+    current: np.ndarray  # mean |i| [A]
+    phi_mid: np.ndarray  # electrical angle from the speed at mid-window [rad]
+    near: np.ndarray  # 1 where the next window overlaps this one, else 0
+    G: np.ndarray  # (windows, knots): d dtheta / d (speed correction at a knot) [s]
+    H: np.ndarray  # (windows, knots): d phi_mid / d (speed correction at a knot) [s]
+
+    def take(self, keep: np.ndarray) -> _Windows:
+        keep = np.flatnonzero(keep)
+        out = _Windows(*(getattr(self, f)[keep] for f in self.__dataclass_fields__))
+        return replace(out, near=_near(out.a, out.b))
+
+
+def _near(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """1.0 where a window overlaps the next one (their angle step is checked), else 0."""
+    return np.r_[(a[1:] < b[:-1]).astype(float), 0.0]
+
+
+def sign_vector(i_ab: np.ndarray, sigma: float = 0.0) -> np.ndarray:
+    """Clarke transform of the phase currents' signs (complex; |s| is 4/3 or 2/sqrt 3).
+
+    With a noise standard deviation ``sigma`` [A], the expected sign of the
+    true current given the measured one, erf(i / (sqrt 2 sigma)) per phase.
+    """
+    phases = inverse_clarke(i_ab[:, 0], i_ab[:, 1])
+    if sigma > 0:
+        signs = [erf(x / (math.sqrt(2.0) * sigma)) for x in phases]
+    else:
+        signs = [np.sign(x) for x in phases]
+    al, be, _ = clarke(*signs)
+    return al + 1j * be
+
+
+def current_noise(i_ab: np.ndarray) -> float:
+    """Standard deviation of the current's sample-to-sample noise [A] (robust).
+
+    From the third differences (a smooth signal's vanish, white noise's have
+    variance 20 sigma^2), the median absolute value over both components.
+    """
+    d3 = np.diff(np.asarray(i_ab, dtype=float), n=3, axis=0)
+    if len(d3) == 0:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(d3)) / np.sqrt(20.0))
+
+
+def _prefix(x: np.ndarray) -> np.ndarray:
+    out = np.zeros(len(x) + 1, dtype=x.dtype)
+    np.cumsum(x, out=out[1:])
+    return out
+
+
+def make_windows(
+    t: np.ndarray,
+    i_ab: np.ndarray,
+    v_ab: np.ndarray,
+    omega_e: np.ndarray,
+    options: IdentifyOptions = IdentifyOptions(),
+    delay: int = 0,
+) -> _Windows:
+    """The windows of (I1)-(I2) over a record (vectorised: prefix sums).
+
+    ``delay`` = 1 pairs the current's period k with the voltage stamped k - 1.
+    """
+    t = np.asarray(t, dtype=float)
+    i = i_ab[:, 0] + 1j * i_ab[:, 1]
+    u = v_ab[:, 0] + 1j * v_ab[:, 1]
+    if delay:
+        u = np.r_[u[:delay], u[:-delay]]
+    dt = np.diff(t)
+    w = np.asarray(omega_e, dtype=float)
+    # per period k (t_k .. t_k+1): voltage, trapezoid current, sign vector
+    i_mean = 0.5 * (i[:-1] + i[1:])
+    # the inverter switches by the current at the period start; its sign is
+    # known only so well as the noise allows
+    s = sign_vector(i_ab[:-1], current_noise(i_ab))
+    phi = np.r_[0.0, np.cumsum(0.5 * (w[:-1] + w[1:]) * dt)]  # electrical angle [rad]
+    arc = np.r_[0.0, np.cumsum(np.abs(0.5 * (w[:-1] + w[1:])) * dt)]
+    PU, PS, PB = _prefix(u[:-1] * dt), _prefix(s * dt), _prefix(i_mean * dt)
+    n = len(t)
+    starts = np.arange(n - 1)
+    ends = np.searchsorted(arc, arc[starts] + options.rotation)
+    longest = np.searchsorted(t, t[starts] + options.max_window_s, side="right") - 1
+    ends = np.minimum(np.minimum(ends, longest), n - 1)
+    ok = (ends > starts + 1) & (arc[ends] - arc[starts] >= options.min_rotation)
+    # a new window every half window: near-independent residuals
+    sel = []
+    k = 0
+    starts_ok = np.flatnonzero(ok)
+    while k < len(starts_ok):
+        a = starts_ok[k]
+        sel.append(a)
+        nxt = a + max(1, (ends[a] - a) // 2)
+        k = np.searchsorted(starts_ok, nxt)
+    a = np.asarray(sel, dtype=int)
+    b = ends[a]
+    PA = _prefix(np.abs(i_mean) * dt)
+    dur = t[b] - t[a]
+    mid_phi = 0.5 * (phi[a] + phi[b])
+    # mean current over the window, rotated to the window's middle
+    rot = i * np.exp(-1j * phi)
+    PR = _prefix(0.5 * (rot[:-1] + rot[1:]) * dt)
+    Q = (PR[b] - PR[a]) / dur * np.exp(1j * mid_phi)
+    return _Windows(
+        a=a,
+        b=b,
+        U=PU[b] - PU[a],
+        S=PS[b] - PS[a],
+        B=PB[b] - PB[a],
+        C=i[b] - i[a],
+        dtheta=phi[b] - phi[a],
+        Q=Q,
+        t_mid=0.5 * (t[a] + t[b]),
+        speed=(phi[b] - phi[a]) / dur,
+        current=(PA[b] - PA[a]) / dur,
+        phi_mid=mid_phi,
+        near=_near(a, b),
+        G=np.zeros((len(a), 0)),
+        H=np.zeros((len(a), 0)),
+    )
+
+
+def speed_knots(t: np.ndarray, omega_e: np.ndarray, trusted: np.ndarray) -> np.ndarray:
+    """Hat functions (left, centre, right) [s] of the speed corrections where it is not trusted.
+
+    Each run of untrusted samples gets one knot per pi of electrical rotation
+    (at least one), the run's ends held at the trusted speed: electrical
+    transients are faster than the rotor's speed changes, so a speed smooth
+    on that scale cannot mimic the current steps that identify L_q.
+    """
+    out = []
+    bad = ~np.asarray(trusted, bool)
+    if not bad.any():
+        return np.zeros((0, 3))
+    edges = np.flatnonzero(np.diff(np.r_[0, bad.astype(int), 0]))
+    for start, stop in zip(edges[::2], edges[1::2]):
+        lo = t[max(start - 1, 0)]
+        hi = t[min(stop, len(t) - 1)]
+        if hi <= lo:
+            continue
+        k = slice(max(start - 1, 0), min(stop + 1, len(t)))
+        rotation = float(np.trapezoid(np.abs(omega_e[k]), t[k]))
+        n = max(1, int(round(rotation / math.pi)))
+        grid = np.linspace(lo, hi, n + 2)
+        out.extend(zip(grid[:-2], grid[1:-1], grid[2:]))
+    return np.array(out, dtype=float).reshape(-1, 3)
+
+
+def _hat_integral(t: np.ndarray, hats: np.ndarray) -> np.ndarray:
+    """int_0^t of each hat function (rows of t x columns of hats) [s]."""
+    t = np.asarray(t, dtype=float)[:, None]
+    lo, c, hi = hats[:, 0][None, :], hats[:, 1][None, :], hats[:, 2][None, :]
+    rise = np.clip(t, lo, c) - lo
+    out = rise**2 / (2.0 * (c - lo))
+    fall = np.clip(t, c, hi) - c
+    out += (fall * (hi - c) - 0.5 * fall**2) / (hi - c)
+    return out
+
+
+def with_speed_knots(win: _Windows, t: np.ndarray, hats: np.ndarray) -> _Windows:
+    """The windows with the sensitivities of their rotation to the speed corrections."""
+    if len(hats) == 0:
+        return win
+    Ia = _hat_integral(t[win.a], hats)
+    Ib = _hat_integral(t[win.b], hats)
+    Im = _hat_integral(win.t_mid, hats)
+    return replace(win, G=csr_matrix(Ib - Ia), H=csr_matrix(Im))
+
+
+def _residuals(p: np.ndarray, win: _Windows, salient: bool) -> np.ndarray:
+    """Residuals [V s]: (I2) per window, then the angle steps between neighbours (I3).
+
+    p = (lambda_m, R, L_q, L_d, u_dt, speed corrections at the knots...);
+    L_d = L_q unless ``salient``.
+    """
+    return _model(p, win, salient, jacobian=False)[0]
+
+
+def _model(
+    p: np.ndarray, win: _Windows, salient: bool, jacobian: bool = True
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Residuals of (I2)-(I3) and, with ``jacobian``, their derivatives (rows x len(p))."""
+    lam, R, Lq, Ld, udt = p[:5]
+    c = p[5:]
+    n_knots = len(c)
+    chord = win.U - udt * win.S - R * win.B - Lq * win.C
+    dtheta = win.dtheta + win.G @ c if n_knots else win.dtheta
+    half = np.sin(0.5 * dtheta)
+    sgn = np.where(half < 0, -1.0, 1.0)
+    size = np.maximum(np.abs(chord), 1e-300)
+    # e^{j theta_mid} from the chord's direction: chord / (j sin(dtheta / 2))
+    d = -1j * sgn * chord / size
+    proj = (win.Q * np.conj(d)).real  # i_d at mid-window
+    dL = (Ld - Lq) if salient else 0.0
+    m = lam + dL * proj
+    r_mag = size - 2.0 * np.abs(half) * m
+    n = len(win.a)
+    if n > 1:
+        phi_mid = win.phi_mid + win.H @ c if n_knots else win.phi_mid
+        step = d[1:] * np.conj(d[:-1]) * np.exp(-1j * np.diff(phi_mid))
+        mean_size = 0.5 * (size[1:] + size[:-1])
+        near = win.near[:-1]
+        r = np.r_[r_mag, step.imag * near * mean_size]
+    else:
+        r = r_mag
+    if not jacobian:
+        return r, None
+    J = np.zeros((len(r), 5))
+    # derivatives of the chord by (R, L_q, u_dt); the rest do not move it
+    dchord = {1: -win.B, 2: -win.C, 4: -win.S}
+    dsize = {k: (np.conj(chord) * v).real / size for k, v in dchord.items()}
+    dalpha = {k: (np.conj(chord) * v).imag / size**2 for k, v in dchord.items()}
+    qperp = (win.Q * np.conj(d)).imag  # d proj / d alpha
+    two_half = 2.0 * np.abs(half)
+    J[:n, 0] = -two_half
+    for k in (1, 2, 4):
+        dm = dL * qperp * dalpha[k]
+        if k == 2 and salient:
+            dm = dm - proj
+        J[:n, k] = dsize[k] - two_half * dm
+    if salient:
+        J[:n, 3] = -two_half * proj
+    if n > 1:
+        beta_cos = step.real * near
+        beta_sin = step.imag * near
+        rows = slice(n, len(r))
+        for k in (1, 2, 4):
+            da = dalpha[k][1:] - dalpha[k][:-1]
+            ds = 0.5 * (dsize[k][1:] + dsize[k][:-1])
+            J[rows, k] = beta_cos * da * mean_size + beta_sin * ds
+    if not n_knots:
+        return r, J
+    K = np.zeros((len(r), n_knots))
+    K[:n] = win.G.multiply((-m * sgn * np.cos(0.5 * dtheta))[:, None]).toarray()
+    if n > 1:
+        K[n:] = (win.H[1:] - win.H[:-1]).multiply((-beta_cos * mean_size)[:, None]).toarray()
+    return r, np.hstack([J, K])
+
+
+def _fit(
+    win: _Windows,
+    start: np.ndarray,
+    free: np.ndarray,
+    salient: bool,
+    max_nfev: int = 100,
+) -> tuple[np.ndarray, np.ndarray]:
+    # (Levenberg-Marquardt converges in tens of steps here; beyond 100 it crawls
+    # along a direction the record does not determine, which the refusals catch.)
+    """Least squares over the free parameters and the speed corrections (analytic Jacobian).
+
+    ``start`` holds the 5 parameters (and, optionally, the corrections);
+    returns (parameters and corrections, Jacobian of the free parameters).
+    """
+    n_knots = win.G.shape[1]
+    p = np.zeros(5 + n_knots)
+    p[: min(len(start), len(p))] = start[: len(p)]
+    mask = np.r_[free, np.ones(n_knots, bool)]
+    if not mask.any():
+        return p, np.zeros((len(win.a), 0))
+
+    def full(x: np.ndarray) -> np.ndarray:
+        q = p.copy()
+        q[mask] = x
+        return q
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        return _model(full(x), win, salient, jacobian=False)[0]
+
+    cols = np.flatnonzero(mask)
+
+    def jac(x: np.ndarray):
+        return _model(full(x), win, salient)[1][:, cols]
+
+    scale = np.r_[np.array([max(abs(p[0]), 1e-6), 1.0, 1e-3, 1e-3, 1.0])[free], np.ones(n_knots)]
+    res = least_squares(fun, p[mask], jac=jac, x_scale=scale, method="lm", max_nfev=max_nfev)
+    p[mask] = res.x
+    return p, res.jac[:, : int(free.sum())]
+
+
+def identify(
+    t: np.ndarray,
+    i_ab: np.ndarray,
+    v_ab: np.ndarray,
+    omega_e: np.ndarray,
+    hold: dict[str, float] | None = None,
+    options: IdentifyOptions = IdentifyOptions(),
+    trusted: np.ndarray | None = None,
+    delay: int | None = None,
+) -> Identification:
+    """Identify lambda_m, R, L_q, L_d (and the dead-time voltage) from a record, given a speed.
+
+    Parameters
+    ----------
+    t : ndarray (n,)
+        Sample times [s], increasing.
+    i_ab, v_ab : ndarray (n, 2)
+        Stator current [A] and voltage [V] (alpha, beta); v_ab[k] is the
+        voltage over the period from t_k, or from t_k+1 (``delay`` = 1; None
+        takes ``options.delay``).
+    omega_e : ndarray (n,)
+        Electrical speed [rad/s] (n_p times the mechanical estimate or truth).
+    hold : dict
+        Parameters held at a known value (``lambda_m``, ``R``, ``L_q``,
+        ``L_d``; ``L`` holds both inductances).
+    trusted : ndarray (n,) of bool
+        Samples where the speed is trusted; a window is used when its first
+        and last sample are. None trusts every sample.
+
+    Raises
+    ------
+    IdentificationError
+        When the record identifies nothing (no rotation, no usable samples).
+    """
+    hold = _holdings(hold)
+    t, i_ab, v_ab, omega_e, trusted = _usable(t, i_ab, v_ab, omega_e, trusted)
+    if delay is None:
+        delay = options.delay
+    win = _trusted_windows(t, i_ab, v_ab, omega_e, trusted, options, delay)
+    result = _identify_windows(win, hold, options)
+    result.delay = delay
+    return result
+
+
+def _holdings(hold: dict[str, float] | None) -> dict[str, float]:
+    """Held values with ``L`` spelled out as L_d = L_q = L."""
+    hold = {k: float(v) for k, v in (hold or {}).items()}
+    if "L" in hold:
+        L = hold.pop("L")
+        hold.setdefault("L_q", L)
+        hold.setdefault("L_d", L)
+    unknown = set(hold) - set(PARAMETERS)
+    if unknown:
+        raise ValueError(f"cannot hold {sorted(unknown)}: known are {', '.join(PARAMETERS)}, L")
+    return hold
+
+
+def _usable(t, i_ab, v_ab, omega_e, trusted):
+    """The finite samples (as arrays), the others dropped."""
+    t = np.asarray(t, dtype=float)
+    i_ab = np.asarray(i_ab, dtype=float)
+    v_ab = np.asarray(v_ab, dtype=float)
+    omega_e = np.asarray(omega_e, dtype=float)
+    trusted = np.ones(len(t), bool) if trusted is None else np.asarray(trusted, bool)
+    good = np.isfinite(t) & np.isfinite(i_ab).all(axis=1) & np.isfinite(v_ab).all(axis=1)
+    good &= np.isfinite(omega_e)
+    if good.sum() < 3:
+        raise IdentificationError("nothing to identify: fewer than 3 finite samples")
+    return t[good], i_ab[good], v_ab[good], omega_e[good], trusted[good]
+
+
+def _trusted_windows(t, i_ab, v_ab, omega_e, trusted, options, delay) -> _Windows:
+    """The windows, with speed corrections to fit where the speed is not trusted."""
+    win = make_windows(t, i_ab, v_ab, omega_e, options, delay)
+    if len(win.a) < 2 * len(PARAMETERS):
+        top = float(np.max(np.abs(omega_e))) if len(omega_e) else 0.0
+        raise IdentificationError(
+            f"nothing to identify: {len(win.a)} windows with rotation (electrical speed at "
+            f"most {top:.3g} rad/s; a window of at most {options.max_window_s * 1e3:g} ms "
+            f"needs {options.min_rotation:g} rad): record the motor running"
+        )
+    if trusted is not None and not trusted.all():
+        win = with_speed_knots(win, t, speed_knots(t, omega_e, trusted))
+    return win
+
+
+def _rms(p: np.ndarray, win: _Windows, salient: bool) -> float:
+    return float(np.sqrt(np.mean(_residuals(p, win, salient) ** 2)))
+
+
+#: Function evaluations of a jackknife refit (it starts at the whole record's solution).
+JACKKNIFE_STEPS = 20
+#: How closely the transients (their speed fitted) must agree with the steady windows on lambda_m.
+LAMBDA_AGREEMENT = 0.005
+#: Spread of i_d (1..99 %) against the largest current below which L_d is not identified.
+D_CURRENT_SPREAD = 0.1
+
+
+def _d_current_moves(p: np.ndarray, win: _Windows) -> bool:
+    """Whether i_d (at the fitted rotor angle) spreads enough to tell L_d from L_q."""
+    _lam, R, Lq, _Ld, udt = p[:5]
+    chord = win.U - udt * win.S - R * win.B - Lq * win.C
+    dtheta = win.dtheta + (win.G @ p[5:] if win.G.shape[1] else 0.0)
+    sgn = np.where(np.sin(0.5 * dtheta) < 0, -1.0, 1.0)
+    i_d = (win.Q * np.conj(-1j * sgn * chord / np.maximum(np.abs(chord), 1e-300))).real
+    lo, hi = np.percentile(i_d, [1, 99])
+    return bool(hi - lo > D_CURRENT_SPREAD * np.percentile(np.abs(win.Q), 99))
+
+
+def _plain(win: _Windows) -> _Windows:
+    """The windows without speed corrections (their speed taken as it is)."""
+    empty = np.zeros((len(win.a), 0))
+    return replace(win, G=empty, H=empty)
+
+
+def _raw_fit(
+    win: _Windows, hold: dict[str, float], options: IdentifyOptions, start: np.ndarray
+) -> np.ndarray:
+    """Every parameter fitted (none judged): salient, or with L_d = L_q when that fits as well.
+
+    The guess that the refinement runs flux_pll with; a salient fit whose
+    L_d is implausible (outside 0.2..5 L_q) is replaced by the non-salient one.
+    """
+    free = np.array([n not in hold for n in PARAMETERS])
+    free[4] &= options.dead_time
+    best = None
+    for scale in (0.3, 1.0, 3.0) if free[2] else (1.0,):
+        guess = start.copy()
+        guess[2] *= scale
+        if free[3]:
+            guess[3] = guess[2]
+        p, _ = _fit(win, guess, free, True)
+        rms = _rms(p, win, True)
+        if best is None or rms < best[0]:
+            best = (rms, p)
+    p = best[1]
+    if not (0.2 * p[2] < p[3] < 5.0 * p[2]) and "L_d" not in hold:
+        q = start.copy()
+        free[3] = False
+        p, _ = _fit(win, q, free, False)
+        p[3] = p[2]
+    return p
+
+
+def steady_samples(
+    t: np.ndarray, psi: np.ndarray, omega_hat: np.ndarray, bandwidth: float
+) -> np.ndarray:
+    """Where a tracking estimate can be trusted: its inputs agreed with it for a while.
+
+    A sample is unsteady when the instantaneous rate ``psi`` departs from the
+    estimate by more than 4 robust standard deviations (a transient the
+    estimate lags); trusted are the samples more than 8 time constants
+    (1/``bandwidth``) after the last unsteady one and more than one before
+    the next.
+    """
+    t = np.asarray(t, dtype=float)
+    gap = np.abs(np.asarray(psi) - np.asarray(omega_hat))
+    noise = 1.4826 * float(np.median(gap))
+    bad = gap > 4.0 * noise
+    last = np.maximum.accumulate(np.where(bad, t, -np.inf))
+    nxt = np.minimum.accumulate(np.where(bad, t, np.inf)[::-1])[::-1]
+    tau = 1.0 / max(bandwidth, 1e-9)
+    return ((t - last) > 8.0 * tau) & ((nxt - t) > tau)
+
+
+def _start(win: _Windows, hold: dict[str, float]) -> np.ndarray:
+    """A first guess: lambda_m from the chords alone, the inductance a third of lambda_m / |i|max.
+
+    (At L_q = 0 the residuals of a steady state do not move with L_q to first
+    order, so the fit must not start there; the fit then chooses among guesses.)
+    """
+    lam = float(np.median(np.abs(win.U) / np.maximum(2 * np.abs(np.sin(0.5 * win.dtheta)), 1e-9)))
+    lam = hold.get("lambda_m", lam)
+    i_max = max(float(np.max(win.current)), 1e-12)
+    L = hold.get("L_q", lam / i_max / 3.0)
+    return np.array([lam, hold.get("R", 0.0), L, hold.get("L_d", L), 0.0])
+
+
+def _jackknife(
+    win: _Windows, p: np.ndarray, free: np.ndarray, salient: bool, blocks: int
+) -> np.ndarray:
+    """Delete-one-block jackknife standard errors of the free parameters."""
+    edges = np.linspace(win.t_mid[0], win.t_mid[-1], blocks + 1)
+    part = np.clip(np.searchsorted(edges, win.t_mid, side="right") - 1, 0, blocks - 1)
+    est = []
+    for g in range(blocks):
+        keep = part != g
+        if keep.sum() < free.sum() + 2:
+            continue
+        # warm-started from the whole fit: a few steps suffice
+        q, _ = _fit(win.take(keep), p, free, salient, max_nfev=JACKKNIFE_STEPS)
+        est.append(q[:5][free])
+    est = np.array(est)
+    g = len(est)
+    if g < 2:
+        return np.full(int(free.sum()), np.inf)
+    return np.sqrt((g - 1) / g * ((est - est.mean(axis=0)) ** 2).sum(axis=0))
+
+
+def _reason(name: str, win: _Windows) -> str:
+    """Why ``name`` is not identified, and what would identify it."""
+    if name == "R":
+        return (
+            f"R: not identified: the current stayed small against the back-EMF (mean |i| at "
+            f"most {win.current.max():.3g} A); a recording under load identifies it"
+        )
+    if name in ("L_q", "L"):
+        return (
+            "L_q: not identified: the current hardly changed against the back-EMF; a load "
+            "change or a speed change under load identifies it"
+        )
+    if name == "L_d":
+        return (
+            "L_d: not identified: i_d stayed near 0 (the drive keeps i_d = 0); a recording with "
+            "a d-axis current (MTPA under load, field weakening) separates L_d from L_q"
+        )
+    if name == "u_dt":
+        return "u_dt (dead-time voltage): not identified, held at 0"
+    return (
+        "lambda_m: not identified: the speed hardly changed the voltage; record the motor "
+        "running at speed"
+    )
+
+
+def _points(win: _Windows, jac_col: np.ndarray) -> str:
+    """Where the sensitivity to one parameter lies: time spans, speed and current ranges."""
+    n = len(win.a)
+    w = jac_col[:n] ** 2
+    w[:-1] += jac_col[n:] ** 2  # a window's angle step to its neighbour
+    if not np.any(w > 0):
+        return "-"
+    order = np.argsort(w)[::-1]
+    top = order[: np.searchsorted(np.cumsum(w[order]) / w.sum(), 0.8) + 1]
+    top = np.sort(top)
+    spans = []
+    t = win.t_mid
+    gap = 3 * float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    lo = hi = t[top[0]]
+    for k in top[1:]:
+        if t[k] - hi > gap:
+            spans.append((lo, hi))
+            lo = t[k]
+        hi = t[k]
+    spans.append((lo, hi))
+    spans = sorted(spans, key=lambda s: s[1] - s[0], reverse=True)[:3]
+    text = ", ".join(f"{a:.2f}-{b:.2f} s" for a, b in sorted(spans))
+    sp = win.speed[top]
+    cu = win.current[top]
+    return (
+        f"{text} ({len(top)} windows; electrical speed {sp.min():.4g}..{sp.max():.4g} rad/s, "
+        f"mean |i| {cu.min():.3g}..{cu.max():.3g} A)"
+    )
+
+
+def _identify_windows(
+    win: _Windows, hold: dict[str, float], options: IdentifyOptions
+) -> Identification:
+    """Fit every parameter not held, then judge each by its standard error.
+
+    A parameter that is not identified stays in the fit (a nuisance, so that
+    it biases nothing else) but is refused: not reported, not written.
+    """
+    names = list(PARAMETERS)
+    start = _start(win, hold)
+    notes = []
+    if win.G.shape[1]:
+        # first the windows whose speed is trusted; then all, with the speed
+        # corrections, unless that contradicts them (lambda_m beyond 3 of
+        # their standard errors: the transients' speed was not found)
+        fixed = np.asarray(abs(win.G).sum(axis=1)).ravel() == 0
+        plain = _plain(win.take(fixed))
+        if len(plain.a) >= 2 * len(PARAMETERS):
+            p1 = _raw_fit(plain, hold, options, start)
+            p = _raw_fit(win, hold, options, p1[:5])
+            free1 = np.array([n not in hold for n in names])
+            free1[3] &= bool(p1[3] != p1[2])
+            free1[4] &= options.dead_time
+            se1 = _jackknife(plain, p1, free1, bool(free1[3]), options.blocks)
+            if free1[0] and abs(p[0] - p1[0]) > max(3.0 * se1[0], LAMBDA_AGREEMENT * p1[0]):
+                notes.append(
+                    f"transients: left out (with the speed fitted there, lambda_m moves "
+                    f"{abs(p[0] / p1[0] - 1) * 100:.2g} % from the steady windows' value)"
+                )
+                win = plain
+        else:
+            win = _plain(win)
+            notes.append("transients: left out (too few steady windows to anchor them)")
+    p = _raw_fit(win, hold, options, start if not win.G.shape[1] else p)
+    salient = bool(p[3] != p[2]) or ("L_d" in hold and hold["L_d"] != hold.get("L_q"))
+    if salient and "L_d" not in hold and not _d_current_moves(p, win):
+        salient = False
+        free_ns = np.array([n not in hold for n in names])
+        free_ns[3] = False
+        free_ns[4] &= options.dead_time
+        p, _ = _fit(win, p, free_ns, False)
+    free = np.array([n not in hold for n in names])
+    free[3] &= salient
+    free[4] &= options.dead_time
+    p, jac = _fit(win, p, free, salient)
+    se = np.full(len(names), np.nan)
+    se[free] = _jackknife(win, p, free, salient, options.blocks)
+    refused: dict[str, str] = {}
+    for k in np.flatnonzero(free[:4]):  # u_dt is a nuisance, never judged
+        if not (p[k] > 0 and se[k] < options.max_relative_error * p[k]):
+            refused[names[k]] = _reason(names[k], win)
+    if not salient and "L_d" not in hold:
+        refused["L_d"] = _reason("L_d", win)
+    if "lambda_m" in refused:
+        raise IdentificationError("nothing to identify: " + refused["lambda_m"].split(": ", 2)[-1])
+    if not salient:
+        p[3] = p[2]
+    values = dict(zip(names, (float(x) for x in p)))
+    std, points = {}, {}
+    for col, k in enumerate(np.flatnonzero(free)):
+        if names[k] not in refused:
+            std[names[k]] = float(se[k])
+            points[names[k]] = _points(win, jac[:, col])
+    return Identification(
+        values=values,
+        std_errors=std,
+        held={n: float(hold[n]) for n in names if n in hold},
+        refused=refused,
+        points=points,
+        windows=len(win.a),
+        delay=0,
+        rms_residual=_rms(p, win, salient),
+        salient=salient,
+        notes=notes,
+    )
+
+
+def identify_recording(
+    t: np.ndarray,
+    i_ab: np.ndarray,
+    v_ab: np.ndarray,
+    n_p: int,
+    omega_truth: np.ndarray | None = None,
+    hold: dict[str, float] | None = None,
+    options: IdentifyOptions = IdentifyOptions(),
+) -> Identification:
+    """Identify a motor from a recording: the speed from the truth, or estimated with n_p only.
+
+    With ``omega_truth`` (mechanical [rad/s], at the samples) the speed is
+    taken as it is. Without, it is the parameter-free ``frequency`` estimate
+    where that is steady (:func:`steady_samples`), and in the transients,
+    where the estimate lags, a smooth correction to it is fitted with the
+    parameters (:func:`speed_knots`).
+    """
+    from .estimators import FrequencyEstimator
+    from .params import EstimatorParams, MotorParams
+
+    if omega_truth is not None:
+        result = identify(t, i_ab, v_ab, n_p * np.asarray(omega_truth), hold, options)
+        result.notes.append("speed: the recording's truth")
+        return result
+    t = np.asarray(t, float)
+    est = FrequencyEstimator(MotorParams(n_p=n_p), EstimatorParams(method="frequency"))
+    batch = est.update(t, np.asarray(i_ab, float), np.asarray(v_ab, float))
+    steady = steady_samples(t, batch.psi, batch.omega_hat, est.bandwidth)
+    result = identify(t, i_ab, v_ab, n_p * batch.omega_hat, hold, options, trusted=steady)
+    result.notes.append(
+        f"speed: parameter-free estimate (frequency), steady on {100 * steady.mean():.0f} % "
+        "of the samples; fitted with the parameters in the transients"
+    )
+    return result
