@@ -35,6 +35,7 @@ setup(
             "sensorless_demo = sensorless_speed_ros.cli.sensorless_demo:main",
             "speed_compare = sensorless_speed_ros.cli.compare:main",
             "bag_reindex = sensorless_speed_ros.cli.bag_reindex:main",
+            "motor_identify = sensorless_speed_ros.cli.motor_identify:main",
         ],
     },
 )

@@ -573,15 +573,20 @@ LAMBDA_AGREEMENT = 0.005
 D_CURRENT_SPREAD = 0.1
 
 
-def _d_current_moves(p: np.ndarray, win: _Windows) -> bool:
-    """Whether i_d (at the fitted rotor angle) spreads enough to tell L_d from L_q."""
+def _d_spread(p: np.ndarray, win: _Windows) -> float:
+    """How far i_d (at the fitted rotor angle) spreads over the windows, 1 to 99 % [A]."""
     _lam, R, Lq, _Ld, udt = p[:5]
     chord = win.U - udt * win.S - R * win.B - Lq * win.C
     dtheta = win.dtheta + (win.G @ p[5:] if win.G.shape[1] else 0.0)
     sgn = np.where(np.sin(0.5 * dtheta) < 0, -1.0, 1.0)
     i_d = (win.Q * np.conj(-1j * sgn * chord / np.maximum(np.abs(chord), 1e-300))).real
     lo, hi = np.percentile(i_d, [1, 99])
-    return bool(hi - lo > D_CURRENT_SPREAD * np.percentile(np.abs(win.Q), 99))
+    return float(hi - lo)
+
+
+def _d_current_moves(p: np.ndarray, win: _Windows) -> bool:
+    """Whether i_d spreads enough to tell L_d from L_q (a tenth of the largest current)."""
+    return _d_spread(p, win) > D_CURRENT_SPREAD * float(np.percentile(np.abs(win.Q), 99))
 
 
 def _plain(win: _Windows) -> _Windows:
@@ -674,29 +679,32 @@ def _jackknife(
     return np.sqrt((g - 1) / g * ((est - est.mean(axis=0)) ** 2).sum(axis=0))
 
 
-def _reason(name: str, win: _Windows) -> str:
-    """Why ``name`` is not identified, and what would identify it."""
+def _reason(name: str, value: float = math.nan, se: float = math.nan, spread: float = 0.0) -> str:
+    """Why ``name`` is not identified, and what would identify it (one line)."""
+    fit = f" ({value:.3g} +- {se:.2g})" if math.isfinite(se) else ""
     if name == "R":
         return (
-            f"R: not identified: the current stayed small against the back-EMF (mean |i| at "
-            f"most {win.current.max():.3g} A); a recording under load identifies it"
+            f"R: not determined to 20 %{fit}: the resistive drop was not told from the "
+            "inverter's dead-time voltage and the noise; a recording with two or more load "
+            "levels identifies it"
         )
-    if name in ("L_q", "L"):
+    if name == "L_q":
         return (
-            "L_q: not identified: the current hardly changed against the back-EMF; a load "
-            "change or a speed change under load identifies it"
+            f"L: not determined to 20 %{fit}: the current changed too little against the "
+            "back-EMF; a load step or a speed step under load identifies it"
         )
     if name == "L_d":
+        if not math.isfinite(se):
+            return (
+                f"L_d: not identified: i_d stayed near 0 (it spread over {spread:.2g} A); "
+                "a recording with a d-axis current (MTPA under load, field weakening) separates "
+                "L_d from L_q; L is L_q"
+            )
         return (
-            "L_d: not identified: i_d stayed near 0 (the drive keeps i_d = 0); a recording with "
-            "a d-axis current (MTPA under load, field weakening) separates L_d from L_q"
+            f"L_d: not determined to 20 %{fit}: i_d spread over {spread:.2g} A only; more "
+            "load (MTPA) or field weakening separates L_d from L_q; L is L_q"
         )
-    if name == "u_dt":
-        return "u_dt (dead-time voltage): not identified, held at 0"
-    return (
-        "lambda_m: not identified: the speed hardly changed the voltage; record the motor "
-        "running at speed"
-    )
+    return "lambda_m: the voltage did not determine it: record the motor running at speed"
 
 
 def _points(win: _Windows, jac_col: np.ndarray) -> str:
@@ -779,9 +787,9 @@ def _identify_windows(
     refused: dict[str, str] = {}
     for k in np.flatnonzero(free[:4]):  # u_dt is a nuisance, never judged
         if not (p[k] > 0 and se[k] < options.max_relative_error * p[k]):
-            refused[names[k]] = _reason(names[k], win)
+            refused[names[k]] = _reason(names[k], p[k], se[k], _d_spread(p, win))
     if not salient and "L_d" not in hold:
-        refused["L_d"] = _reason("L_d", win)
+        refused["L_d"] = _reason("L_d", spread=_d_spread(p, win))
     if "lambda_m" in refused:
         raise IdentificationError("nothing to identify: " + refused["lambda_m"].split(": ", 2)[-1])
     if not salient:

@@ -205,6 +205,22 @@ def _check_methods(stream: SampleStream, methods: list[str]) -> None:
         methods[:] = [m for m in methods if not needs_voltage(m)]
 
 
+def parse_topic_roles(items: list[str], prog: str) -> dict[str, str] | None:
+    """``--topic ROLE=TOPIC`` arguments as a dict; None (after one line) when one is wrong."""
+    roles: dict[str, str] = {}
+    for item in items:
+        role, sep, topic = item.partition("=")
+        if not sep or not topic or role not in ("current", "voltage", "samples", "truth"):
+            print(
+                f"{prog}: --topic {item!r}: use ROLE=TOPIC with ROLE one of current, "
+                "voltage, samples, truth",
+                file=sys.stderr,
+            )
+            return None
+        roles[role] = topic
+    return roles
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="speed_validate", description=__doc__.split("\n")[0])
     ap.add_argument("bag", type=Path, help="rosbag2 directory (or .mcap/.db3 file)")
@@ -227,17 +243,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--joint", help="JointState entry of the rotor when the truth has several")
     args = ap.parse_args(argv)
-    roles: dict[str, str] = {}
-    for item in args.topic:
-        role, sep, topic = item.partition("=")
-        if not sep or not topic or role not in ("current", "voltage", "samples", "truth"):
-            print(
-                f"speed_validate: --topic {item!r}: use ROLE=TOPIC with ROLE one of current, "
-                "voltage, samples, truth",
-                file=sys.stderr,
-            )
-            return 2
-        roles[role] = topic
+    roles = parse_topic_roles(args.topic, "speed_validate")
+    if roles is None:
+        return 2
     try:
         motor, params, changes = load_settings(args.params)
     except ParameterError as exc:
