@@ -1,0 +1,224 @@
+"""Motor identification (sensorless_speed.identify) against the motors' published parameters.
+
+The simulator integrates the dq model with its own (true) parameters; the identification
+sees only the alpha-beta current and voltage (and n_p), no encoder unless a test says so.
+Cases: the paper's Table 1 motor (non-salient) under FOC without and with PWM and dead
+time, the 2.2-kW IPM of motulator (salient, MTPA, PWM, dead time, ADC), and a robot-joint
+motor (30 uH, 20 kHz) the method was not developed on, plus recordings built to lack the
+excitation that a parameter needs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sensorless_speed.config import load_params_file
+from sensorless_speed.estimators import estimate
+from sensorless_speed.identify import (
+    IdentificationError,
+    identify,
+    identify_recording,
+    make_windows,
+    sign_vector,
+)
+from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams
+from sensorless_speed.scenarios import make_scenario, scenario_from_mapping
+from sensorless_speed.simulate import simulate
+
+CONFIG = Path(__file__).resolve().parents[2] / "config"
+#: Student's t with 9 degrees of freedom at 0.9985 (a two-sided 99.7 % interval).
+T9_997 = 4.02
+TRUE_KEYS = {"lambda_m": "lambda_m", "R": "R", "L_q": "Lq", "L_d": "Ld"}
+
+
+def _case(name: str, seed: int = 0, **drive_overrides):
+    sim = load_params_file(CONFIG / f"{name}.yaml", "motor_sim")
+    motor = MotorParams.from_mapping(sim["motor"])
+    drive = DriveParams.from_mapping({**sim["drive"], **drive_overrides})
+    s = simulate(
+        scenario_from_mapping(sim["scenario"]), motor, drive, sim["sample_rate"], seed=seed
+    )
+    return s, motor, drive
+
+
+def _err(result, motor, name) -> float:
+    return result.values[name] / getattr(motor, TRUE_KEYS[name]) - 1.0
+
+
+@pytest.fixture(scope="module")
+def ipm():
+    return _case("foc_idle_load_step_ipm")
+
+
+@pytest.fixture(scope="module")
+def table1_pwm():
+    return _case("foc_idle_load_step", converter="pwm", dead_time=2e-6)
+
+
+def test_sign_vector_is_the_clarke_transform_of_the_phase_signs():
+    # current along phase a: signs (+, -, -) -> alpha = (2 + 1 + 1)/3, beta = 0
+    s = sign_vector(np.array([[1.0, 0.0]]))
+    assert s[0] == pytest.approx(4.0 / 3.0)
+    # with noise sigma, the expected sign erf(i / (sqrt 2 sigma)): a tiny current gives ~0
+    assert abs(sign_vector(np.array([[1e-6, 0.0]]), sigma=0.01)[0]) < 1e-3
+
+
+def test_window_rotation_and_chord_identity_hold_exactly_on_ideal_data():
+    """(I1)-(I2) on a noise-free ZOH drive: with the true parameters and speed, every window's
+    chord has length 2 lambda_m |sin(dtheta/2)| (non-salient motor), to the integration
+    error of the trapezoid rule."""
+    s, motor, _ = _case(
+        "foc_idle_load_step", converter="zoh", current_noise_std=0.0, current_lsb=0.0
+    )
+    win = make_windows(s.t, s.i_ab, s.v_ab, motor.n_p * s.omega)
+    # windows span pi/2 of electrical rotation (or the longest allowed at low speed)
+    assert np.median(np.abs(win.dtheta)) == pytest.approx(math.pi / 2, rel=0.05)
+    chord = win.U - motor.R * win.B - motor.L * win.C
+    expected = 2 * motor.lambda_m * np.abs(np.sin(0.5 * win.dtheta))
+    late = win.t_mid > 0.1  # after the start from standstill
+    rel = np.abs(np.abs(chord[late]) - expected[late]) / expected[late]
+    assert np.median(rel) < 1e-3
+    assert np.percentile(rel, 99) < 1e-2
+
+
+@pytest.mark.parametrize(
+    ("name", "tol"),
+    [
+        ("foc_idle_load_step", {"lambda_m": 1e-3, "R": 0.01, "L_q": 0.03}),
+        ("foc_idle_load_step_ipm", {"lambda_m": 2e-3, "R": 0.03, "L_q": 0.03, "L_d": 0.08}),
+    ],
+)
+def test_ideal_drive_with_the_true_speed_gives_the_published_parameters(name, tol):
+    """Noise-free ZOH converter, no dead time, the recorded speed: the fit returns the
+    motor's own parameters (the salient one's L_d and L_q separately)."""
+    s, motor, _ = _case(name, converter="zoh", dead_time=0.0, current_noise_std=0.0)
+    r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p, omega_truth=s.omega)
+    for key, limit in tol.items():
+        assert key in r.std_errors, (key, r.refused)
+        assert abs(_err(r, motor, key)) < limit, (key, r.values[key])
+    assert r.salient == motor.salient
+
+
+def test_salient_motor_under_foc_without_an_encoder(ipm):
+    """The IPM under FOC with MTPA, PWM, 2 us dead time, noise and a 12-bit ADC, only n_p
+    given: lambda_m within 2 %, R within 10 %; L_q within 15 % (the issue's 5 % is not met,
+    README); L_d is refused with a line that names it; the dead-time voltage
+    u_dc dead_time / T_s = 4.32 V comes out as the nuisance it is."""
+    s, motor, drive = ipm
+    r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
+    assert abs(_err(r, motor, "lambda_m")) < 0.02
+    assert abs(_err(r, motor, "R")) < 0.10
+    assert abs(_err(r, motor, "L_q")) < 0.15
+    assert "L_d" in r.refused and r.refused["L_d"].startswith("L_d")
+    u_dt = drive.u_dc * drive.dead_time * 4000.0
+    assert r.values["u_dt"] == pytest.approx(u_dt, rel=0.15)
+
+
+def test_non_salient_motor_with_pwm_and_dead_time_without_an_encoder(table1_pwm):
+    """Table 1 motor (L = 3.4 mH: L i is 1 % of lambda_m) under FOC with PWM and dead time:
+    lambda_m within 2 %, L within 5 %; R is refused (one load level: its drop is not told
+    from the dead-time voltage), never written."""
+    s, motor, _ = table1_pwm
+    r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
+    assert abs(_err(r, motor, "lambda_m")) < 0.02
+    assert abs(_err(r, motor, "L_q")) < 0.05
+    assert not r.salient
+    section = r.motor_section(motor.n_p)
+    assert "L" in section and "L_d" not in section
+    if "R" in r.refused:
+        assert "R" not in section and r.refused["R"].startswith("R:")
+    else:
+        assert abs(_err(r, motor, "R")) < 0.10
+
+
+def test_robot_joint_motor_the_method_was_not_developed_on():
+    """21 pole pairs, 30 uH, 0.105 ohm, 20 kHz, speed steps in milliseconds (config/
+    foc_robot_joint): lambda_m within 2 %, R within 10 %, L within 5 %, no encoder."""
+    s, motor, _ = _case("foc_robot_joint")
+    r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
+    assert abs(_err(r, motor, "lambda_m")) < 0.02
+    assert abs(_err(r, motor, "R")) < 0.10
+    assert abs(_err(r, motor, "L_q")) < 0.05
+
+
+@pytest.mark.parametrize("use_truth", [False, True])
+def test_standard_errors_cover_the_truth_over_noise_seeds(use_truth):
+    """Three noise seeds of the IPM recording: every identified parameter lies within the
+    99.7 % interval of its jackknife standard error, which with 10 blocks has 9 degrees of
+    freedom: |value - truth| < t_9(0.9985) se = 4.02 se (Student's t, not the normal 3)."""
+    for seed in (1, 2, 3):
+        s, motor, _ = _case("foc_idle_load_step_ipm", seed=seed)
+        r = identify_recording(
+            s.t, s.i_ab, s.v_ab, motor.n_p, omega_truth=s.omega if use_truth else None
+        )
+        assert "lambda_m" in r.std_errors
+        for key, se in r.std_errors.items():
+            if key not in TRUE_KEYS:
+                continue
+            z = (r.values[key] - getattr(motor, TRUE_KEYS[key])) / se
+            assert abs(z) < T9_997, (seed, key, r.values[key], se)
+
+
+def test_flux_pll_with_the_identified_parameters_ends_within_0p1_percent(ipm):
+    """The identified motor section runs flux_pll on the same recording to the truth."""
+    s, motor, _ = ipm
+    r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
+    found = MotorParams.from_mapping(r.motor_section(motor.n_p, motor.scaling))
+    est = estimate(s.t, s.i_ab, s.v_ab, found, EstimatorParams(method="flux_pll"))
+    last = s.t > s.t[-1] - 0.5
+    final = np.mean(est.omega_hat[last])
+    truth = np.mean(s.omega[last])
+    assert abs(final / truth - 1) < 1e-3
+
+
+def test_no_load_refuses_r_and_l_and_keeps_lambda():
+    """Constant speed, no load torque: the current is the friction's only, so R and L are
+    not determined: each gets its line (naming the load change that would identify it) and
+    stays out of the params file; lambda_m is still found."""
+    sim = load_params_file(CONFIG / "foc_idle_load_step.yaml", "motor_sim")
+    motor = replace(MotorParams.from_mapping(sim["motor"]), f=0.0)
+    drive = DriveParams.from_mapping(sim["drive"])
+    sc = make_scenario(
+        "foc_idle_load_step",
+        duration=2.0,
+        speed_times=(0.0,),
+        speed_values=(25.0,),
+        load_times=(0.0,),
+        load_values=(0.0,),
+    )
+    s = simulate(sc, motor, drive, 4000.0, seed=0)
+    r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p, omega_truth=s.omega)
+    assert abs(_err(r, motor, "lambda_m")) < 0.02
+    assert "R" in r.refused and "load" in r.refused["R"]
+    assert "L_q" in r.refused
+    section = r.motor_section(motor.n_p)
+    assert set(section) == {"lambda_m", "n_p"}
+
+
+def test_held_values_are_held_and_not_reported():
+    s, motor, _ = _case("foc_idle_load_step", converter="zoh", current_noise_std=0.0)
+    r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p, omega_truth=s.omega, hold={"R": 0.5})
+    assert r.held == {"R": 0.5}
+    assert "R" not in r.std_errors
+    assert r.motor_section(motor.n_p)["R"] == 0.5
+
+
+def test_standstill_identifies_nothing():
+    t = np.arange(0, 1.0, 2.5e-4)
+    i_ab = np.zeros((len(t), 2)) + 1.0
+    v_ab = np.zeros((len(t), 2)) + 0.47
+    with pytest.raises(IdentificationError, match="nothing to identify"):
+        identify(t, i_ab, v_ab, np.zeros(len(t)))
+
+
+def test_nonfinite_samples_are_dropped_not_propagated(table1_pwm):
+    s, motor, _ = table1_pwm
+    i_ab = s.i_ab.copy()
+    i_ab[::97] = np.nan
+    r = identify_recording(s.t, i_ab, s.v_ab, motor.n_p, omega_truth=s.omega)
+    assert np.isfinite(r.values["lambda_m"])
+    assert abs(_err(r, motor, "lambda_m")) < 0.02
