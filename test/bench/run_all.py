@@ -19,6 +19,7 @@ MODULES = [
     "bench_stream",
     "bench_ros",
     "bench_recorder",
+    "bench_identify",
 ]
 
 
