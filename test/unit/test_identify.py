@@ -222,3 +222,27 @@ def test_nonfinite_samples_are_dropped_not_propagated(table1_pwm):
     r = identify_recording(s.t, i_ab, s.v_ab, motor.n_p, omega_truth=s.omega)
     assert np.isfinite(r.values["lambda_m"])
     assert abs(_err(r, motor, "lambda_m")) < 0.02
+
+
+def test_current_sensor_offsets_are_found_and_do_not_bias_r():
+    """Offsets of 0.2 and -0.12 A on the IPM's phase sensors (and 2 % gain on one): the
+    drive regulates the measured current, so the motor carries a DC current that the
+    voltage shows as R times it and that moves the dead-time voltage's zero crossings.
+    Fitted as nuisances, they come out as the simulated sensors' alpha-beta offsets, and
+    lambda_m and R hold (no encoder)."""
+    s, motor, _ = _case(
+        "foc_idle_load_step_ipm", current_offset_a=0.2, current_offset_b=-0.12, current_gain_b=1.02
+    )
+    r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
+    assert abs(_err(r, motor, "lambda_m")) < 0.02
+    assert abs(_err(r, motor, "R")) < 0.10
+    true_offset = (s.i_ab - s.i_ab_true).mean(axis=0)  # measured minus the motor's current
+    found = np.array([r.values["offset_alpha"], r.values["offset_beta"]])
+    np.testing.assert_allclose(found, true_offset, atol=0.02)
+    assert any("offsets fitted" in note for note in r.notes)
+
+
+def test_a_clean_record_fits_no_offsets(table1_pwm):
+    s, motor, _ = table1_pwm
+    r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
+    assert r.values["offset_alpha"] == 0.0 and r.values["offset_beta"] == 0.0

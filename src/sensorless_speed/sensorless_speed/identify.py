@@ -56,6 +56,15 @@ errors and 0.5 %, the transients are left out (their speed was not found).
 An inductance first guess of lambda_m / (3 |i|max) avoids L_q = 0, where the
 residuals of a steady state are flat in L_q.
 
+Current sensor offsets delta. A drive regulates the *measured* current, so
+the motor carries -delta at DC: the voltage holds -R delta, and the phase
+currents' zero crossings (hence s(i)) move. With delta the chord is
+int u dt - u_dt int s(i - delta) dt - R (int i dt - delta T) - L_q (i_b - i_a);
+delta is fitted (s with the expected signs, erf of the current over its noise,
+so that it has a derivative) when a fit on the trusted windows finds it beyond
+3 standard errors, else held at 0. It is started from a fit without the
+dead-time term, where it enters only as R delta.
+
 Standard errors are delete-one-block jackknife estimates over ``blocks``
 contiguous parts of the recording: they carry the noise and also how much the
 operating points disagree (model error, a biased speed in a transient),
@@ -94,9 +103,19 @@ from scipy.special import erf
 from .frames import clarke, inverse_clarke
 
 #: The fitted quantities: written to the params file (all but u_dt).
-PARAMETERS = ("lambda_m", "R", "L_q", "L_d", "u_dt")
+PARAMETERS = ("lambda_m", "R", "L_q", "L_d", "u_dt", "offset_alpha", "offset_beta")
+#: How many there are (the speed corrections follow them in a parameter vector).
+N_PAR = len(PARAMETERS)
 #: Units of the printed values.
-UNITS = {"lambda_m": "Wb", "R": "ohm", "L_q": "H", "L_d": "H", "u_dt": "V"}
+UNITS = {
+    "lambda_m": "Wb",
+    "R": "ohm",
+    "L_q": "H",
+    "L_d": "H",
+    "u_dt": "V",
+    "offset_alpha": "A",
+    "offset_beta": "A",
+}
 
 
 class IdentificationError(ValueError):
@@ -203,11 +222,46 @@ class _Windows:
     near: np.ndarray  # 1 where the next window overlaps this one, else 0
     G: np.ndarray  # (windows, knots): d dtheta / d (speed correction at a knot) [s]
     H: np.ndarray  # (windows, knots): d phi_mid / d (speed correction at a knot) [s]
+    T: np.ndarray  # duration [s]
+    periods: _Periods  # the samples, to recompute S for a current offset (not per window)
 
     def take(self, keep: np.ndarray) -> _Windows:
         keep = np.flatnonzero(keep)
-        out = _Windows(*(getattr(self, f)[keep] for f in self.__dataclass_fields__))
+        parts = {
+            f: getattr(self, f) if f == "periods" else getattr(self, f)[keep]
+            for f in self.__dataclass_fields__
+        }
+        out = _Windows(**parts)
         return replace(out, near=_near(out.a, out.b))
+
+    def sign_integrals(self, offset: complex) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """S and its derivatives by the offset's alpha and beta parts, for the currents
+        minus ``offset`` (the expected signs, erf, so that the derivatives exist)."""
+        per = self.periods
+        i0 = per.i0 - offset
+        sig = max(per.sigma, 1e-12)
+        phases = inverse_clarke(i0.real, i0.imag)
+        signs = [erf(x / (math.sqrt(2.0) * sig)) for x in phases]
+        slope = [math.sqrt(2.0 / math.pi) / sig * np.exp(-0.5 * (x / sig) ** 2) for x in phases]
+        al, be, _ = clarke(*signs)
+        # d phase / d offset_alpha = -(1, -1/2, -1/2); / d offset_beta = -(0, sqrt3/2, -sqrt3/2)
+        h = 0.5 * math.sqrt(3.0)
+        da = clarke(-slope[0], 0.5 * slope[1], 0.5 * slope[2])
+        db = clarke(0.0 * slope[0], -h * slope[1], h * slope[2])
+        out = []
+        for x, y in ((al, be), (da[0], da[1]), (db[0], db[1])):
+            P = _prefix((x + 1j * y) * per.dt)
+            out.append(P[self.b] - P[self.a])
+        return out[0], out[1], out[2]
+
+
+@dataclass(frozen=True)
+class _Periods:
+    """Per period: the current at its start (complex) and its length; the current noise."""
+
+    i0: np.ndarray
+    dt: np.ndarray
+    sigma: float
 
 
 def _near(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -271,7 +325,8 @@ def make_windows(
     i_mean = 0.5 * (i[:-1] + i[1:])
     # the inverter switches by the current at the period start; its sign is
     # known only so well as the noise allows
-    s = sign_vector(i_ab[:-1], current_noise(i_ab))
+    sigma = current_noise(i_ab)
+    s = sign_vector(i_ab[:-1], sigma)
     phi = np.r_[0.0, np.cumsum(0.5 * (w[:-1] + w[1:]) * dt)]  # electrical angle [rad]
     arc = np.r_[0.0, np.cumsum(np.abs(0.5 * (w[:-1] + w[1:])) * dt)]
     PU, PS, PB = _prefix(u[:-1] * dt), _prefix(s * dt), _prefix(i_mean * dt)
@@ -315,6 +370,8 @@ def make_windows(
         near=_near(a, b),
         G=np.zeros((len(a), 0)),
         H=np.zeros((len(a), 0)),
+        T=dur,
+        periods=_Periods(i0=i[:-1], dt=dt, sigma=sigma),
     )
 
 
@@ -378,10 +435,16 @@ def _model(
     p: np.ndarray, win: _Windows, salient: bool, jacobian: bool = True
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """Residuals of (I2)-(I3) and, with ``jacobian``, their derivatives (rows x len(p))."""
-    lam, R, Lq, Ld, udt = p[:5]
-    c = p[5:]
+    lam, R, Lq, Ld, udt, oa, ob = p[:N_PAR]
+    c = p[N_PAR:]
     n_knots = len(c)
-    chord = win.U - udt * win.S - R * win.B - Lq * win.C
+    offset = oa + 1j * ob
+    if offset != 0 or jacobian:
+        S, dS_a, dS_b = win.sign_integrals(offset)
+    else:
+        S = win.S
+    B = win.B - offset * win.T  # the motor's current is the measured one minus the offset
+    chord = win.U - udt * S - R * B - Lq * win.C
     dtheta = win.dtheta + win.G @ c if n_knots else win.dtheta
     half = np.sin(0.5 * dtheta)
     sgn = np.where(half < 0, -1.0, 1.0)
@@ -403,15 +466,21 @@ def _model(
         r = r_mag
     if not jacobian:
         return r, None
-    J = np.zeros((len(r), 5))
-    # derivatives of the chord by (R, L_q, u_dt); the rest do not move it
-    dchord = {1: -win.B, 2: -win.C, 4: -win.S}
+    J = np.zeros((len(r), N_PAR))
+    # derivatives of the chord by (R, L_q, u_dt, offset); the rest do not move it
+    dchord = {
+        1: -B,
+        2: -win.C,
+        4: -S,
+        5: -udt * dS_a + R * win.T,
+        6: -udt * dS_b + 1j * R * win.T,
+    }
     dsize = {k: (np.conj(chord) * v).real / size for k, v in dchord.items()}
     dalpha = {k: (np.conj(chord) * v).imag / size**2 for k, v in dchord.items()}
     qperp = (win.Q * np.conj(d)).imag  # d proj / d alpha
     two_half = 2.0 * np.abs(half)
     J[:n, 0] = -two_half
-    for k in (1, 2, 4):
+    for k in dchord:
         dm = dL * qperp * dalpha[k]
         if k == 2 and salient:
             dm = dm - proj
@@ -422,7 +491,7 @@ def _model(
         beta_cos = step.real * near
         beta_sin = step.imag * near
         rows = slice(n, len(r))
-        for k in (1, 2, 4):
+        for k in dchord:
             da = dalpha[k][1:] - dalpha[k][:-1]
             ds = 0.5 * (dsize[k][1:] + dsize[k][:-1])
             J[rows, k] = beta_cos * da * mean_size + beta_sin * ds
@@ -450,7 +519,7 @@ def _fit(
     returns (parameters and corrections, Jacobian of the free parameters).
     """
     n_knots = win.G.shape[1]
-    p = np.zeros(5 + n_knots)
+    p = np.zeros(N_PAR + n_knots)
     p[: min(len(start), len(p))] = start[: len(p)]
     mask = np.r_[free, np.ones(n_knots, bool)]
     if not mask.any():
@@ -469,7 +538,8 @@ def _fit(
     def jac(x: np.ndarray):
         return _model(full(x), win, salient)[1][:, cols]
 
-    scale = np.r_[np.array([max(abs(p[0]), 1e-6), 1.0, 1e-3, 1e-3, 1.0])[free], np.ones(n_knots)]
+    typical = np.array([max(abs(p[0]), 1e-6), 1.0, 1e-3, 1e-3, 1.0, 0.1, 0.1])
+    scale = np.r_[typical[free], np.ones(n_knots)]
     res = least_squares(fun, p[mask], jac=jac, x_scale=scale, method="lm", max_nfev=max_nfev)
     p[mask] = res.x
     return p, res.jac[:, : int(free.sum())]
@@ -575,9 +645,11 @@ D_CURRENT_SPREAD = 0.1
 
 def _d_spread(p: np.ndarray, win: _Windows) -> float:
     """How far i_d (at the fitted rotor angle) spreads over the windows, 1 to 99 % [A]."""
-    _lam, R, Lq, _Ld, udt = p[:5]
-    chord = win.U - udt * win.S - R * win.B - Lq * win.C
-    dtheta = win.dtheta + (win.G @ p[5:] if win.G.shape[1] else 0.0)
+    _lam, R, Lq, _Ld, udt, oa, ob = p[:N_PAR]
+    offset = oa + 1j * ob
+    S = win.sign_integrals(offset)[0] if offset != 0 else win.S
+    chord = win.U - udt * S - R * (win.B - offset * win.T) - Lq * win.C
+    dtheta = win.dtheta + (win.G @ p[N_PAR:] if win.G.shape[1] else 0.0)
     sgn = np.where(np.sin(0.5 * dtheta) < 0, -1.0, 1.0)
     i_d = (win.Q * np.conj(-1j * sgn * chord / np.maximum(np.abs(chord), 1e-300))).real
     lo, hi = np.percentile(i_d, [1, 99])
@@ -587,6 +659,32 @@ def _d_spread(p: np.ndarray, win: _Windows) -> float:
 def _d_current_moves(p: np.ndarray, win: _Windows) -> bool:
     """Whether i_d spreads enough to tell L_d from L_q (a tenth of the largest current)."""
     return _d_spread(p, win) > D_CURRENT_SPREAD * float(np.percentile(np.abs(win.Q), 99))
+
+
+def _significant_offsets(
+    win: _Windows, hold: dict[str, float], options: IdentifyOptions
+) -> tuple[float, float] | None:
+    """The current sensors' offsets when the record shows them, else None (held at 0).
+
+    Fitted on the windows whose speed is trusted; shown means beyond 3 jackknife
+    standard errors in alpha or beta (free offsets on a clean record only add
+    freedom that the dead-time and resistance terms then share).
+    """
+    fixed = np.asarray(abs(win.G).sum(axis=1)).ravel() == 0 if win.G.shape[1] else None
+    plain = _plain(win.take(fixed)) if fixed is not None else win
+    if len(plain.a) < 2 * len(PARAMETERS):
+        return None
+    p = _raw_fit(plain, hold, options, _start(plain, hold))
+    free = np.array([n not in hold for n in PARAMETERS])
+    free[3] &= bool(p[3] != p[2])
+    free[4] &= options.dead_time
+    if not (free[5] and free[6]):
+        return None
+    se = np.full(N_PAR, np.inf)
+    se[free] = _jackknife(plain, p, free, bool(free[3]), options.blocks)
+    if abs(p[5]) > 3.0 * se[5] or abs(p[6]) > 3.0 * se[6]:
+        return float(p[5]), float(p[6])
+    return None
 
 
 def _plain(win: _Windows) -> _Windows:
@@ -611,6 +709,12 @@ def _raw_fit(
         guess[2] *= scale
         if free[3]:
             guess[3] = guess[2]
+        if free[4]:
+            # the offsets first with no dead-time term (then they enter only as R times
+            # themselves, a smooth problem), so that the sign integrals start near them
+            first = free.copy()
+            first[4] = False
+            guess, _ = _fit(win, guess, first, True)
         p, _ = _fit(win, guess, free, True)
         rms = _rms(p, win, True)
         if best is None or rms < best[0]:
@@ -655,7 +759,7 @@ def _start(win: _Windows, hold: dict[str, float]) -> np.ndarray:
     lam = hold.get("lambda_m", lam)
     i_max = max(float(np.max(win.current)), 1e-12)
     L = hold.get("L_q", lam / i_max / 3.0)
-    return np.array([lam, hold.get("R", 0.0), L, hold.get("L_d", L), 0.0])
+    return np.array([lam, hold.get("R", 0.0), L, hold.get("L_d", L), 0.0, 0.0, 0.0])
 
 
 def _jackknife(
@@ -671,7 +775,7 @@ def _jackknife(
             continue
         # warm-started from the whole fit: a few steps suffice
         q, _ = _fit(win.take(keep), p, free, salient, max_nfev=JACKKNIFE_STEPS)
-        est.append(q[:5][free])
+        est.append(q[:N_PAR][free])
     est = np.array(est)
     g = len(est)
     if g < 2:
@@ -746,8 +850,17 @@ def _identify_windows(
     it biases nothing else) but is refused: not reported, not written.
     """
     names = list(PARAMETERS)
-    start = _start(win, hold)
     notes = []
+    hold = dict(hold)
+    offsets = _significant_offsets(win, hold, options)
+    if offsets is None:
+        hold.update(offset_alpha=0.0, offset_beta=0.0)
+    else:
+        notes.append(
+            f"current sensor offsets fitted: {offsets[0]:+.3g} A (alpha), {offsets[1]:+.3g} A "
+            "(beta)"
+        )
+    start = _start(win, hold)
     if win.G.shape[1]:
         # first the windows whose speed is trusted; then all, with the speed
         # corrections, unless that contradicts them (lambda_m beyond 3 of
@@ -756,7 +869,7 @@ def _identify_windows(
         plain = _plain(win.take(fixed))
         if len(plain.a) >= 2 * len(PARAMETERS):
             p1 = _raw_fit(plain, hold, options, start)
-            p = _raw_fit(win, hold, options, p1[:5])
+            p = _raw_fit(win, hold, options, p1[:N_PAR])
             free1 = np.array([n not in hold for n in names])
             free1[3] &= bool(p1[3] != p1[2])
             free1[4] &= options.dead_time
@@ -785,13 +898,13 @@ def _identify_windows(
     se = np.full(len(names), np.nan)
     se[free] = _jackknife(win, p, free, salient, options.blocks)
     refused: dict[str, str] = {}
-    for k in np.flatnonzero(free[:4]):  # u_dt is a nuisance, never judged
+    for k in np.flatnonzero(free[:4]):  # u_dt and the offsets are nuisances, never judged
         if not (p[k] > 0 and se[k] < options.max_relative_error * p[k]):
             refused[names[k]] = _reason(names[k], p[k], se[k], _d_spread(p, win))
     if not salient and "L_d" not in hold:
         refused["L_d"] = _reason("L_d", spread=_d_spread(p, win))
     if "lambda_m" in refused:
-        raise IdentificationError("nothing to identify: " + refused["lambda_m"].split(": ", 2)[-1])
+        raise IdentificationError("nothing to identify: " + refused["lambda_m"].split(": ", 1)[-1])
     if not salient:
         p[3] = p[2]
     values = dict(zip(names, (float(x) for x in p)))
@@ -803,7 +916,7 @@ def _identify_windows(
     return Identification(
         values=values,
         std_errors=std,
-        held={n: float(hold[n]) for n in names if n in hold},
+        held={n: float(hold[n]) for n in names[:4] if n in hold},
         refused=refused,
         points=points,
         windows=len(win.a),
