@@ -44,7 +44,7 @@ from sensorless_speed.identify import (
 from sensorless_speed.params import MotorParams, ParameterError
 
 from ..bag import BagError, read_samples
-from .speed_validate import parse_topic_roles
+from .speed_validate import add_topic_arguments, parse_topic_roles
 
 #: Motor parameters that ``--params`` can hold fixed.
 HOLDABLE = ("R", "L", "L_d", "L_q", "lambda_m")
@@ -118,14 +118,7 @@ def main(argv: list[str] | None = None) -> int:
         help="params file: speed_estimator.motor.n_p (required) and values to hold fixed",
     )
     ap.add_argument("--out", type=Path, help="params file to write (default <bag>_motor.yaml)")
-    ap.add_argument(
-        "--topic",
-        action="append",
-        default=[],
-        metavar="ROLE=TOPIC",
-        help="the bag's topic for a role: current, voltage, samples, truth (repeatable)",
-    )
-    ap.add_argument("--joint", help="JointState entry of the rotor when the truth has several")
+    add_topic_arguments(ap)
     ap.add_argument(
         "--use-truth", action="store_true", help="take the speed from the recording's truth"
     )

@@ -205,6 +205,18 @@ def _check_methods(stream: SampleStream, methods: list[str]) -> None:
         methods[:] = [m for m in methods if not needs_voltage(m)]
 
 
+def add_topic_arguments(ap: argparse.ArgumentParser) -> None:
+    """``--topic ROLE=TOPIC`` (repeatable) and ``--joint NAME``: another stack's bag."""
+    ap.add_argument(
+        "--topic",
+        action="append",
+        default=[],
+        metavar="ROLE=TOPIC",
+        help="the bag's topic for a role: current, voltage, samples, truth (repeatable)",
+    )
+    ap.add_argument("--joint", help="JointState entry of the rotor when the truth has several")
+
+
 def parse_topic_roles(items: list[str], prog: str) -> dict[str, str] | None:
     """``--topic ROLE=TOPIC`` arguments as a dict; None (after one line) when one is wrong."""
     roles: dict[str, str] = {}
@@ -234,14 +246,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="write the results as JSON")
     ap.add_argument("--plot", type=Path, help="write a PNG figure")
     ap.add_argument("--csv", type=Path, help="write one row per sample (t, omega, estimates)")
-    ap.add_argument(
-        "--topic",
-        action="append",
-        default=[],
-        metavar="ROLE=TOPIC",
-        help="the bag's topic for a role: current, voltage, samples, truth (repeatable)",
-    )
-    ap.add_argument("--joint", help="JointState entry of the rotor when the truth has several")
+    add_topic_arguments(ap)
     args = ap.parse_args(argv)
     roles = parse_topic_roles(args.topic, "speed_validate")
     if roles is None:
