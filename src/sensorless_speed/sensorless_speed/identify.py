@@ -667,8 +667,9 @@ def _significant_offsets(
     """The current sensors' offsets when the record shows them, else None (held at 0).
 
     Fitted on the windows whose speed is trusted; shown means beyond 3 jackknife
-    standard errors in alpha or beta (free offsets on a clean record only add
-    freedom that the dead-time and resistance terms then share).
+    standard errors and beyond the current's noise in alpha or beta (free offsets
+    on a clean record only add freedom that the dead-time and resistance terms
+    then share).
     """
     fixed = np.asarray(abs(win.G).sum(axis=1)).ravel() == 0 if win.G.shape[1] else None
     plain = _plain(win.take(fixed)) if fixed is not None else win
@@ -682,7 +683,10 @@ def _significant_offsets(
         return None
     se = np.full(N_PAR, np.inf)
     se[free] = _jackknife(plain, p, free, bool(free[3]), options.blocks)
-    if abs(p[5]) > 3.0 * se[5] or abs(p[6]) > 3.0 * se[6]:
+    # shown: beyond 3 standard errors, and above the current's noise (a smaller
+    # offset moves no zero crossing that the noise does not move already)
+    noise = plain.periods.sigma
+    if any(abs(p[k]) > max(3.0 * se[k], noise) for k in (5, 6)):
         return float(p[5]), float(p[6])
     return None
 
