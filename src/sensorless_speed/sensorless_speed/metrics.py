@@ -158,9 +158,9 @@ def summarize_chunks(
         if omega is not None:
             has_truth = True
             e = omega - w_hat
-            err2 += float(np.dot(e, e))
+            err2 += _sum_squares(e)
         if phi is not None:
-            phi2 += float(np.dot(phi, phi))
+            phi2 += _sum_squares(phi)
     if n == 0:
         return summarize(np.zeros(0), np.zeros(0), None if not has_truth else np.zeros(0))
     changes = sorted(c for c in (change_times or [t_first]) if t_first <= c <= t_last) or [t_first]
@@ -176,7 +176,7 @@ def summarize_chunks(
             np.count_nonzero(sel),
             np.sum(w_hat[sel]),
             np.sum(omega[sel]) if omega is not None else 0.0,
-            np.dot(phi[sel], phi[sel]) if phi is not None else 0.0,
+            _sum_squares(phi[sel]) if phi is not None else 0.0,
         )
         for k, idx in _segments(t, bounds):
             if np.isnan(seg_first[k]):
@@ -253,6 +253,12 @@ TABLE_COLUMNS = (
     ("RMS error", "rms_error", ".3g"),
     ("settling [s]", "settling_time_s", ".2f"),
 )
+
+
+def _sum_squares(x: np.ndarray) -> float:
+    """sum(x^2) by numpy's pairwise summation: the same bits in every process (a BLAS dot
+    sums in an order that depends on its thread count, which dask's workers set to 1)."""
+    return float(np.sum(np.square(x)))
 
 
 def format_table(rows: list[dict], first: str = "method", columns=TABLE_COLUMNS) -> str:

@@ -251,7 +251,7 @@ class Validation:
         mean = acc[1] / acc[0]
         for t, c, om in self.chunks():
             e = (om - c[f"w_{method}"])[t >= t_last - seconds] - mean
-            acc[2] += np.dot(e, e)
+            acc[2] += np.sum(np.square(e))  # not a BLAS dot: same bits in every process
         return float(np.sqrt(acc[2] / acc[0]))
 
     def close(self) -> None:

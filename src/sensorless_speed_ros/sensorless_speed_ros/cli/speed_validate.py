@@ -1,7 +1,8 @@
 """speed_validate: replay a bag through the estimators offline and report metrics.
 
-    speed_validate BAG [--params FILE] [--method M [M ...]] [--json OUT] [--plot OUT.png]
-                       [--csv OUT.csv] [--topic ROLE=TOPIC ...] [--joint NAME]
+    speed_validate BAG [BAG ...] [--params FILE] [--method M [M ...]] [--json OUT]
+                       [--plot OUT.png|DIR] [--csv OUT.csv|DIR] [--topic ROLE=TOPIC ...]
+                       [--joint NAME] [--jobs N] [--scheduler ADDRESS]
 
 Reads motor/current_ab + motor/voltage_ab (paired by exact stamp) or
 motor/samples_ab, and motor/joint_state (truth) when present; runs each method
@@ -27,6 +28,14 @@ measured after the set-point changes of the scenario named in the params file
 (motor_sim section), else from the start. Fields needing truth are null
 without it. Exit code 2 with one line on any unusable input.
 
+Several bags (paths, globs, folders of bags) make a fleet: each bag is one
+task of :mod:`sensorless_speed_ros.cli.fleet` (the same per-bag run), on
+``--jobs`` local worker processes (default: the cores) or on the
+dask.distributed cluster at ``--scheduler``; one table with a ``bag`` column,
+``--json`` a list of rows with ``bag`` (or ``bag`` and ``error``), ``--csv`` and
+``--plot`` folders with a file per bag, progress on stderr; a broken bag is an
+error row and the run goes on; exit 2 when any bag failed.
+
 The bag is streamed (decoded in bounded steps, estimated in chunks, per-sample
 results spilled to a temporary folder under $TMPDIR): memory stays bounded
 whatever the bag's length, about 240 MB with the compiled kernel and 90 MB
@@ -37,6 +46,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -233,9 +243,24 @@ def parse_topic_roles(items: list[str], prog: str) -> dict[str, str] | None:
     return roles
 
 
+def resolve_methods(names: list[str] | None, params: EstimatorParams) -> list[str]:
+    """The methods to run: as named (``all`` for every one), else the params file's."""
+    methods = list(names or [params.method])
+    if "all" in methods:
+        methods = list(ESTIMATORS)
+    bad = [m for m in methods if m not in ESTIMATORS]
+    if bad:
+        raise ParameterError(f"unknown method {bad[0]!r} (known: {', '.join(ESTIMATORS)}, all)")
+    return methods
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="speed_validate", description=__doc__.split("\n")[0])
-    ap.add_argument("bag", type=Path, help="rosbag2 directory (or .mcap/.db3 file)")
+    ap.add_argument(
+        "bag",
+        nargs="+",
+        help="rosbag2 directories, .mcap/.db3 files, globs, or folders of bags",
+    )
     ap.add_argument("--params", type=Path, help="params file (speed_estimator section)")
     ap.add_argument(
         "--method",
@@ -244,8 +269,14 @@ def main(argv: list[str] | None = None) -> int:
         help=f"methods to run (one or more, repeatable) or 'all' ({', '.join(ESTIMATORS)})",
     )
     ap.add_argument("--json", type=Path, help="write the results as JSON")
-    ap.add_argument("--plot", type=Path, help="write a PNG figure")
-    ap.add_argument("--csv", type=Path, help="write one row per sample (t, omega, estimates)")
+    ap.add_argument("--plot", type=Path, help="write a PNG figure (a folder for several bags)")
+    ap.add_argument("--csv", type=Path, help="write one row per sample (a folder for several bags)")
+    ap.add_argument(
+        "--jobs", type=int, help="worker processes for several bags (default: the cores)"
+    )
+    ap.add_argument(
+        "--scheduler", help="run the bags on a dask.distributed cluster at this address"
+    )
     add_topic_arguments(ap)
     args = ap.parse_args(argv)
     roles = parse_topic_roles(args.topic, "speed_validate")
@@ -253,22 +284,22 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         motor, params, changes = load_settings(args.params)
+        methods = resolve_methods(args.method, params)
     except ParameterError as exc:
         print(f"speed_validate: {exc}", file=sys.stderr)
         return 2
-    methods = args.method or [params.method]
-    if "all" in methods:
-        methods = list(ESTIMATORS)
-    bad = [m for m in methods if m not in ESTIMATORS]
-    if bad:
-        print(
-            f"speed_validate: unknown method {bad[0]!r} (known: {', '.join(ESTIMATORS)}, all)",
-            file=sys.stderr,
-        )
+    if args.jobs is not None and args.jobs < 1:
+        print(f"speed_validate: --jobs must be at least 1, got {args.jobs}", file=sys.stderr)
         return 2
+    from .fleet import expand_bags
+
+    bags = expand_bags(args.bag)
+    if len(bags) > 1 or args.jobs is not None or args.scheduler:
+        return _fleet(args, bags, roles)
+    bag = Path(bags[0])
     try:
         v, summary = run_bag(
-            args.bag, roles, args.joint, motor, params, methods, changes, bool(args.csv)
+            bag, roles, args.joint, motor, params, methods, changes, bool(args.csv)
         )
     except BagError as exc:
         print(f"speed_validate: {exc}", file=sys.stderr)
@@ -278,40 +309,90 @@ def main(argv: list[str] | None = None) -> int:
         rows = v.rows
         est_s = sum(r["estimate_s"] for r in rows)
         print(
-            f"{args.bag}: {v.samples} samples ({summary['source']}), "
+            f"{bag}: {v.samples} samples ({summary['source']}), "
             f"{summary['messages']} messages read in {summary['read_s']:.2f} s, "
             f"{len(methods)} method(s) estimated in {est_s:.2f} s",
             file=sys.stderr,
         )
         print(format_table(rows))
         if args.json:
-            keep = (
-                "method",
-                "samples",
-                "omega_true_final",
-                "omega_hat_final",
-                "final_error",
-                "rms_error",
-                "settling_time_s",
-                "settling_times_s",
-                "excitation",
-                "samples_rejected",
-                "stamps_outlier",
-                "resets",
-                "runs",
-            )
+            from .fleet import ROW_KEYS
+
             args.json.parent.mkdir(parents=True, exist_ok=True)
             args.json.write_text(
-                json.dumps([{k: r[k] for k in keep} for r in rows], indent=2) + "\n"
+                json.dumps([{k: r[k] for k in ROW_KEYS} for r in rows], indent=2) + "\n"
             )
         if args.csv:
             n = v.write_csv(args.csv)
             print(f"wrote {args.csv} ({n} rows)", file=sys.stderr)
         if args.plot:
-            v.plot(args.plot, title=str(args.bag))
+            v.plot(args.plot, title=str(bag))
     finally:
         v.close()
     return 0
+
+
+def _per_bag_files(folder: Path | None, bags: list[str], suffix: str) -> list[str | None]:
+    """One file per bag in ``folder``: the bag's name (numbered where two names meet)."""
+    if folder is None:
+        return [None] * len(bags)
+    names: dict[str, int] = {}
+    out = []
+    for bag in bags:
+        stem = Path(bag).name.removesuffix(".mcap").removesuffix(".db3") or "bag"
+        k = names.get(stem, 0)
+        names[stem] = k + 1
+        out.append(str(folder / (f"{stem}{suffix}" if k == 0 else f"{stem}_{k}{suffix}")))
+    return out
+
+
+def _fleet(args: argparse.Namespace, bags: list[str], roles: dict[str, str]) -> int:
+    """Several bags (or --jobs/--scheduler): one table with a bag column, exit 2 if any failed."""
+    from .fleet import BagJob, Progress, run_fleet
+
+    csvs = _per_bag_files(args.csv, bags, ".csv")
+    plots = _per_bag_files(args.plot, bags, ".png")
+    jobs = [
+        BagJob(
+            bag=b,
+            params=str(args.params) if args.params else None,
+            methods=tuple(args.method) if args.method else None,
+            roles=roles,
+            joint=args.joint,
+            csv=c,
+            plot=p,
+        )
+        for b, c, p in zip(bags, csvs, plots, strict=True)
+    ]
+    where = args.scheduler or f"{args.jobs or os.cpu_count() or 1} local worker process(es)"
+    print(f"speed_validate: {len(jobs)} bags on {where}", file=sys.stderr)
+    progress = Progress(len(jobs))
+    try:
+        results = run_fleet(jobs, args.jobs, args.scheduler, on_result=progress.update)
+    except (OSError, TimeoutError) as exc:
+        print(f"speed_validate: cannot reach the cluster: {exc}", file=sys.stderr)
+        return 2
+    rows, failed = [], []
+    for res in results:
+        for line in res.notes.splitlines():
+            print(f"{res.bag}: {line}", file=sys.stderr)
+        if res.error is not None:
+            failed.append(res)
+        else:
+            rows += [{"bag": res.bag, **r} for r in res.rows]
+    if rows:
+        print(format_table(rows, first="bag,method"))
+    for res in failed:
+        print(f"{res.bag}: error: {res.error.removeprefix(res.bag + ': ')}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        doc = [row for res in results for row in res.json_rows()]
+        args.json.write_text(json.dumps(doc, indent=2) + "\n")
+    print(
+        f"speed_validate: {len(results) - len(failed)} of {len(results)} bags validated",
+        file=sys.stderr,
+    )
+    return 2 if failed else 0
 
 
 def _notes_after(v: Validation, summary: dict) -> None:

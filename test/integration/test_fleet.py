@@ -1,0 +1,173 @@
+"""speed_validate on a fleet: many bags in one call, local worker processes or a dask cluster.
+
+Every fleet row is compared with the row of a single-bag run of the same bag (the
+independent computation here); a broken bag gives its error row and the others
+complete; the cluster run uses a scheduler and a worker started by the test on
+loopback, stopped by their PIDs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from helpers import ROOT
+from sensorless_speed_ros.cli import speed_validate
+from sensorless_speed_ros.cli.fleet import expand_bags
+
+SHIPPED = ["paper_step", "constant_matched", "foc_idle_load_step_ipm"]
+METHODS = ["frequency", "flux_pll"]
+
+
+@pytest.fixture(scope="module")
+def fleet(tmp_path_factory):
+    """A folder of three shipped bags and one whose metadata is garbage."""
+    root = tmp_path_factory.mktemp("fleet")
+    for name in SHIPPED:
+        shutil.copytree(ROOT / "bags" / name, root / name)
+    broken = root / "broken"
+    broken.mkdir()
+    (broken / "metadata.yaml").write_text("rosbag2_bagfile_information: [unclosed\n")
+    return root
+
+
+@pytest.fixture(scope="module")
+def single_rows(fleet, tmp_path_factory):
+    """Each good bag validated alone (the single-bag path, in this process)."""
+    out = {}
+    d = tmp_path_factory.mktemp("single")
+    for name in SHIPPED:
+        report = d / f"{name}.json"
+        rc = speed_validate.main([str(fleet / name), "--method", *METHODS, "--json", str(report)])
+        assert rc == 0
+        out[str(fleet / name)] = json.loads(report.read_text())
+    return out
+
+
+def _fleet_rows(report: Path) -> tuple[dict, dict]:
+    rows, errors = {}, {}
+    for row in json.loads(report.read_text()):
+        bag = row.pop("bag")
+        if "error" in row:
+            errors[bag] = row["error"]
+        else:
+            rows.setdefault(bag, []).append(row)
+    return rows, errors
+
+
+def test_expand_bags_takes_folders_globs_and_files(fleet):
+    bags = expand_bags([str(fleet)])
+    assert [Path(b).name for b in bags] == sorted([*SHIPPED, "broken"])
+    globbed = expand_bags([str(fleet / "paper_*"), str(fleet / "paper_step")])
+    assert globbed == [str(fleet / "paper_step")]  # once each
+    assert expand_bags(["/no/such/bag"]) == ["/no/such/bag"]  # kept: its row says why
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_fleet_rows_equal_single_bag_rows_and_a_broken_bag_is_one_row(
+    fleet, single_rows, tmp_path, jobs, capsys
+):
+    report = tmp_path / "fleet.json"
+    csv_dir = tmp_path / "csv"
+    rc = speed_validate.main(
+        [
+            str(fleet),
+            "--method",
+            *METHODS,
+            "--jobs",
+            str(jobs),
+            "--json",
+            str(report),
+            "--csv",
+            str(csv_dir),
+        ]
+    )
+    assert rc == 2  # one bag failed
+    printed = capsys.readouterr()
+    rows, errors = _fleet_rows(report)
+    assert list(errors) == [str(fleet / "broken")]
+    assert "metadata" in errors[str(fleet / "broken")] and "\n" not in errors[str(fleet / "broken")]
+    assert rows == single_rows  # every key of every row, exactly
+    # one table with a bag column, the error line after it
+    assert "| bag | method |" in printed.out
+    assert f"{fleet / 'broken'}: error:" in printed.out
+    assert "3 of 4 bags validated" in printed.err
+    assert sorted(p.name for p in csv_dir.iterdir()) == sorted(f"{n}.csv" for n in SHIPPED)
+
+
+def _start(cmd: list[str], pattern: str, timeout: float = 60.0):
+    """Start a process and wait for a line matching ``pattern`` on its stderr (readiness)."""
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=os.environ.copy()
+    )
+    deadline = time.monotonic() + timeout
+    seen = []
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if not line:
+            if proc.poll() is not None:
+                break
+            continue
+        seen.append(line)
+        m = re.search(pattern, line)
+        if m:
+            return proc, m
+    _stop(proc)
+    raise AssertionError(f"{cmd[0]} not ready: {''.join(seen)[-2000:]}")
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=15)
+
+
+def test_cluster_run_gives_the_local_rows(fleet, single_rows, tmp_path):
+    """`dask scheduler` and `dask worker` (as the README shows), on loopback."""
+    dask = str(Path(sys.executable).with_name("dask"))
+    scheduler, m = _start(
+        [dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard"],
+        r"Scheduler at:\s+(tcp://127\.0\.0\.1:\d+)",
+    )
+    procs = [scheduler]
+    try:
+        address = m.group(1)
+        worker, _ = _start(
+            [
+                dask,
+                "worker",
+                address,
+                "--nworkers",
+                "1",
+                "--nthreads",
+                "1",
+                "--no-dashboard",
+                "--host",
+                "127.0.0.1",
+            ],
+            r"Registered to",
+        )
+        procs.append(worker)
+        report = tmp_path / "cluster.json"
+        bags = [str(fleet / n) for n in SHIPPED]
+        rc = speed_validate.main(
+            [*bags, "--method", *METHODS, "--scheduler", address, "--json", str(report)]
+        )
+        assert rc == 0
+        rows, errors = _fleet_rows(report)
+        assert not errors
+        assert rows == single_rows
+    finally:
+        for p in reversed(procs):
+            _stop(p)
