@@ -171,3 +171,26 @@ def test_cluster_run_gives_the_local_rows(fleet, single_rows, tmp_path):
     finally:
         for p in reversed(procs):
             _stop(p)
+
+
+def _no_timing(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "cpu_ns_per_sample"} for r in rows]
+
+
+def test_speed_compare_runs_its_cases_and_bags_on_the_same_machinery():
+    """speed_compare's tasks on two dask workers give the rows of the in-process run
+    (everything but the measured CPU time)."""
+    from sensorless_speed_ros.cli import compare
+    from sensorless_speed_ros.cli.fleet import map_tasks
+
+    tasks = [
+        (name, ["frequency", "paper"], str(ROOT / "config"), None)
+        for name in ("matched_voltage", "R_x0.5")
+    ]
+    local = [compare.run_case(t) for t in tasks]
+    remote = map_tasks(compare.run_case, tasks, workers=2)
+    assert [_no_timing(r) for r in remote] == [_no_timing(r) for r in local]
+    one = compare.run_bags(ROOT / "bags", ROOT / "config", ["frequency"], jobs=1)
+    two = compare.run_bags(ROOT / "bags", ROOT / "config", ["frequency"], jobs=2)
+    assert _no_timing(two) == _no_timing(one)
+    assert {r["case"] for r in one} == {f"bag {n}" for n in (*SHIPPED, "paper_noise", "paper_sine")}

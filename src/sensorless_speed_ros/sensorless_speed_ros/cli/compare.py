@@ -1,6 +1,11 @@
 """speed_compare: every method on every shipped bag and on generated cases, side by side.
 
     speed_compare [--out docs/compare] [--readme docs/results.md] [--bags bags]
+                  [--jobs N] [--scheduler ADDRESS]
+
+Each case and each bag is one task: in this process (``--jobs 1``, the default)
+or on speed_validate's fleet machinery (a dask LocalCluster of ``--jobs``
+processes, or the cluster at ``--scheduler``); the rows are the same.
 
 Cases beyond the paper's three (simulated at 1 kHz, Table 1 motor, open-loop drive):
 matched voltage (A0 = 24.5 V at xi0 = 60 rad/s), a load-torque step, slow and fast
@@ -202,69 +207,106 @@ def _row(case, method, t, w_hat, omega, phi, changes, cpu_s) -> dict:
     }
 
 
-def run_cases(
-    methods: list[str], config_dir: Path = Path("config"), out: Path | None = None
-) -> list[dict]:
+def run_case(task: tuple[str, list[str], str, str | None]) -> list[dict]:
+    """One generated case: (name, methods, config folder, plot folder or None) -> rows."""
+    name, methods, config_dir, out = task
+    sc, drive, est_motor, plant, rate, seed = cases(Path(config_dir))[name]
+    out_dir = Path(out) if out is not None else None
     rows = []
-    for name, (sc, drive, est_motor, plant, rate, seed) in cases(config_dir).items():
-        t0 = time.perf_counter()
-        s = simulate(sc, plant, drive, sample_rate=rate, seed=seed)
-        if out is not None and name in FOC_CASES:
-            plot_drive(out / f"{name}_drive.png", s, plant, title=f"{name}: {drive.converter}")
-        print(
-            f"  case {name}: simulated {sc.duration:g} s in {time.perf_counter() - t0:.1f} s",
-            file=sys.stderr,
-            flush=True,
-        )
-        tracked = {}
-        for method in methods:
-            c0 = time.perf_counter()
-            r = estimate(s.t, s.i_ab, s.v_ab, est_motor, EstimatorParams(method=method))
-            cpu = time.perf_counter() - c0
+    t0 = time.perf_counter()
+    s = simulate(sc, plant, drive, sample_rate=rate, seed=seed)
+    if out_dir is not None and name in FOC_CASES:
+        plot_drive(out_dir / f"{name}_drive.png", s, plant, title=f"{name}: {drive.converter}")
+    print(
+        f"  case {name}: simulated {sc.duration:g} s in {time.perf_counter() - t0:.1f} s",
+        file=sys.stderr,
+        flush=True,
+    )
+    tracked = {}
+    for method in methods:
+        c0 = time.perf_counter()
+        r = estimate(s.t, s.i_ab, s.v_ab, est_motor, EstimatorParams(method=method))
+        cpu = time.perf_counter() - c0
+        rows.append(_row(name, method, s.t, r.omega_hat, s.omega, r.phi, sc.change_times(), cpu))
+        if name in CASE_WINDOWS:
+            win, floor = CASE_WINDOWS[name]
+            rows[-1]["windows"] = window_errors(s.t, r.omega_hat, s.omega, win, floor)
+            if method in ("frequency", "frequency_rls", "flux_pll"):
+                tracked[method] = r.omega_hat
+    if out_dir is not None and tracked:
+        title = f"{name}: default estimator settings"
+        plot_estimates(out_dir / f"{name}_estimates.png", s.t, tracked, s.omega, title=title)
+    return rows
+
+
+def run_bag_case(task: tuple[str, str, list[str]]) -> list[dict]:
+    """Every method on one bag (bag, config folder, methods), streamed as speed_validate does."""
+    bag_path, config_dir, methods = task
+    bag = Path(bag_path)
+    params = Path(config_dir) / f"{bag.name}.yaml"
+    motor, est, changes = load_settings(params if params.is_file() else None)
+    v, _ = run_bag(bag, {}, None, motor, est, list(methods), changes, False)
+    rows = []
+    try:
+        for r in v.rows:
+            final, truth = r["final_error"], r["omega_true_final"]
             rows.append(
-                _row(name, method, s.t, r.omega_hat, s.omega, r.phi, sc.change_times(), cpu)
+                {
+                    "case": f"bag {bag.name}",
+                    "method": r["method"],
+                    "samples": r["samples"],
+                    "omega_true_final": truth,
+                    "omega_hat_final": r["omega_hat_final"],
+                    "final_error": final,
+                    "relative_error": abs(final) / abs(truth)
+                    if final is not None and truth
+                    else None,
+                    "rms_error": r["rms_error"],
+                    "settling_time_s": r["settling_time_s"],
+                    "noise_rms": v.tail_noise(r["method"]),
+                    "cpu_ns_per_sample": 1e9 * r["estimate_s"] / max(r["samples"], 1),
+                }
             )
-            if name in CASE_WINDOWS:
-                win, floor = CASE_WINDOWS[name]
-                rows[-1]["windows"] = window_errors(s.t, r.omega_hat, s.omega, win, floor)
-                if method in ("frequency", "frequency_rls", "flux_pll"):
-                    tracked[method] = r.omega_hat
-        if out is not None and tracked:
-            title = f"{name}: default estimator settings"
-            plot_estimates(out / f"{name}_estimates.png", s.t, tracked, s.omega, title=title)
+    finally:
+        v.close()
     return rows
 
 
-def run_bags(bag_dir: Path, config_dir: Path, methods: list[str]) -> list[dict]:
-    """Every method on every bag, streamed as speed_validate does (its last run's metrics)."""
-    rows = []
-    for bag in sorted(p for p in bag_dir.iterdir() if (p / "metadata.yaml").is_file()):
-        params = config_dir / f"{bag.name}.yaml"
-        motor, est, changes = load_settings(params if params.is_file() else None)
-        v, _ = run_bag(bag, {}, None, motor, est, list(methods), changes, False)
-        try:
-            for r in v.rows:
-                final, truth = r["final_error"], r["omega_true_final"]
-                rows.append(
-                    {
-                        "case": f"bag {bag.name}",
-                        "method": r["method"],
-                        "samples": r["samples"],
-                        "omega_true_final": truth,
-                        "omega_hat_final": r["omega_hat_final"],
-                        "final_error": final,
-                        "relative_error": abs(final) / abs(truth)
-                        if final is not None and truth
-                        else None,
-                        "rms_error": r["rms_error"],
-                        "settling_time_s": r["settling_time_s"],
-                        "noise_rms": v.tail_noise(r["method"]),
-                        "cpu_ns_per_sample": 1e9 * r["estimate_s"] / max(r["samples"], 1),
-                    }
-                )
-        finally:
-            v.close()
-    return rows
+def _map(fn, tasks: list, jobs: int, scheduler: str | None) -> list:
+    """The tasks in this process (one job, no cluster) or on the fleet's machinery."""
+    if jobs == 1 and not scheduler:
+        return [fn(task) for task in tasks]
+    from .fleet import map_tasks
+
+    return map_tasks(fn, tasks, jobs, scheduler)
+
+
+def run_cases(
+    methods: list[str],
+    config_dir: Path = Path("config"),
+    out: Path | None = None,
+    jobs: int = 1,
+    scheduler: str | None = None,
+) -> list[dict]:
+    """Every generated case (:func:`cases`), one task each; rows in the cases' order."""
+    tasks = [
+        (name, list(methods), str(config_dir), None if out is None else str(out))
+        for name in cases(config_dir)
+    ]
+    return [row for rows in _map(run_case, tasks, jobs, scheduler) for row in rows]
+
+
+def run_bags(
+    bag_dir: Path,
+    config_dir: Path,
+    methods: list[str],
+    jobs: int = 1,
+    scheduler: str | None = None,
+) -> list[dict]:
+    """Every method on every bag in ``bag_dir``, one task a bag (its last run's metrics)."""
+    bags = sorted(p for p in bag_dir.iterdir() if (p / "metadata.yaml").is_file())
+    tasks = [(str(b), str(config_dir), list(methods)) for b in bags]
+    return [row for rows in _map(run_bag_case, tasks, jobs, scheduler) for row in rows]
 
 
 COLUMNS = (
@@ -445,11 +487,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--readme", type=Path, default=Path("docs/results.md"))
     ap.add_argument("--bags", type=Path, default=Path("bags"))
     ap.add_argument("--config", type=Path, default=Path("config"))
+    ap.add_argument(
+        "--jobs", type=int, default=1, help="worker processes for the cases (dask; default 1)"
+    )
+    ap.add_argument("--scheduler", help="run the cases on the dask cluster at this address")
     args = ap.parse_args(argv)
     methods = list(ESTIMATORS)
     args.out.mkdir(parents=True, exist_ok=True)
-    rows = run_bags(args.bags, args.config, methods) if args.bags.is_dir() else []
-    rows += run_cases(methods, args.config, args.out)
+    jobs, sched = max(args.jobs, 1), args.scheduler
+    rows = run_bags(args.bags, args.config, methods, jobs, sched) if args.bags.is_dir() else []
+    rows += run_cases(methods, args.config, args.out, jobs, sched)
     md = table(rows)
     md += (
         "\n\nLargest |omega_hat - omega| / max(|omega|, floor) in the windows of the FOC"

@@ -192,21 +192,24 @@ class Progress:
         self.stream.flush()
 
 
-def run_fleet(
-    jobs: list[BagJob],
+def map_tasks(
+    fn: Callable,
+    items: list,
     workers: int | None = None,
     scheduler: str | None = None,
-    on_result: Callable[[BagResult], None] | None = None,
-) -> list[BagResult]:
-    """Validate every job on a dask.distributed cluster; results in the jobs' order.
+    on_result: Callable | None = None,
+    on_error: Callable[[object, str], object] | None = None,
+) -> list:
+    """``[fn(item) for item in items]`` on a dask.distributed cluster, in the items' order.
 
     ``scheduler`` (an address such as ``tcp://127.0.0.1:8786``) uses a running
     cluster; otherwise a LocalCluster of ``workers`` processes (default: the
     number of cores) is started on loopback and closed at the end.
+    ``on_result`` sees each result as it arrives; a task whose worker died
+    gets ``on_error(item, message)`` as its result (the exception otherwise).
     """
     from distributed import Client, LocalCluster, as_completed
 
-    quiet = logging.ERROR
     if scheduler:
         client = Client(scheduler, timeout="20s")
         cluster = None
@@ -219,26 +222,46 @@ def run_fleet(
             host="127.0.0.1",
             # its HTTP server (status, health) starts anyway: on loopback, a free port
             dashboard_address="127.0.0.1:0",
-            silence_logs=quiet,
+            silence_logs=logging.ERROR,
         )
         client = Client(cluster)
     try:
+        name = getattr(fn, "__name__", "task")
         futures = {
-            client.submit(validate_bag, job, key=f"validate-bag-{k}", pure=False): k
-            for k, job in enumerate(jobs)
+            client.submit(fn, item, key=f"{name}-{k}", pure=False): k
+            for k, item in enumerate(items)
         }
-        results: list[BagResult | None] = [None] * len(jobs)
+        results: list = [None] * len(items)
         for fut in as_completed(futures):
             k = futures[fut]
             try:
                 res = fut.result()
             except Exception as exc:  # the worker died under the task
-                res = BagResult(bag=jobs[k].bag, error=f"worker lost: {_one_line(exc)}")
+                if on_error is None:
+                    raise
+                res = on_error(items[k], f"worker lost: {_one_line(exc)}")
             results[k] = res
             if on_result is not None:
                 on_result(res)
-        return [r for r in results if r is not None]
+        return results
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def run_fleet(
+    jobs: list[BagJob],
+    workers: int | None = None,
+    scheduler: str | None = None,
+    on_result: Callable[[BagResult], None] | None = None,
+) -> list[BagResult]:
+    """:func:`validate_bag` for every job (:func:`map_tasks`); results in the jobs' order."""
+    return map_tasks(
+        validate_bag,
+        jobs,
+        workers,
+        scheduler,
+        on_result,
+        on_error=lambda job, text: BagResult(bag=job.bag, error=text),
+    )
