@@ -45,16 +45,34 @@ def _bags() -> list[Path]:
     return out
 
 
-def _run(args: list[str]) -> float:
+PEAK_RSS: dict[str, float] = {}
+
+
+def _run(args: list[str], label: str = "") -> float:
+    """Seconds of one speed_validate run; the peak RSS of its largest process is kept
+    (polled every 50 ms over the client and its worker processes)."""
+    import psutil
+
     t0 = time.perf_counter()
-    proc = subprocess.run(
+    proc = subprocess.Popen(
         ["speed_validate", *args, "--method", "frequency"],
-        capture_output=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
         text=True,
-        check=False,
     )
+    peak = 0
+    root = psutil.Process(proc.pid)
+    while proc.poll() is None:
+        try:
+            family = [root, *root.children(recursive=True)]
+            peak = max([peak, *(p.memory_info().rss for p in family if p.is_running())])
+        except psutil.Error:
+            pass
+        time.sleep(0.05)
+    err = proc.stderr.read()
     if proc.returncode != 0:
-        raise RuntimeError(proc.stderr[-2000:])
+        raise RuntimeError(err[-2000:])
+    PEAK_RSS[label] = peak / 1e6
     return time.perf_counter() - t0
 
 
@@ -76,7 +94,10 @@ def main() -> list[str]:
     bags = [str(b) for b in _bags()]
     dask = str(Path(sys.executable).with_name("dask"))
     total = N * BAGS
-    times = {"--jobs 1": _run([*bags, "--jobs", "1"]), "--jobs 2": _run([*bags, "--jobs", "2"])}
+    times = {
+        "--jobs 1": _run([*bags, "--jobs", "1"], "--jobs 1"),
+        "--jobs 2": _run([*bags, "--jobs", "2"], "--jobs 2"),
+    }
     scheduler, m = _start(
         [dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard"],
         r"Scheduler at:\s+(tcp://127\.0\.0\.1:\d+)",
@@ -90,7 +111,7 @@ def main() -> list[str]:
             count=2,
         )
         procs.append(worker)
-        times["--scheduler (2 workers)"] = _run([*bags, "--scheduler", address])
+        times["--scheduler (2 workers)"] = _run([*bags, "--scheduler", address], "cluster")
     finally:
         for p in reversed(procs):
             p.terminate()
@@ -100,11 +121,15 @@ def main() -> list[str]:
         f"### speed_validate fleet: {BAGS} bags x {N / 1e6:g} M samples, frequency method, "
         "one run each (start-up included)",
         "",
-        "| run | time [s] | M samples/s | speed-up vs --jobs 1 |",
-        "|---|---|---|---|",
+        "| run | time [s] | M samples/s | speed-up vs --jobs 1 | largest process RSS [MB] |",
+        "|---|---|---|---|---|",
     ]
-    for label, sec in times.items():
-        lines.append(f"| {label} | {sec:.1f} | {total / sec / 1e6:.2f} | {base / sec:.2f} |")
+    for (label, sec), rss in zip(times.items(), PEAK_RSS.values(), strict=True):
+        lines.append(
+            f"| {label} | {sec:.1f} | {total / sec / 1e6:.2f} | {base / sec:.2f} | {rss:.0f} |"
+        )
+    lines.append("")
+    lines.append("(The cluster row's RSS is the client's only: its workers are not its children.)")
     return lines
 
 

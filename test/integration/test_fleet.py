@@ -194,3 +194,26 @@ def test_speed_compare_runs_its_cases_and_bags_on_the_same_machinery():
     two = compare.run_bags(ROOT / "bags", ROOT / "config", ["frequency"], jobs=2)
     assert _no_timing(two) == _no_timing(one)
     assert {r["case"] for r in one} == {f"bag {n}" for n in (*SHIPPED, "paper_noise", "paper_sine")}
+
+
+def test_progress_is_a_bar_on_a_terminal_and_lines_otherwise():
+    import io
+
+    from sensorless_speed_ros.cli.fleet import BagResult, Progress
+
+    class Tty(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    tty, plain = Tty(), io.StringIO()
+    for stream in (tty, plain):
+        p = Progress(2, stream=stream)
+        p.update(BagResult(bag="a", samples=1000))
+        p.update(BagResult(bag="b", error="broken"))
+    bar = tty.getvalue()
+    assert bar.startswith("\r[###############...............] 1/2 bags")
+    assert "\r[##############################] 2/2 bags" in bar and bar.endswith("\n")
+    lines = plain.getvalue().splitlines()
+    assert lines[0].startswith("speed_validate: 1/2 bags (a: 1000 samples)")
+    assert lines[1].startswith("speed_validate: 2/2 bags (b: failed)")
+    assert all("M samples/s" in x and "ETA" in x for x in lines)
