@@ -79,6 +79,7 @@ def test_identify_then_estimate_with_the_written_file(ipm_bag, tmp_path, capsys)
     assert found.lambda_m == pytest.approx(motor.lambda_m, rel=0.02)
     assert found.R == pytest.approx(motor.R, rel=0.10)
     assert "L_d" not in section["motor"]  # refused, so not written
+    assert "is not in the file" not in printed.err  # R, L and lambda_m are all there
     report = tmp_path / "v.json"
     rc = speed_validate.main(
         [str(bag), "--params", str(out), "--method", "flux_pll", "--json", str(report)]
@@ -160,3 +161,30 @@ def test_the_installed_executable_runs(ipm_bag, tmp_path):
     lam = load_params_file(out, "speed_estimator")["motor"]["lambda_m"]
     assert lam == pytest.approx(motor.lambda_m, rel=0.02)
     assert np.isfinite(lam)
+
+
+def test_a_missing_parameter_is_said_with_the_default_it_would_leave(tmp_path, capsys):
+    """No load: only lambda_m is identified; the file says, and the run says, that R and L
+    are missing and which defaults speed_estimator would take instead."""
+    sc = make_scenario(
+        "foc_idle_load_step",
+        duration=1.5,
+        speed_times=(0.0,),
+        speed_values=(25.0,),
+        load_times=(0.0,),
+        load_values=(0.0,),
+    )
+    motor = MotorParams(f=0.0, tau_l=0.0)
+    s = simulate(sc, motor, DriveParams(mode="foc", u_dc=150.0, i_max=20.0), 4000.0)
+    bag = write_bag(tmp_path / "idle", s)
+    given = params_file(tmp_path / "np.yaml", {"n_p": 3})
+    out = tmp_path / "idle.yaml"
+    assert motor_identify.main([str(bag), "--params", str(given), "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "note: R is not in the file: speed_estimator would take its default 0.47" in err
+    assert "note: L is not in the file" in err
+    text = out.read_text()
+    assert "# R is not in the file" in text
+    section = load_params_file(out, "speed_estimator")["motor"]
+    assert set(section) == {"lambda_m", "n_p"}
+    assert section["lambda_m"] == pytest.approx(motor.lambda_m, rel=0.02)

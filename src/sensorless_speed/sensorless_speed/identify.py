@@ -584,7 +584,19 @@ def identify(
     if delay is None:
         delay = options.delay
     win = _trusted_windows(t, i_ab, v_ab, omega_e, trusted, options, delay)
-    result = _identify_windows(win, hold, options)
+    try:
+        result = _identify_windows(win, hold, options)
+    except IdentificationError:
+        # the speed corrections may take what the steady windows alone determine
+        if not win.G.shape[1]:
+            raise
+        plain = _plain(win.take(np.asarray(abs(win.G).sum(axis=1)).ravel() == 0))
+        if len(plain.a) < 2 * len(PARAMETERS):
+            raise
+        result = _identify_windows(plain, hold, options)
+        result.notes.append(
+            "transients: left out (with the speed fitted there, lambda_m was not determined)"
+        )
     result.delay = delay
     return result
 
@@ -635,6 +647,8 @@ def _rms(p: np.ndarray, win: _Windows, salient: bool) -> float:
     return float(np.sqrt(np.mean(_residuals(p, win, salient) ** 2)))
 
 
+#: A current that never exceeds this [A] (nor 10 noise deviations) carries no parameter.
+NO_CURRENT_A = 1e-6
 #: Function evaluations of a jackknife refit (it starts at the whole record's solution).
 JACKKNIFE_STEPS = 20
 #: How closely the transients (their speed fitted) must agree with the steady windows on lambda_m.
@@ -855,8 +869,26 @@ def _identify_windows(
     """
     names = list(PARAMETERS)
     notes = []
+    user_hold = dict(hold)
     hold = dict(hold)
-    offsets = _significant_offsets(win, hold, options)
+    no_current: dict[str, str] = {}
+    i_max = float(np.max(win.current))
+    if i_max <= max(10.0 * win.periods.sigma, NO_CURRENT_A):
+        # nothing to see R, L or the inverter's errors through: only lambda_m
+        line = (
+            f"not identified: the current stayed at the noise level (at most {i_max:.2g} A); "
+            "a recording under load identifies it"
+        )
+        for name in ("R", "L_q", "L_d"):
+            if name not in hold:
+                no_current[name] = f"{'L' if name == 'L_q' else name}: {line}"
+        hold.update(
+            {n: hold.get(n, 0.0) for n in ("R", "L_q", "L_d")},
+            u_dt=0.0,
+            offset_alpha=0.0,
+            offset_beta=0.0,
+        )
+    offsets = _significant_offsets(win, hold, options) if not no_current else None
     if offsets is None:
         hold.update(offset_alpha=0.0, offset_beta=0.0)
     else:
@@ -907,6 +939,7 @@ def _identify_windows(
             refused[names[k]] = _reason(names[k], p[k], se[k], _d_spread(p, win))
     if not salient and "L_d" not in hold:
         refused["L_d"] = _reason("L_d", spread=_d_spread(p, win))
+    refused.update(no_current)
     if "lambda_m" in refused:
         raise IdentificationError("nothing to identify: " + refused["lambda_m"].split(": ", 1)[-1])
     if not salient:
@@ -920,7 +953,7 @@ def _identify_windows(
     return Identification(
         values=values,
         std_errors=std,
-        held={n: float(hold[n]) for n in names[:4] if n in hold},
+        held={n: float(user_hold[n]) for n in names[:4] if n in user_hold},
         refused=refused,
         points=points,
         windows=len(win.a),

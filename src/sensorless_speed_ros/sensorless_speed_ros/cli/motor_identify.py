@@ -92,6 +92,24 @@ def report(result: Identification) -> list[str]:
     return lines
 
 
+def missing_lines(section: dict) -> list[str]:
+    """A line for each parameter the estimators need that the written section lacks."""
+    defaults = MotorParams()
+    need = {"R": defaults.R, "lambda_m": defaults.lambda_m}
+    out = [
+        f"{name} is not in the file: speed_estimator would take its default {value:g}; "
+        "give it in --params (it is then held and written)"
+        for name, value in need.items()
+        if name not in section
+    ]
+    if not ({"L", "L_q"} & set(section)):
+        out.append(
+            f"L is not in the file: speed_estimator would take its default {defaults.L:g}; "
+            "give it in --params (it is then held and written)"
+        )
+    return out
+
+
 def params_text(result: Identification, n_p: int, scaling: str | None, header: list[str]) -> str:
     """The params file: comments (how it was made, what is missing), then the motor section."""
     motor = result.motor_section(n_p, scaling)
@@ -99,6 +117,7 @@ def params_text(result: Identification, n_p: int, scaling: str | None, header: l
     doc = {"speed_estimator": {"ros__parameters": {"motor": motor}}}
     comments = [f"# {line}" for line in header]
     comments += [f"# {line}" for line in result.refused.values()]
+    comments += [f"# {line}" for line in missing_lines(motor)]
     return "\n".join(comments) + "\n" + yaml.safe_dump(doc, sort_keys=False)
 
 
@@ -178,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         print(f"{prog}: cannot write {out}: {exc}", file=sys.stderr)
         return 2
+    for line in missing_lines(result.motor_section(n_p, scaling)):
+        print(f"note: {line}", file=sys.stderr)
     print(f"wrote {out} (identified in {elapsed:.2f} s)", file=sys.stderr)
     return 0
 
