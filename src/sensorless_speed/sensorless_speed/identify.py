@@ -431,27 +431,63 @@ def _residuals(p: np.ndarray, win: _Windows, salient: bool) -> np.ndarray:
     return _model(p, win, salient, jacobian=False)[0]
 
 
-def _model(
-    p: np.ndarray, win: _Windows, salient: bool, jacobian: bool = True
-) -> tuple[np.ndarray, np.ndarray | None]:
-    """Residuals of (I2)-(I3) and, with ``jacobian``, their derivatives (rows x len(p))."""
-    lam, R, Lq, Ld, udt, oa, ob = p[:N_PAR]
+@dataclass(frozen=True)
+class _Geometry:
+    """The chords of (I1) at parameters p and what follows from them, per window."""
+
+    S: np.ndarray  # int s(i - offset) dt
+    dS_a: np.ndarray | None  # its derivatives by the offset's alpha and beta parts
+    dS_b: np.ndarray | None
+    B: np.ndarray  # int (i - offset) dt
+    chord: np.ndarray
+    dtheta: np.ndarray  # rotation with the speed corrections
+    half: np.ndarray  # sin(dtheta / 2)
+    sgn: np.ndarray  # its sign (+1 at 0)
+    size: np.ndarray  # |chord| (> 0)
+    d: np.ndarray  # e^{j theta_mid}: chord / (j sin(dtheta / 2)), normalised
+    proj: np.ndarray  # i_d at mid-window
+
+
+def _geometry(p: np.ndarray, win: _Windows, derivatives: bool = False) -> _Geometry:
+    """Chords, rotations and mid-window directions at p (shared by the fit and its judges)."""
+    _lam, R, Lq, _Ld, udt, oa, ob = p[:N_PAR]
     c = p[N_PAR:]
-    n_knots = len(c)
     offset = oa + 1j * ob
-    if offset != 0 or jacobian:
+    dS_a = dS_b = None
+    if offset != 0 or derivatives:
         S, dS_a, dS_b = win.sign_integrals(offset)
     else:
         S = win.S
     B = win.B - offset * win.T  # the motor's current is the measured one minus the offset
     chord = win.U - udt * S - R * B - Lq * win.C
-    dtheta = win.dtheta + win.G @ c if n_knots else win.dtheta
+    dtheta = win.dtheta + win.G @ c if len(c) else win.dtheta
     half = np.sin(0.5 * dtheta)
     sgn = np.where(half < 0, -1.0, 1.0)
     size = np.maximum(np.abs(chord), 1e-300)
-    # e^{j theta_mid} from the chord's direction: chord / (j sin(dtheta / 2))
     d = -1j * sgn * chord / size
-    proj = (win.Q * np.conj(d)).real  # i_d at mid-window
+    proj = (win.Q * np.conj(d)).real
+    return _Geometry(S, dS_a, dS_b, B, chord, dtheta, half, sgn, size, d, proj)
+
+
+def _model(
+    p: np.ndarray, win: _Windows, salient: bool, jacobian: bool = True
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Residuals of (I2)-(I3) and, with ``jacobian``, their derivatives (rows x len(p))."""
+    lam, R, Lq, Ld, udt = p[:5]
+    c = p[N_PAR:]
+    n_knots = len(c)
+    g = _geometry(p, win, derivatives=jacobian)
+    S, B, chord, dtheta, half, sgn, size, d, proj = (
+        g.S,
+        g.B,
+        g.chord,
+        g.dtheta,
+        g.half,
+        g.sgn,
+        g.size,
+        g.d,
+        g.proj,
+    )
     dL = (Ld - Lq) if salient else 0.0
     m = lam + dL * proj
     r_mag = size - 2.0 * np.abs(half) * m
@@ -472,8 +508,8 @@ def _model(
         1: -B,
         2: -win.C,
         4: -S,
-        5: -udt * dS_a + R * win.T,
-        6: -udt * dS_b + 1j * R * win.T,
+        5: -udt * g.dS_a + R * win.T,
+        6: -udt * g.dS_b + 1j * R * win.T,
     }
     dsize = {k: (np.conj(chord) * v).real / size for k, v in dchord.items()}
     dalpha = {k: (np.conj(chord) * v).imag / size**2 for k, v in dchord.items()}
@@ -590,7 +626,7 @@ def identify(
         # the speed corrections may take what the steady windows alone determine
         if not win.G.shape[1]:
             raise
-        plain = _plain(win.take(np.asarray(abs(win.G).sum(axis=1)).ravel() == 0))
+        plain = _steady_part(win)
         if len(plain.a) < 2 * len(PARAMETERS):
             raise
         result = _identify_windows(plain, hold, options)
@@ -659,14 +695,7 @@ D_CURRENT_SPREAD = 0.1
 
 def _d_spread(p: np.ndarray, win: _Windows) -> float:
     """How far i_d (at the fitted rotor angle) spreads over the windows, 1 to 99 % [A]."""
-    _lam, R, Lq, _Ld, udt, oa, ob = p[:N_PAR]
-    offset = oa + 1j * ob
-    S = win.sign_integrals(offset)[0] if offset != 0 else win.S
-    chord = win.U - udt * S - R * (win.B - offset * win.T) - Lq * win.C
-    dtheta = win.dtheta + (win.G @ p[N_PAR:] if win.G.shape[1] else 0.0)
-    sgn = np.where(np.sin(0.5 * dtheta) < 0, -1.0, 1.0)
-    i_d = (win.Q * np.conj(-1j * sgn * chord / np.maximum(np.abs(chord), 1e-300))).real
-    lo, hi = np.percentile(i_d, [1, 99])
+    lo, hi = np.percentile(_geometry(p, win).proj, [1, 99])
     return float(hi - lo)
 
 
@@ -685,8 +714,7 @@ def _significant_offsets(
     on a clean record only add freedom that the dead-time and resistance terms
     then share).
     """
-    fixed = np.asarray(abs(win.G).sum(axis=1)).ravel() == 0 if win.G.shape[1] else None
-    plain = _plain(win.take(fixed)) if fixed is not None else win
+    plain = _steady_part(win)
     if len(plain.a) < 2 * len(PARAMETERS):
         return None
     p = _raw_fit(plain, hold, options, _start(plain, hold))
@@ -705,6 +733,13 @@ def _significant_offsets(
     return None
 
 
+def _steady_part(win: _Windows) -> _Windows:
+    """The windows that no speed correction moves (their speed trusted), without knots."""
+    if not win.G.shape[1]:
+        return win
+    return _plain(win.take(np.asarray(abs(win.G).sum(axis=1)).ravel() == 0))
+
+
 def _plain(win: _Windows) -> _Windows:
     """The windows without speed corrections (their speed taken as it is)."""
     empty = np.zeros((len(win.a), 0))
@@ -716,8 +751,8 @@ def _raw_fit(
 ) -> np.ndarray:
     """Every parameter fitted (none judged): salient, or with L_d = L_q when that fits as well.
 
-    The guess that the refinement runs flux_pll with; a salient fit whose
-    L_d is implausible (outside 0.2..5 L_q) is replaced by the non-salient one.
+    The best of three inductance guesses; a salient fit whose L_d is
+    implausible (outside 0.2..5 L_q) is replaced by the non-salient one.
     """
     free = np.array([n not in hold for n in PARAMETERS])
     free[4] &= options.dead_time
@@ -901,8 +936,7 @@ def _identify_windows(
         # first the windows whose speed is trusted; then all, with the speed
         # corrections, unless that contradicts them (lambda_m beyond 3 of
         # their standard errors: the transients' speed was not found)
-        fixed = np.asarray(abs(win.G).sum(axis=1)).ravel() == 0
-        plain = _plain(win.take(fixed))
+        plain = _steady_part(win)
         if len(plain.a) >= 2 * len(PARAMETERS):
             p1 = _raw_fit(plain, hold, options, start)
             p = _raw_fit(win, hold, options, p1[:N_PAR])
