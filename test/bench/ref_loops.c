@@ -127,6 +127,7 @@ static double paper_core(long n, const double *t, const double *i_ab, const doub
 #define OFFSET_TURNS 20.0
 #define FILTER_TURNS 2.0
 #define BW_TURNS 0.25
+#define BIAS_TURNS 10.0
 #define FAST_MIN 20.0
 #define BW_SMOOTH 5.0
 #define RLS_TURNS 2.0
@@ -360,9 +361,10 @@ double frequency_rls_loop(long n, const double *t, const double *i_ab, const dou
  * psi = the PLL's frequency / n_p, phi = 1 (gain 1e9 without an explicit gain). */
 double flux_pll_loop(long n, const double *t, const double *i_ab, const double *v_ab, double L,
                      double R, double lambda_m, double dL, double n_p, double k, double rate,
-                     double wn, double omega0, double tau, double *out, double *res) {
+                     double wn, double off_tau, double omega0, double tau, double *out,
+                     double *res) {
     double w = omega0, var = 0.0, t_prev = 0.0, theta = 0.0, w_pll = n_p * omega0;
-    double complex x = 0, i0 = 0, v0 = 0;
+    double complex x = 0, i0 = 0, v0 = 0, y = 0, bias = 0;
     int have_prev = 0, have_x = 0, have_iv = 0;
     const double two_pi = 2.0 * M_PI;
     for (long m = 0; m < n; ++m) {
@@ -382,15 +384,30 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
             have_x = 1;
         } else {
             double complex x0 = x;
-            x += 0.5 * dt * ((v0 - R * i0) + (v - R * i));
+            x += 0.5 * dt * ((v0 - R * i0) + (v - R * i)) - bias * dt;
+            double complex x_int = x;
             double complex eta = x - L * i;
             double r2 = creal(eta) * creal(eta) + cimag(eta) * cimag(eta);
             if (r2 > 0.0) {
                 double i_d = (i1 * creal(eta) + i2 * cimag(eta)) / sqrt(r2);
                 double lam_a = fmax(lambda_m + dL * i_d, 0.1 * lambda_m), lam2 = lam_a * lam_a;
+                int learn = fabs(w_pll) * off_tau > OFFSET_TURNS;
+                if (learn) {
+                    /* the DC of eta beside its positive sequence y, out of x */
+                    double complex turned = cexp(I * w_pll * dt) * y;
+                    double a = exp(-dt * fabs(w_pll) / FILTER_TURNS);
+                    double tau_m = fmax(off_tau, OFFSET_TURNS / fabs(w_pll));
+                    double complex m_dc = -expm1(-dt / tau_m) * (eta - turned);
+                    x -= m_dc;
+                    eta -= m_dc;
+                    y = a * turned + (1.0 - a) * eta;
+                    r2 = creal(eta) * creal(eta) + cimag(eta) * cimag(eta);
+                }
                 double r2n = lam2 * r2 / (r2 + (lam2 - r2) * exp(-rate * dt));
                 eta *= sqrt(r2n / r2);
                 x = L * i + eta;
+                if (learn) /* the bias: what the corrections take out of x per second */
+                    bias -= -expm1(-dt * fabs(w_pll) / BIAS_TURNS) * (x - x_int) / dt;
                 double complex e0 = x0 - L * i0;
                 double err = (cimag(eta) * cos(theta) - creal(eta) * sin(theta)) / sqrt(r2n);
                 double w_n = wn > 0.0 ? wn : fmax(50.0, BW_TURNS * fabs(w_pll));

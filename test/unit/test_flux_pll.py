@@ -72,3 +72,37 @@ def test_flux_pll_loses_lock_with_l_or_lambda_too_high(motor, steady_60):
         r = make_estimator(m, EstimatorParams(method="flux_pll")).update(s.t, s.i_ab, s.v_ab)
         rel = abs(float(np.mean(r.omega_hat[tail])) - omega) / omega
         assert (rel > 0.3) if lost else (rel < 1e-4), (name, factor, rel)
+
+
+@pytest.mark.parametrize(
+    ("delta", "eps"),
+    [(0.3 - 0.2j, 0.0), (0.0, 0.8 + 0.5j), (-0.15 + 0.25j, -0.4j)],
+    ids=["current offset", "voltage offset", "both"],
+)
+def test_flux_pll_takes_out_sensor_offsets(delta, eps):
+    """A motor turning at a constant speed with a load current, written in closed form
+    (no simulator): psi_s = L i + lambda_m e^{j theta}, v = R i + d psi_s / dt. The
+    current sensor adds delta, the voltage sensor eps: the integrator's input v - R i
+    then carries eps - R delta, which the observer's bias must find (closed form),
+    and the speed must not wobble at omega_e (without the rejection a standing
+    vector of 2 |eps - R delta| / observer_rate beside the flux makes it do so)."""
+    m = MotorParams()  # Table 1: R 0.47 ohm, L 3.4 mH, lambda_m 0.4 Wb, n_p 3
+    fs, omega = 10_000.0, 120.0  # 360 rad/s electrical: above the learning floor
+    t = np.arange(0.0, 3.0, 1.0 / fs)
+    th = m.n_p * omega * t
+    i_true = 4.0 * np.exp(1j * (th + 1.7))  # a load current, leading the flux
+    v = (m.R + 1j * m.n_p * omega * m.L) * i_true + 1j * m.n_p * omega * m.lambda_m * np.exp(
+        1j * th
+    )
+    i_meas, v_meas = i_true + delta, v + eps
+    ab = np.column_stack
+    est = make_estimator(m, EstimatorParams(method="flux_pll"))
+    r = est.update(t, ab([i_meas.real, i_meas.imag]), ab([v_meas.real, v_meas.imag]))
+    tail = t > 2.5
+    # within 5 mV of the closed form (the offsets: 0.1-0.9 V; what is left is the
+    # discretisation's, the same for every offset)
+    bias = eps - m.R * delta
+    assert abs(est.flux_offset_drift - bias) < 5e-3
+    assert np.abs(r.omega_hat[tail] / omega - 1).max() < 2e-4
+    d = est.diagnostics()  # reported as it is
+    assert complex(d["flux_bias_alpha"], d["flux_bias_beta"]) == est.flux_offset_drift

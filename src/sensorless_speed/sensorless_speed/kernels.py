@@ -30,17 +30,17 @@ import types
 import numpy as np
 
 from . import tracking
+from .tracking import flux_step as _flux
 from .tracking import frequency_step as _frequency
 from .tracking import noise_step as _noise
-from .tracking import pll_step as _pll
 
 #: State slots (float64 vector) shared by all methods.
 OMEGA, VAR, LAST_T = 0, 1, 2
 NOISE_A, NOISE_B = 3, 11  # NoiseFloor: x1 (re, im), x2 (re, im), stored, acc (re, im), count
 INFO, LOG_S = 25, 27  # RLS Num + j Den (re, im); ln S (NaN: none yet)
-FLUX_X, FLUX_PREV, THETA, W_PLL = 28, 31, 36, 37  # flux_pll observer
-CH_I, CH_V, TRK = 38, 43, 48  # frequency: channels (tracking.CHANNEL) and tracker
-STATE = 64
+FLUX = 28  # flux_pll observer (tracking.FLUX)
+CH_I, CH_V, TRK = 42, 47, 52  # frequency: channels (tracking.CHANNEL) and tracker
+STATE = 68
 
 #: Parameter slots.
 (
@@ -129,11 +129,6 @@ def params_vector(motor, params, method: str) -> np.ndarray:
     return p
 
 
-def _pymax(a, b):
-    """Python's max(a, b) for floats (a NaN first argument wins, a NaN second loses)."""
-    return b if b > a else a
-
-
 def _cmul(ar, ai, br, bi):
     """Python's complex product (a float operand is promoted to x + 0j first)."""
     return ar * br - ai * bi, ar * bi + ai * br
@@ -154,45 +149,6 @@ def _paper_regress(na, nb, dt, i1, i2, v1, v2, lam, ind, n_p, thr, tau, fl_i2, f
     n_v, nb = _noise(nb, dt, v1, v2, tau, fl_v2)
     excited = (i1 * i1 + i2 * i2) > thr * n_i and (v1 * v1 + v2 * v2) > thr * n_v
     return psi, phi, excited, na, nb
-
-
-def _flux(fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p):
-    """FluxPLLEstimator._regress_step on the state (x re, im, have, prev i re, im, v re,
-    im, have, theta, w_pll); a degenerate flux restarts the observer."""
-    xr, xi, xh, pir, pii, pvr, pvi, ph, th, wp = fx
-    if xh == 0.0 or ph == 0.0 or dt <= 0.0:
-        if xh == 0.0:
-            xr, xi, xh = ind * i1 + lam, ind * i2, 1.0
-        return 0.0, 0.0, False, (xr, xi, xh, i1, i2, v1, v2, 1.0, th, wp)
-    h = 0.5 * dt
-    xr = xr + h * ((pvr - res * pir) + (v1 - res * i1))
-    xi = xi + h * ((pvi - res * pii) + (v2 - res * i2))
-    er = xr - ind * i1
-    ei = xi - ind * i2
-    r2 = er * er + ei * ei
-    if not r2 > 0.0:
-        return 0.0, 0.0, False, (xr, xi, xh, i1, i2, v1, v2, 1.0, th, wp)
-    dead = (xr, xi, 0.0, i1, i2, v1, v2, 0.0, th, wp)
-    i_d = (i1 * er + i2 * ei) / math.sqrt(r2)
-    lam_a = _pymax(lam + ld_lq * i_d, 0.1 * lam)
-    lam2 = lam_a * lam_a
-    den = r2 + (lam2 - r2) * math.exp(-rate_obs * dt)
-    if den == 0.0:
-        return 0.0, 0.0, False, dead
-    r2_new = lam2 * r2 / den
-    ratio = r2_new / r2
-    if ratio < 0.0:
-        return 0.0, 0.0, False, dead
-    sc = math.sqrt(ratio)
-    er *= sc
-    ei *= sc
-    if math.isinf(th) or r2_new == 0.0:
-        return 0.0, 0.0, False, dead
-    # eta before this step: the entry flux minus L i of the previous sample
-    e0r = fx[0] - ind * pir
-    e0i = fx[1] - ind * pii
-    rate, th, w = _pll(th, wp, er, ei, math.sqrt(r2_new), e0r, e0i, dt, wn)
-    return rate / n_p, 1.0, True, (ind * i1 + er, ind * i2 + ei, 1.0, i1, i2, v1, v2, 1.0, th, w)
 
 
 def _law(omega, info_r, info_i, log_s, rls, gain, forget, dt, psi, phi, floor):
@@ -290,9 +246,23 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     )
     off_tau, budget, bw_min = p[P_OFF_TAU], p[P_BUDGET], p[P_BW_MIN]
     info_r, info_i, log_s = st[INFO], st[INFO + 1], st[LOG_S]
-    o = FLUX_X
-    fx = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4])
-    fx = (fx[0], fx[1], fx[2], fx[3], fx[4], st[o + 5], st[o + 6], st[o + 7], st[THETA], st[W_PLL])
+    o = FLUX
+    fx = (
+        st[o],
+        st[o + 1],
+        st[o + 2],
+        st[o + 3],
+        st[o + 4],
+        st[o + 5],
+        st[o + 6],
+        st[o + 7],
+        st[o + 8],
+        st[o + 9],
+        st[o + 10],
+        st[o + 11],
+        st[o + 12],
+        st[o + 13],
+    )
     for k in range(n):
         tk = t[k]
         a, b = i_ab[k, 0], i_ab[k, 1]
@@ -344,7 +314,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
                     )
                 else:
                     ps, ph, fl, fx = _flux(
-                        fx, dt, a, b, c, d, ind, res, lam, ld_lq, rate_obs, wn, n_p
+                        fx, dt, a, b, c, d, ind, res, lam, ld_lq, rate_obs, wn, n_p, off_tau
                     )
                 w, exc, target, rs = _law(
                     w_hat, info_r, info_i, log_s, rls, gain, forget, h, ps, ph, fl
@@ -373,9 +343,8 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     for j in range(16):
         st[TRK + j] = trk[j]
     st[INFO], st[INFO + 1], st[LOG_S] = info_r, info_i, log_s
-    for j in range(8):
-        st[FLUX_X + j] = fx[j]
-    st[THETA], st[W_PLL] = fx[8], fx[9]
+    for j in range(14):
+        st[FLUX + j] = fx[j]
     return n_nonfinite, n_bad, n_exc
 
 
@@ -404,8 +373,8 @@ def kernel():
             t[name] = njit(**opts)(t[name])
         g["_noise"] = t["noise_step"]
         g["_frequency"] = t["frequency_step"]
-        g["_pll"] = t["pll_step"]
-        for name in ("_pymax", "_cmul", "_paper_regress", "_flux", "_law"):
+        g["_flux"] = t["flux_step"]
+        for name in ("_cmul", "_paper_regress", "_law"):
             g[name] = njit(**opts)(g[name])
         _compiled = njit(**opts)(_run)
     return _compiled

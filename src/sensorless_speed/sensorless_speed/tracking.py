@@ -105,6 +105,9 @@ OFFSET_TURNS = 20.0
 NOISE_UP = 10.0
 #: A sample below sqrt(DROP2) |y| (the signal dropped) carries no rate.
 DROP2 = 0.25
+#: flux_pll's integrator bias follows the observer's corrections over this many
+#: electrical radians [rad].
+BIAS_TURNS = 10.0
 #: Filter memory at most this many electrical radians [rad].
 FILTER_TURNS = 2.0
 #: Bandwidth at most this fraction of |omega_e| [-].
@@ -126,6 +129,7 @@ COMPILED = (
     "fuse",
     "pll_bandwidth",
     "pll_step",
+    "flux_step",
     "alpha_beta",
     "rate_noise",
     "bandwidths",
@@ -295,6 +299,111 @@ def pll_step(th, wp, er, ei, r, e0r, e0i, dt, wn_param):
     rate = w + 2.0 * wn * err
     th = (th + rate * dt) % (2.0 * math.pi)
     return rate, th, w
+
+
+#: flux_pll observer state: flux x (re, im, have), the previous sample's i (re, im) and
+#: v (re, im, have), PLL angle and frequency, eta's positive sequence y (re, im) [Wb]
+#: and the integrator's input bias b (re, im) [V].
+FLUX = 14
+
+
+def fresh_flux(w_pll: float) -> tuple:
+    """flux_pll observer state before any sample, the PLL at w_pll [rad/s electrical]."""
+    return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, w_pll, 0.0, 0.0, 0.0, 0.0)
+
+
+def flux_step(fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p, off_tau):
+    """One sample of flux_pll's observer, DC rejection and PLL: (psi, phi, ok, state).
+
+    The voltage model x += dt/2 ((v0 - R i0) + (v - R i)) - b dt (trapezoidal; b the
+    integrator's input bias, below), eta = x - L i; the DC of eta removed (below);
+    the exact radial correction of |eta| to the active flux lambda_a = lambda_m +
+    (L_d - L_q) i_d (a logistic law in r^2, stable for any step); the PLL
+    (:func:`pll_step`) on eta. A degenerate flux restarts the observer.
+
+    DC rejection. A current sensor offset delta puts -L delta into eta and feeds the
+    integrator -R delta; a voltage offset, or the dead-time voltage of a standing
+    current (a drive at idle regulating out the offset), feeds it a constant too. The
+    radial correction acts along eta only, so it balances a constant input b with a
+    standing vector of about 2 |b| / observer_rate beside the rotating flux; its angle
+    then wobbles at omega_e by |c| / lambda_m and the PLL's frequency with it
+    (5 % at idle on the IPM with 1 % offsets, 22 % on the robot-joint motor). Two
+    corrections, both learning only while |omega_e| offset_tau > OFFSET_TURNS (as
+    the frequency methods' offsets):
+
+    - the DC of eta, what its positive sequence y (a complex first-order filter
+      centred at the PLL's frequency, memory FILTER_TURNS electrical radians, the
+      filter of :func:`channel_step`) leaves, m = g (eta - e^{j omega_e dt} y[k-1]),
+      g = 1 - exp(-dt/tau), tau = max(offset_tau, OFFSET_TURNS / |omega_e|), is taken
+      out of x each step (x -= m: x stays bounded);
+    - the bias b follows, over BIAS_TURNS electrical radians, what all corrections
+      (the DC's and the radial one) take out of x per second,
+      b += (1 - exp(-|omega_e| dt / BIAS_TURNS)) (x_integrated - x_corrected) / dt,
+      so that in steady state the integrator gets no net input to correct and the
+      standing vector goes to zero (type 2 against a constant input). b is reported
+      (``flux_bias_alpha/beta`` [V]).
+    """
+    xr, xi, xh, pir, pii, pvr, pvi, ph, th, wp, yr, yi, dr, di = fx
+    if xh == 0.0 or ph == 0.0 or dt <= 0.0:
+        if xh == 0.0:
+            xr, xi, xh = ind * i1 + lam, ind * i2, 1.0
+        return 0.0, 0.0, False, (xr, xi, xh, i1, i2, v1, v2, 1.0, th, wp, yr, yi, dr, di)
+    hh = 0.5 * dt
+    xr = xr + hh * ((pvr - res * pir) + (v1 - res * i1)) - dr * dt
+    xi = xi + hh * ((pvi - res * pii) + (v2 - res * i2)) - di * dt
+    x0r, x0i = xr, xi
+    er = xr - ind * i1
+    ei = xi - ind * i2
+    r2 = er * er + ei * ei
+    dead = (xr, xi, 0.0, i1, i2, v1, v2, 0.0, th, wp, 0.0, 0.0, 0.0, 0.0)
+    if not r2 > 0.0:
+        return 0.0, 0.0, False, dead
+    i_d = (i1 * er + i2 * ei) / math.sqrt(r2)
+    lam_a = max(lam + ld_lq * i_d, 0.1 * lam)
+    if abs(wp) * off_tau > OFFSET_TURNS:
+        # the DC beside the fundamental: y, eta's positive sequence at the PLL's
+        # frequency (memory FILTER_TURNS electrical radians), turned by one step
+        c, s = math.cos(wp * dt), math.sin(wp * dt)
+        a = math.exp(-dt * abs(wp) / FILTER_TURNS)
+        pr = c * yr - s * yi
+        pi = s * yr + c * yi
+        tau = max(off_tau, OFFSET_TURNS / abs(wp))
+        g = -math.expm1(-dt / tau)
+        mr = g * (er - pr)
+        mi = g * (ei - pi)
+        xr -= mr
+        xi -= mi
+        er -= mr
+        ei -= mi
+        yr = a * pr + (1.0 - a) * er
+        yi = a * pi + (1.0 - a) * ei
+        r2 = er * er + ei * ei
+        if not r2 > 0.0:
+            return 0.0, 0.0, False, dead
+    lam2 = lam_a * lam_a
+    den = r2 + (lam2 - r2) * math.exp(-rate_obs * dt)
+    if den == 0.0:
+        return 0.0, 0.0, False, dead
+    r2_new = lam2 * r2 / den
+    ratio = r2_new / r2
+    if ratio < 0.0:
+        return 0.0, 0.0, False, dead
+    sc = math.sqrt(ratio)
+    er *= sc
+    ei *= sc
+    if math.isinf(th) or r2_new == 0.0:
+        return 0.0, 0.0, False, dead
+    if abs(wp) * off_tau > OFFSET_TURNS:
+        # the bias: what the corrections (fold and radial) take out of x per second
+        g = -math.expm1(-dt * abs(wp) / BIAS_TURNS)
+        dr -= g * (ind * i1 + er - x0r) / dt
+        di -= g * (ind * i2 + ei - x0i) / dt
+    # eta before this step: the entry flux minus L i of the previous sample
+    e0r = fx[0] - ind * pir
+    e0i = fx[1] - ind * pii
+    rate, th, w = pll_step(th, wp, er, ei, math.sqrt(r2_new), e0r, e0i, dt, wn)
+    state = (ind * i1 + er, ind * i2 + ei, 1.0, i1, i2, v1, v2, 1.0, th, w, yr, yi, dr, di)
+    return rate / n_p, 1.0, True, state
 
 
 def alpha_beta(omega, alpha, h, z, delay, w):

@@ -33,18 +33,22 @@ observer of Ortega et al. as before. The voltage model needs no excitation
 floor (the flux comes from integrating v - R i, which holds at zero current);
 every sample after the first is used.
 
+Sensor offsets: the DC they leave in eta and the constant they feed the
+integrator are taken out (:func:`sensorless_speed.tracking.flux_step`), learnt
+above 200 rad/s electrical as the frequency methods' offsets; diagnostics
+``flux_bias_alpha/beta`` report the integrator's input bias [V].
+
 Discretisation per sample step: the voltage model v - R i by the trapezoidal
 rule, then the radial correction by the exact solution of
 d(r^2)/dt = gamma r^2 (lambda_m^2 - r^2) (a logistic law, stable for any step),
 then the PLL by forward Euler. The observer is nonlinear and has no
-linear-recurrence form: without numba it runs as a per-sample loop in plain
-floats (about a microsecond per sample) on both paths; the compiled kernel
-(:mod:`sensorless_speed.kernels`) runs the same step at C speed.
+linear-recurrence form. The step is written once, in plain floats
+(:func:`sensorless_speed.tracking.flux_step`): the compiled kernel
+(:mod:`sensorless_speed.kernels`) runs it at C speed, Python runs it as it is
+(about a microsecond per sample) without numba.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -59,43 +63,39 @@ class FluxPLLEstimator(SpeedEstimator):
     needs_voltage = True
 
     def _reset_regression(self) -> None:
-        self._x: complex | None = None  # stator flux estimate
-        self._prev: tuple[complex, complex] | None = None  # (i, v) of the last sample
-        self._theta = 0.0
-        self._w_pll = self.motor.n_p * self.omega_hat
+        self._fx = tracking.fresh_flux(self.motor.n_p * self.omega_hat)
+
+    @property
+    def _x(self) -> complex | None:
+        """The stator flux estimate (None before the first sample)."""
+        fx = self._fx
+        return complex(fx[0], fx[1]) if fx[2] != 0.0 else None
+
+    @property
+    def flux_offset_drift(self) -> complex:
+        """The observer's estimate of its integrator's input bias [V] (sensor offsets)."""
+        return complex(self._fx[12], self._fx[13])
 
     def diagnostics(self) -> dict[str, float]:
-        """The PLL's natural frequency in use [rad/s]."""
-        return {"bandwidth": tracking.pll_bandwidth(self.params.pll_bandwidth, self._w_pll)}
+        """The PLL's natural frequency in use [rad/s] and the integrator's bias [V]."""
+        d = self.flux_offset_drift
+        return {
+            "bandwidth": tracking.pll_bandwidth(self.params.pll_bandwidth, self._fx[9]),
+            "flux_bias_alpha": d.real,
+            "flux_bias_beta": d.imag,
+        }
 
     def rotor_angle(self) -> float | None:
         """The PLL's angle: the active flux's, i.e. the rotor d axis (electrical, rad)."""
-        return self._theta if self._x is not None else None
+        return self._fx[8] if self._fx[2] != 0.0 else None
 
     def _pack(self, st) -> None:
         super()._pack(st)
-        x, prev = self._x, self._prev
-        st[kernels.FLUX_X : kernels.FLUX_X + 3] = (
-            (0.0, 0.0, 0.0) if x is None else (x.real, x.imag, 1.0)
-        )
-        o = kernels.FLUX_PREV
-        if prev is None:
-            st[o : o + 5] = (0.0, 0.0, 0.0, 0.0, 0.0)
-        else:
-            st[o : o + 5] = (prev[0].real, prev[0].imag, prev[1].real, prev[1].imag, 1.0)
-        st[kernels.THETA], st[kernels.W_PLL] = self._theta, self._w_pll
+        st[kernels.FLUX : kernels.FLUX + tracking.FLUX] = self._fx
 
     def _unpack(self, st) -> None:
         super()._unpack(st)
-        o = kernels.FLUX_X
-        self._x = complex(float(st[o]), float(st[o + 1])) if st[o + 2] != 0.0 else None
-        o = kernels.FLUX_PREV
-        self._prev = (
-            (complex(float(st[o]), float(st[o + 1])), complex(float(st[o + 2]), float(st[o + 3])))
-            if st[o + 4] != 0.0
-            else None
-        )
-        self._theta, self._w_pll = float(st[kernels.THETA]), float(st[kernels.W_PLL])
+        self._fx = tuple(float(x) for x in st[kernels.FLUX : kernels.FLUX + tracking.FLUX])
 
     def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         # nonlinear: no array form; the array path runs the per-sample step
@@ -113,49 +113,29 @@ class FluxPLLEstimator(SpeedEstimator):
         try:
             return self._observe(dt, i1, i2, v1, v2)
         except (ZeroDivisionError, OverflowError, ValueError):
-            # degenerate input (a flux of zero or beyond float range): no estimate
-            # from this sample; the observer starts again from the next one
-            self._x = None
-            self._prev = None
+            # degenerate input (a flux of zero or beyond float range; numba gives NaN
+            # where Python raises): no estimate from this sample, the observer starts
+            # again from the next one
+            fx = self._fx
+            self._fx = (*fx[:2], 0.0, *fx[3:7], 0.0, *fx[8:10], 0.0, 0.0, 0.0, 0.0)
             return 0.0, 0.0, False
 
     def _observe(self, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
         m, p = self.motor, self.params
-        L, R, lam = m.L, m.R, m.lambda_m
-        i = complex(i1, i2)
-        v = complex(v1, v2)
-        x, prev = self._x, self._prev
-        if x is None or prev is None or dt <= 0.0:
-            if x is None:
-                self._x = L * i + lam  # any start off L i converges
-            self._prev = (i, v)
-            return 0.0, 0.0, False
-        i0, v0 = prev
-        x0 = x
-        x += 0.5 * dt * ((v0 - R * i0) + (v - R * i))
-        eta = x - L * i
-        r2 = eta.real * eta.real + eta.imag * eta.imag
-        self._prev = (i, v)
-        if not r2 > 0.0:
-            self._x = x
-            return 0.0, 0.0, False
-        # active flux: lambda_a = lambda_m + (L_d - L_q) i_d (= lambda_m when L_d = L_q)
-        i_d = (i.real * eta.real + i.imag * eta.imag) / math.sqrt(r2)
-        lam_a = max(lam + (m.Ld - m.Lq) * i_d, 0.1 * lam)
-        lam2 = lam_a * lam_a
-        r2_new = lam2 * r2 / (r2 + (lam2 - r2) * math.exp(-p.observer_rate * dt))
-        eta *= math.sqrt(r2_new / r2)
-        self._x = L * i + eta
-        e0 = x0 - L * i0
-        rate, self._theta, self._w_pll = tracking.pll_step(
-            self._theta,
-            self._w_pll,
-            eta.real,
-            eta.imag,
-            math.sqrt(r2_new),
-            e0.real,
-            e0.imag,
+        psi, phi, ok, self._fx = tracking.flux_step(
+            self._fx,
             dt,
+            i1,
+            i2,
+            v1,
+            v2,
+            m.L,
+            m.R,
+            m.lambda_m,
+            m.Ld - m.Lq,
+            p.observer_rate,
             p.pll_bandwidth,
+            m.n_p,
+            p.offset_tau,
         )
-        return rate / m.n_p, 1.0, True
+        return psi, phi, ok
