@@ -226,43 +226,14 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     o = CH_V
     ch_v = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4])
     o = TRK
-    trk = (
-        st[o],
-        st[o + 1],
-        st[o + 2],
-        st[o + 3],
-        st[o + 4],
-        st[o + 5],
-        st[o + 6],
-        st[o + 7],
-        st[o + 8],
-        st[o + 9],
-        st[o + 10],
-        st[o + 11],
-        st[o + 12],
-        st[o + 13],
-        st[o + 14],
-        st[o + 15],
-    )
+    trk_a = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5], st[o + 6])
+    trk_b = (st[o + 7], st[o + 8], st[o + 9], st[o + 10], st[o + 11], st[o + 12], st[o + 13])
+    trk = trk_a + trk_b + (st[o + 14], st[o + 15])
     off_tau, budget, bw_min = p[P_OFF_TAU], p[P_BUDGET], p[P_BW_MIN]
     info_r, info_i, log_s = st[INFO], st[INFO + 1], st[LOG_S]
     o = FLUX
-    fx = (
-        st[o],
-        st[o + 1],
-        st[o + 2],
-        st[o + 3],
-        st[o + 4],
-        st[o + 5],
-        st[o + 6],
-        st[o + 7],
-        st[o + 8],
-        st[o + 9],
-        st[o + 10],
-        st[o + 11],
-        st[o + 12],
-        st[o + 13],
-    )
+    fx_a = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5], st[o + 6])
+    fx = fx_a + (st[o + 7], st[o + 8], st[o + 9], st[o + 10], st[o + 11], st[o + 12], st[o + 13])
     for k in range(n):
         tk = t[k]
         a, b = i_ab[k, 0], i_ab[k, 1]
