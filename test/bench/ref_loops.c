@@ -392,16 +392,17 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
                 double i_d = (i1 * creal(eta) + i2 * cimag(eta)) / sqrt(r2);
                 double lam_a = fmax(lambda_m + dL * i_d, 0.1 * lambda_m), lam2 = lam_a * lam_a;
                 int learn = fabs(w_pll) * off_tau > OFFSET_TURNS;
-                if (learn) {
-                    /* the DC of eta beside its positive sequence y, out of x */
+                if (w_pll != 0.0) { /* eta's positive sequence y, run at every speed */
                     double complex turned = cexp(I * w_pll * dt) * y;
                     double a = exp(-dt * fabs(w_pll) / FILTER_TURNS);
-                    double tau_m = fmax(off_tau, OFFSET_TURNS / fabs(w_pll));
-                    double complex m_dc = -expm1(-dt / tau_m) * (eta - turned);
-                    x -= m_dc;
-                    eta -= m_dc;
+                    if (learn) { /* the DC of eta beside y, out of x */
+                        double tau_m = fmax(off_tau, OFFSET_TURNS / fabs(w_pll));
+                        double complex m_dc = -expm1(-dt / tau_m) * (eta - turned);
+                        x -= m_dc;
+                        eta -= m_dc;
+                        r2 = creal(eta) * creal(eta) + cimag(eta) * cimag(eta);
+                    }
                     y = a * turned + (1.0 - a) * eta;
-                    r2 = creal(eta) * creal(eta) + cimag(eta) * cimag(eta);
                 }
                 double r2n = lam2 * r2 / (r2 + (lam2 - r2) * exp(-rate * dt));
                 eta *= sqrt(r2n / r2);

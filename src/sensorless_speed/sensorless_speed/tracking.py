@@ -360,26 +360,28 @@ def flux_step(fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p, o
         return 0.0, 0.0, False, dead
     i_d = (i1 * er + i2 * ei) / math.sqrt(r2)
     lam_a = max(lam + ld_lq * i_d, 0.1 * lam)
-    if abs(wp) * off_tau > OFFSET_TURNS:
-        # the DC beside the fundamental: y, eta's positive sequence at the PLL's
-        # frequency (memory FILTER_TURNS electrical radians), turned by one step
+    learn = abs(wp) * off_tau > OFFSET_TURNS
+    if wp != 0.0:
+        # y: eta's positive sequence at the PLL's frequency (memory FILTER_TURNS
+        # electrical radians), turned by one step; run below the learning speed too,
+        # so that it has settled when the learning starts
         c, s = math.cos(wp * dt), math.sin(wp * dt)
         a = math.exp(-dt * abs(wp) / FILTER_TURNS)
         pr = c * yr - s * yi
         pi = s * yr + c * yi
-        tau = max(off_tau, OFFSET_TURNS / abs(wp))
-        g = -math.expm1(-dt / tau)
-        mr = g * (er - pr)
-        mi = g * (ei - pi)
-        xr -= mr
-        xi -= mi
-        er -= mr
-        ei -= mi
+        if learn:  # the DC beside it, out of x
+            g = -math.expm1(-dt / max(off_tau, OFFSET_TURNS / abs(wp)))
+            mr = g * (er - pr)
+            mi = g * (ei - pi)
+            xr -= mr
+            xi -= mi
+            er -= mr
+            ei -= mi
+            r2 = er * er + ei * ei
+            if not r2 > 0.0:
+                return 0.0, 0.0, False, dead
         yr = a * pr + (1.0 - a) * er
         yi = a * pi + (1.0 - a) * ei
-        r2 = er * er + ei * ei
-        if not r2 > 0.0:
-            return 0.0, 0.0, False, dead
     lam2 = lam_a * lam_a
     den = r2 + (lam2 - r2) * math.exp(-rate_obs * dt)
     if den == 0.0:
@@ -393,7 +395,7 @@ def flux_step(fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p, o
     ei *= sc
     if math.isinf(th) or r2_new == 0.0:
         return 0.0, 0.0, False, dead
-    if abs(wp) * off_tau > OFFSET_TURNS:
+    if learn:
         # the bias: what the corrections (fold and radial) take out of x per second
         g = -math.expm1(-dt * abs(wp) / BIAS_TURNS)
         dr -= g * (ind * i1 + er - x0r) / dt
