@@ -7,7 +7,7 @@ speed_estimator:
       method: paper          # paper | frequency | paper_rls | frequency_rls | flux_pll
       gain: 0.0              # k of (34) (0: 20); frequency methods, flux_pll: bandwidth [1/s], 0 = from the signals
       filter_T: 0.01         # longest T of the positive-sequence filter [s] (frequency)
-      offset_tau: 0.1        # memory of the sensor-offset estimates [s] (frequency)
+      offset_tau: 0.1        # memory of the sensor-offset estimates [s] (frequency, flux_pll)
       noise_budget: 1.0e-4   # relative RMS noise the automatic bandwidth allows
       min_bandwidth: 2.0     # lowest automatic bandwidth [1/s]
       omega0: 0.0            # initial estimate [rad/s]
@@ -20,6 +20,7 @@ speed_estimator:
       rls_prior: 1.0e-6      # weight of omega0 as prior information, in samples (RLS)
       observer_rate: 500.0   # gamma lambda_m^2 of the flux observer [1/s] (flux_pll)
       pll_bandwidth: 0.0     # PLL natural frequency [rad/s] (flux_pll; 0: a quarter of the electrical speed)
+      dead_time_voltage: 0.0 # inverter dead-time voltage [V] flux_pll takes out (0: none; motor_identify finds it)
     publish_regression: false
     diagnostics_period: 1.0  # [s]
     stale_timeout: 2.0       # [s] without input -> STALE

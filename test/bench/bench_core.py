@@ -62,7 +62,7 @@ def compiled_loops():
         ("frequency_loop", 9),
         ("paper_rls_loop", 8),
         ("frequency_rls_loop", 10),
-        ("flux_pll_loop", 11),
+        ("flux_pll_loop", 14),
     ):
         fn = getattr(so, name)
         fn.argtypes = head + [ctypes.c_double] * n_double + [dp, dp]
@@ -84,7 +84,8 @@ def _c_args(method: str, motor: MotorParams, p: EstimatorParams) -> tuple[str, t
     if method == "frequency_rls":
         return "frequency_rls_loop", (float(motor.n_p), k, p.rls_memory(method), *tracking)
     args = (motor.L, motor.R, motor.lambda_m, motor.Ld - motor.Lq, float(motor.n_p), k)
-    return "flux_pll_loop", (*args, p.observer_rate, p.pll_bandwidth, p.offset_tau, 0.0, 1.0)
+    tail = (p.offset_tau, p.noise_tau, p.min_current, p.dead_time_voltage, 0.0, 1.0)
+    return "flux_pll_loop", (*args, p.observer_rate, p.pll_bandwidth, *tail)
 
 
 METHODS = ("paper", "frequency", "paper_rls", "frequency_rls", "flux_pll")

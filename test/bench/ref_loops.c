@@ -361,10 +361,12 @@ double frequency_rls_loop(long n, const double *t, const double *i_ab, const dou
  * psi = the PLL's frequency / n_p, phi = 1 (gain 1e9 without an explicit gain). */
 double flux_pll_loop(long n, const double *t, const double *i_ab, const double *v_ab, double L,
                      double R, double lambda_m, double dL, double n_p, double k, double rate,
-                     double wn, double off_tau, double omega0, double tau, double *out,
-                     double *res) {
+                     double wn, double off_tau, double noise_tau, double min_current,
+                     double u_dt, double omega0, double tau, double *out, double *res) {
     double w = omega0, var = 0.0, t_prev = 0.0, theta = 0.0, w_pll = n_p * omega0;
     double complex x = 0, i0 = 0, v0 = 0, y = 0, bias = 0;
+    noise_t ni;
+    noise_init(&ni, noise_tau, min_current);
     int have_prev = 0, have_x = 0, have_iv = 0;
     const double two_pi = 2.0 * M_PI;
     for (long m = 0; m < n; ++m) {
@@ -379,12 +381,22 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
         have_prev = 1;
         double complex i = i1 + I * i2, v = v1 + I * v2;
         double psi = 0.0, phi = 0.0;
+        double complex sgn = 0; /* the dead-time voltage's direction: expected signs */
+        if (u_dt > 0.0) {
+            double nz = noise_rot(&ni, dt, i, w_pll * fmin(dt, MAX_STEP));
+            if (isfinite(nz) && nz > 0.0) {
+                double k = 1.0 / sqrt(nz), ia = i1, ib = -0.5 * i1 + 0.5 * sqrt(3.0) * i2,
+                       ic = -0.5 * i1 - 0.5 * sqrt(3.0) * i2;
+                double sa = erf(k * ia), sb = erf(k * ib), sc = erf(k * ic);
+                sgn = (2.0 * sa - sb - sc) / 3.0 + I * (sb - sc) / sqrt(3.0);
+            }
+        }
         if (!have_x || !have_iv || dt <= 0.0) {
             if (!have_x) x = L * i + lambda_m;
             have_x = 1;
         } else {
             double complex x0 = x;
-            x += 0.5 * dt * ((v0 - R * i0) + (v - R * i)) - bias * dt;
+            x += 0.5 * dt * ((v0 - R * i0) + (v - R * i)) - (bias + u_dt * sgn) * dt;
             double complex x_int = x;
             double complex eta = x - L * i;
             double r2 = creal(eta) * creal(eta) + cimag(eta) * cimag(eta);

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 from sensorless_speed.config import load_params_file
-from sensorless_speed.params import DriveParams, MotorParams
+from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams
 from sensorless_speed.scenarios import make_scenario, scenario_from_mapping
 from sensorless_speed.simulate import simulate
 from sensorless_speed_ros.cli import motor_identify, speed_validate
@@ -80,6 +80,13 @@ def test_identify_then_estimate_with_the_written_file(ipm_bag, tmp_path, capsys)
     assert found.R == pytest.approx(motor.R, rel=0.10)
     assert "L_d" not in section["motor"]  # refused, so not written
     assert "is not in the file" not in printed.err  # R, L and lambda_m are all there
+    # the inverter's dead-time voltage, for flux_pll: u_dc t_dead f_s in closed form
+    drive = DriveParams.from_mapping(
+        load_params_file(CONFIG / "foc_idle_load_step_ipm.yaml", "motor_sim")["drive"]
+    )
+    est = EstimatorParams.from_mapping(section["estimator"])  # the estimators' own reader
+    u_dt = drive.u_dc * drive.dead_time * 4000.0
+    assert est.dead_time_voltage == pytest.approx(u_dt, rel=0.2)
     report = tmp_path / "v.json"
     rc = speed_validate.main(
         [str(bag), "--params", str(out), "--method", "flux_pll", "--json", str(report)]

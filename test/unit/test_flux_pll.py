@@ -1,6 +1,7 @@
 """The flux observer + PLL baseline against the simulated truth (angle and speed)."""
 
 import cmath
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -106,3 +107,32 @@ def test_flux_pll_takes_out_sensor_offsets(delta, eps):
     assert np.abs(r.omega_hat[tail] / omega - 1).max() < 2e-4
     d = est.diagnostics()  # reported as it is
     assert complex(d["flux_bias_alpha"], d["flux_bias_beta"]) == est.flux_offset_drift
+
+
+def test_flux_pll_holds_a_reversal_given_the_dead_time_voltage():
+    """The Table 1 motor reversing through zero (20 -> -20 rad/s in 1 s, 0.2 N m) under
+    FOC with PWM and 2 us dead time: a case the compensation was not developed on (that
+    was the IPM's 3-pu/s ramp). The inverter's voltage error, u_dc t_dead f_s = 1.2 V,
+    drives the flux integrator while the back-EMF is near zero: without it flux_pll
+    loses the rotor (over 100 %), given it (``estimator.dead_time_voltage``, which
+    motor_identify estimates) it holds the crossing within 8.7 % of the 2-rad/s floor
+    and ends within 0.7 % (seed 3; bounds with margin)."""
+    from sensorless_speed.simulate import simulate
+    from sensorless_speed_ros.cli.compare import foc_case, window_errors
+
+    config = Path(__file__).resolve().parents[2] / "config" / "foc_reversal.yaml"
+    sc, drive, m, plant, rate, _ = foc_case(config, {"converter": "pwm", "dead_time": 2e-6})
+    s = simulate(sc, plant, drive, sample_rate=rate, seed=3)
+    u_dt = drive.u_dc * drive.dead_time * rate
+    assert u_dt == pytest.approx(1.2)
+    windows = (("ramp", 1.2, 2.0), ("after", 2.2, None))
+
+    def errors(u):
+        p = EstimatorParams(method="flux_pll", dead_time_voltage=u)
+        r = make_estimator(m, p).update(s.t, s.i_ab, s.v_ab)
+        return window_errors(s.t, r.omega_hat, s.omega, windows, 2.0)
+
+    without, given = errors(0.0), errors(u_dt)
+    assert without["ramp"] > 0.5 and without["after"] > 0.5
+    assert given["ramp"] < 0.15
+    assert given["after"] < 0.015

@@ -83,6 +83,19 @@ def test_equals_the_c_loop_on_the_robot_motor(so, robot, method):
     assert np.max(np.abs(out[sel] - s.omega[sel]) / s.omega[sel]) < 0.01
 
 
+@pytest.mark.parametrize("kernel", [False, True])
+def test_flux_pll_with_a_dead_time_voltage_equals_the_c_loop(so, robot, kernel):
+    # the dead-time compensation (expected signs of the currents over their measured
+    # noise) is off by default: the cases above do not run it
+    s, motor = robot
+    p = EstimatorParams(method="flux_pll", dead_time_voltage=0.1)
+    out, _ = _c(so, "flux_pll", motor, p, s.t, s.i_ab, s.v_ab)
+    r = _python("flux_pll", motor, p, s.t, s.i_ab, s.v_ab, kernel)
+    np.testing.assert_allclose(r.omega_hat, out, rtol=1e-9, atol=1e-4)
+    plain, _ = _c(so, "flux_pll", motor, EstimatorParams(method="flux_pll"), s.t, s.i_ab, s.v_ab)
+    assert np.max(np.abs(plain - out)) > 1e-3  # the compensation changed something
+
+
 @pytest.mark.parametrize("method", METHODS)
 def test_equals_the_c_loop_on_bad_input(so, motor, short_step, method):
     _, s = short_step

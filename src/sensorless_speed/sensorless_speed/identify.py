@@ -102,7 +102,8 @@ from scipy.special import erf
 
 from .frames import clarke, inverse_clarke
 
-#: The fitted quantities: written to the params file (all but u_dt).
+#: The fitted quantities: written to the params file (u_dt as
+#: estimator.dead_time_voltage, where it is determined).
 PARAMETERS = ("lambda_m", "R", "L_q", "L_d", "u_dt", "offset_alpha", "offset_beta")
 #: How many there are (the speed corrections follow them in a parameter vector).
 N_PAR = len(PARAMETERS)
@@ -181,6 +182,15 @@ class Identification:
     rms_residual: float
     salient: bool
     notes: list[str] = field(default_factory=list)
+
+    def dead_time_voltage(self, max_relative_error: float = 0.2) -> float | None:
+        """The inverter's dead-time voltage u_dt [V] where it is determined (standard
+        error within ``max_relative_error`` of a positive value), else None: what
+        ``estimator.dead_time_voltage`` takes (flux_pll's compensation)."""
+        u, se = self.values.get("u_dt", 0.0), self.std_errors.get("u_dt")
+        if se is None or not u > 0.0 or se > max_relative_error * u:
+            return None
+        return u
 
     def motor_section(self, n_p: int, scaling: str | None = None) -> dict[str, float | int | str]:
         """The ``motor`` mapping of a params file: R, L or L_d/L_q, lambda_m, n_p."""

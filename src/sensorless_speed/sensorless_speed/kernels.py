@@ -39,8 +39,8 @@ OMEGA, VAR, LAST_T = 0, 1, 2
 NOISE_A, NOISE_B = 3, 11  # NoiseFloor: x1 (re, im), x2 (re, im), stored, acc (re, im), count
 INFO, LOG_S = 25, 27  # RLS Num + j Den (re, im); ln S (NaN: none yet)
 FLUX = 28  # flux_pll observer (tracking.FLUX)
-CH_I, CH_V, TRK = 42, 47, 52  # frequency: channels (tracking.CHANNEL) and tracker
-STATE = 68
+CH_I, CH_V, TRK = 50, 55, 60  # frequency: channels (tracking.CHANNEL) and tracker
+STATE = 76
 
 #: Parameter slots.
 (
@@ -65,8 +65,9 @@ STATE = 68
     P_OFF_TAU,
     P_BUDGET,
     P_BW_MIN,
-) = range(21)
-PARAM = 21
+    P_DEAD_TIME,
+) = range(22)
+PARAM = 22
 PAPER, FREQUENCY, FLUX_PLL = 0, 1, 2
 METHOD_CODES = {
     "paper": (PAPER, 0.0),
@@ -122,6 +123,7 @@ def params_vector(motor, params, method: str) -> np.ndarray:
     p[P_OFF_TAU] = params.offset_tau
     p[P_BUDGET] = params.noise_budget
     p[P_BW_MIN] = params.min_bandwidth
+    p[P_DEAD_TIME] = params.dead_time_voltage
     p[P_OBS_RATE] = params.observer_rate
     p[P_PLL_BW] = params.pll_bandwidth
     p[P_RLS] = rls
@@ -229,11 +231,13 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     trk_a = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5], st[o + 6])
     trk_b = (st[o + 7], st[o + 8], st[o + 9], st[o + 10], st[o + 11], st[o + 12], st[o + 13])
     trk = trk_a + trk_b + (st[o + 14], st[o + 15])
-    off_tau, budget, bw_min = p[P_OFF_TAU], p[P_BUDGET], p[P_BW_MIN]
+    off_tau, budget, bw_min, u_dt = p[P_OFF_TAU], p[P_BUDGET], p[P_BW_MIN], p[P_DEAD_TIME]
     info_r, info_i, log_s = st[INFO], st[INFO + 1], st[LOG_S]
     o = FLUX
     fx_a = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5], st[o + 6])
-    fx = fx_a + (st[o + 7], st[o + 8], st[o + 9], st[o + 10], st[o + 11], st[o + 12], st[o + 13])
+    fx_b = (st[o + 7], st[o + 8], st[o + 9], st[o + 10], st[o + 11], st[o + 12], st[o + 13])
+    fx_c = (st[o + 14], st[o + 15], st[o + 16], st[o + 17], st[o + 18], st[o + 19])
+    fx = fx_a + fx_b + fx_c + (st[o + 20], st[o + 21])
     for k in range(n):
         tk = t[k]
         a, b = i_ab[k, 0], i_ab[k, 1]
@@ -285,7 +289,23 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
                     )
                 else:
                     ps, ph, fl, fx = _flux(
-                        fx, dt, a, b, c, d, ind, res, lam, ld_lq, rate_obs, wn, n_p, off_tau
+                        fx,
+                        dt,
+                        a,
+                        b,
+                        c,
+                        d,
+                        ind,
+                        res,
+                        lam,
+                        ld_lq,
+                        rate_obs,
+                        wn,
+                        n_p,
+                        off_tau,
+                        ntau,
+                        fl_i2,
+                        u_dt,
                     )
                 w, exc, target, rs = _law(
                     w_hat, info_r, info_i, log_s, rls, gain, forget, h, ps, ph, fl
@@ -314,7 +334,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     for j in range(16):
         st[TRK + j] = trk[j]
     st[INFO], st[INFO + 1], st[LOG_S] = info_r, info_i, log_s
-    for j in range(14):
+    for j in range(22):
         st[FLUX + j] = fx[j]
     return n_nonfinite, n_bad, n_exc
 

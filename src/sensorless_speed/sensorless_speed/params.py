@@ -357,6 +357,11 @@ class EstimatorParams:
     pll_bandwidth : float
         Natural frequency w_n of the PLL [rad/s] (``flux_pll``, damping 1);
         0 (the default): a quarter of the electrical speed, at least 50 rad/s.
+    dead_time_voltage : float
+        The inverter's dead-time voltage u_dt [V] (about u_dc t_dead f_pwm):
+        ``flux_pll`` takes u_dt s(i) out of the voltage it integrates, s the
+        Clarke transform of the phase currents' signs (a reference voltage is
+        off by that much). 0 (the default): none. ``motor_identify`` estimates it.
     """
 
     method: str = "paper"
@@ -375,6 +380,7 @@ class EstimatorParams:
     offset_tau: float = 0.1
     noise_budget: float = 1e-4
     min_bandwidth: float = 2.0
+    dead_time_voltage: float = 0.0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -396,6 +402,7 @@ class EstimatorParams:
         _positive("estimator.rls_prior", self.rls_prior)
         _positive("estimator.observer_rate", self.observer_rate)
         _non_negative("estimator.pll_bandwidth", self.pll_bandwidth)
+        _non_negative("estimator.dead_time_voltage", self.dead_time_voltage)
 
     @property
     def auto_bandwidth(self) -> bool:

@@ -129,6 +129,7 @@ COMPILED = (
     "fuse",
     "pll_bandwidth",
     "pll_step",
+    "dead_time_sign",
     "flux_step",
     "alpha_beta",
     "rate_noise",
@@ -303,16 +304,38 @@ def pll_step(th, wp, er, ei, r, e0r, e0i, dt, wn_param):
 
 #: flux_pll observer state: flux x (re, im, have), the previous sample's i (re, im) and
 #: v (re, im, have), PLL angle and frequency, eta's positive sequence y (re, im) [Wb]
-#: and the integrator's input bias b (re, im) [V].
-FLUX = 14
+#: and the integrator's input bias b (re, im) [V], then the current's noise state
+#: (:func:`noise_step`, for the dead-time voltage's signs).
+FLUX = 22
 
 
 def fresh_flux(w_pll: float) -> tuple:
     """flux_pll observer state before any sample, the PLL at w_pll [rad/s electrical]."""
-    return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, w_pll, 0.0, 0.0, 0.0, 0.0)
+    return (0.0,) * 9 + (w_pll,) + (0.0,) * 4 + fresh_noise()
 
 
-def flux_step(fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p, off_tau):
+def dead_time_sign(i1, i2, noise):
+    """Clarke transform (amplitude-invariant) of the phase currents' expected signs.
+
+    erf(i_k / (sqrt 2 sigma)) per phase, sigma^2 = noise / 2 the per-phase variance
+    of the current's noise (``noise`` its complex power, :func:`noise_step`): a
+    phase current within its noise has an unknown sign and weighs little, so a
+    current at the noise level draws no dead-time voltage. Before the noise is
+    known (inf): zero. |s| is 4/3 (or 2/sqrt 3) for currents well above it.
+    """
+    if not noise < math.inf or noise <= 0.0:
+        return 0.0, 0.0
+    k = 1.0 / math.sqrt(noise)  # 1 / (sqrt 2 sigma)
+    half_b = 0.8660254037844386 * i2
+    sa = math.erf(k * i1)
+    sb = math.erf(k * (-0.5 * i1 + half_b))
+    sc = math.erf(k * (-0.5 * i1 - half_b))
+    return (2.0 * sa - sb - sc) / 3.0, (sb - sc) * 0.5773502691896258
+
+
+def flux_step(
+    fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p, off_tau, ntau, fl_i2, u_dt
+):
     """One sample of flux_pll's observer, DC rejection and PLL: (psi, phi, ok, state).
 
     The voltage model x += dt/2 ((v0 - R i0) + (v - R i)) - b dt (trapezoidal; b the
@@ -343,19 +366,24 @@ def flux_step(fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p, o
       standing vector goes to zero (type 2 against a constant input). b is reported
       (``flux_bias_alpha/beta`` [V]).
     """
-    xr, xi, xh, pir, pii, pvr, pvi, ph, th, wp, yr, yi, dr, di = fx
+    xr, xi, xh, pir, pii, pvr, pvi, ph, th, wp, yr, yi, dr, di = fx[:14]
+    ns = fx[14:]
+    sr = si = 0.0
+    if u_dt > 0.0:
+        noise, ns = noise_step(ns, dt, i1, i2, ntau, fl_i2, wp * min(dt, 1e6), NOISE_UP)
+        sr, si = dead_time_sign(i1, i2, noise)
     if xh == 0.0 or ph == 0.0 or dt <= 0.0:
         if xh == 0.0:
             xr, xi, xh = ind * i1 + lam, ind * i2, 1.0
-        return 0.0, 0.0, False, (xr, xi, xh, i1, i2, v1, v2, 1.0, th, wp, yr, yi, dr, di)
+        return 0.0, 0.0, False, (xr, xi, xh, i1, i2, v1, v2, 1.0, th, wp, yr, yi, dr, di) + ns
     hh = 0.5 * dt
-    xr = xr + hh * ((pvr - res * pir) + (v1 - res * i1)) - dr * dt
-    xi = xi + hh * ((pvi - res * pii) + (v2 - res * i2)) - di * dt
+    xr = xr + hh * ((pvr - res * pir) + (v1 - res * i1)) - (dr + u_dt * sr) * dt
+    xi = xi + hh * ((pvi - res * pii) + (v2 - res * i2)) - (di + u_dt * si) * dt
     x0r, x0i = xr, xi
     er = xr - ind * i1
     ei = xi - ind * i2
     r2 = er * er + ei * ei
-    dead = (xr, xi, 0.0, i1, i2, v1, v2, 0.0, th, wp, 0.0, 0.0, 0.0, 0.0)
+    dead = (xr, xi, 0.0, i1, i2, v1, v2, 0.0, th, wp, 0.0, 0.0, 0.0, 0.0) + ns
     if not r2 > 0.0:
         return 0.0, 0.0, False, dead
     i_d = (i1 * er + i2 * ei) / math.sqrt(r2)
@@ -405,7 +433,7 @@ def flux_step(fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p, o
     e0i = fx[1] - ind * pii
     rate, th, w = pll_step(th, wp, er, ei, math.sqrt(r2_new), e0r, e0i, dt, wn)
     state = (ind * i1 + er, ind * i2 + ei, 1.0, i1, i2, v1, v2, 1.0, th, w, yr, yi, dr, di)
-    return rate / n_p, 1.0, True, state
+    return rate / n_p, 1.0, True, state + ns
 
 
 def alpha_beta(omega, alpha, h, z, delay, w):

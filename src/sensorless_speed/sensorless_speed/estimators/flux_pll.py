@@ -117,7 +117,8 @@ class FluxPLLEstimator(SpeedEstimator):
             # where Python raises): no estimate from this sample, the observer starts
             # again from the next one
             fx = self._fx
-            self._fx = (*fx[:2], 0.0, *fx[3:7], 0.0, *fx[8:10], 0.0, 0.0, 0.0, 0.0)
+            self._fx = (*fx[:2], 0.0, *fx[3:7], 0.0, *fx[8:10], 0.0, 0.0, 0.0, 0.0, *fx[14:])
+            # (the current's noise estimate goes on)
             return 0.0, 0.0, False
 
     def _observe(self, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
@@ -137,5 +138,8 @@ class FluxPLLEstimator(SpeedEstimator):
             p.pll_bandwidth,
             m.n_p,
             p.offset_tau,
+            p.noise_tau,
+            p.min_current * p.min_current,
+            p.dead_time_voltage,
         )
         return psi, phi, ok

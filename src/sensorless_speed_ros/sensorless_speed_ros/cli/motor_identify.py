@@ -19,8 +19,10 @@ determined it, a line for each parameter the recording cannot determine
 (with the operation that would), and writes ``--out`` (default
 ``<bag name>_motor.yaml`` in the current folder): a params file with a
 ``speed_estimator.ros__parameters.motor`` section that speed_estimator and
-speed_validate take as it is. A parameter that was not identified is left
-out of it (speed_estimator would then use its default: give it in
+speed_validate take as it is, and, where the recording determines the
+inverter's dead-time voltage (standard error within 20 %), an
+``estimator.dead_time_voltage`` line for flux_pll's compensation. A parameter
+that was not identified is left out of it (speed_estimator would then use its default: give it in
 ``--params``). Exit 0 when written, 2 with one line when the bag cannot
 identify anything or cannot be read.
 """
@@ -114,7 +116,12 @@ def params_text(result: Identification, n_p: int, scaling: str | None, header: l
     """The params file: comments (how it was made, what is missing), then the motor section."""
     motor = result.motor_section(n_p, scaling)
     motor = {k: (float(_format(v)) if isinstance(v, float) else v) for k, v in motor.items()}
-    doc = {"speed_estimator": {"ros__parameters": {"motor": motor}}}
+    section: dict = {"motor": motor}
+    u_dt = result.dead_time_voltage()
+    if u_dt is not None:
+        # the inverter's, not the motor's: flux_pll takes it out of the voltage
+        section["estimator"] = {"dead_time_voltage": float(_format(u_dt))}
+    doc = {"speed_estimator": {"ros__parameters": section}}
     comments = [f"# {line}" for line in header]
     comments += [f"# {line}" for line in result.refused.values()]
     comments += [f"# {line}" for line in missing_lines(motor)]
