@@ -119,12 +119,16 @@ def test_burst_at_ten_times_the_rate_is_processed_or_counted(procs, domain):
             # every sent pair is processed, counted missing, or (a half whose partner
             # was lost in the burst, with no later pair to reveal the gap) pending; a
             # pair that arrives after a later one (its halves reordered under load) is
-            # counted twice: as missing when the gap was seen, then as rejected
+            # counted twice: as missing when the gap was seen, then as rejected; and a
+            # pair whose one half waits (pending) while the other half was lost is
+            # missing on one stream and pending on the other (seen under a loaded CI
+            # run: 11939 in + 62 missing + 3 pending of 12001)
             if not probe.diag:
                 return False
             d = probe.diag[-1][2]
-            total = int(d["samples_in"]) + int(d["samples_missing"]) + int(d["samples_pending"])
-            return k <= total <= k + int(d["stamps_bad"]) + int(d["stamps_outlier"])
+            pending = int(d["samples_pending"])
+            total = int(d["samples_in"]) + int(d["samples_missing"]) + pending
+            return k <= total <= k + int(d["stamps_bad"]) + int(d["stamps_outlier"]) + pending
 
         assert ctx.spin_until(accounted, 90.0), (  # a loaded machine catches up slowly
             k,
