@@ -136,3 +136,27 @@ def test_flux_pll_holds_a_reversal_given_the_dead_time_voltage():
     assert without["ramp"] > 0.5 and without["after"] > 0.5
     assert given["ramp"] < 0.15
     assert given["after"] < 0.015
+
+
+def test_flux_pll_through_zero_on_the_ipm_ramps_given_the_dead_time_voltage():
+    """The README's numbers for foc_ramps_ipm (3 pu/s through zero, PWM, 2 us dead
+    time at 4 kHz on 540 V): 51 % without the dead-time voltage, 1.63 % given
+    u_dc t_dead f_s = 4.32 V (the case it was developed on: a regression guard of the
+    claim, the reversal above is the held-out one)."""
+    from sensorless_speed.simulate import simulate
+    from sensorless_speed_ros.cli.compare import CASE_WINDOWS, cases, window_errors
+
+    sc, drive, m, plant, rate, seed = cases(Path(__file__).resolve().parents[2] / "config")[
+        "foc_ramps_ipm"
+    ]
+    s = simulate(sc, plant, drive, sample_rate=rate, seed=seed)
+    windows, floor = CASE_WINDOWS["foc_ramps_ipm"]
+    u_dt = drive.u_dc * drive.dead_time * rate
+
+    def crossing(u):
+        p = EstimatorParams(method="flux_pll", dead_time_voltage=u)
+        r = make_estimator(m, p).update(s.t, s.i_ab, s.v_ab)
+        return window_errors(s.t, r.omega_hat, s.omega, windows, floor)["ramp 3 pu/s through 0"]
+
+    assert crossing(0.0) == pytest.approx(0.51, abs=0.02)
+    assert crossing(u_dt) == pytest.approx(0.0163, abs=0.001)
