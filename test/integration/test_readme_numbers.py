@@ -142,7 +142,8 @@ TRANSIENT = {
 #: there: their rows are printed for comparison, with nothing independent to check them
 #: against (``paper`` at k = 20 has not even followed the reversal: a wrong sign).
 NOT_STEADY = ("foc_ramps_ipm", "foc_robot_joint", "foc_robot_joint_offsets")
-#: flux_pll has no offset rejection: the cases with sensor offsets, its bound.
+#: flux_pll on the cases with sensor offsets (its rejection learns above 200 rad/s
+#: electrical; the Table 1 motor's case is below): its bound.
 FLUX_PLL_OFFSETS = 0.1
 #: Offsets below 200 rad/s electrical are not learnt (the Table 1 motor at 20-30 rad/s):
 #: the frequency methods' bound there.
@@ -165,6 +166,9 @@ _compare_case = cache(_compare_case)
 @pytest.mark.parametrize("row", COMPARED, ids=[f"{r[0]}-{r[1]}" for r in COMPARED])
 def test_comparison_rows(row):
     case, method, final_error, relative = row[:4]
+    # a variant row ("flux_pll, u_dt 4.32 V": given the inverter's dead-time voltage) is
+    # held to its method's bounds
+    method = method.split(",")[0]
     err, rel = float(final_error), float(relative)
     if case.startswith("bag "):
         _, omega, i, v = _bag_last_second(case[4:])

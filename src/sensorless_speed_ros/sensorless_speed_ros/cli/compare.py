@@ -233,6 +233,19 @@ def run_case(task: tuple[str, list[str], str, str | None]) -> list[dict]:
             rows[-1]["windows"] = window_errors(s.t, r.omega_hat, s.omega, win, floor)
             if method in ("frequency", "frequency_rls", "flux_pll"):
                 tracked[method] = r.omega_hat
+    if "flux_pll" in methods and drive.mode == "foc" and drive.dead_time > 0.0:
+        # flux_pll given the inverter's dead-time voltage (estimator.dead_time_voltage,
+        # which motor_identify estimates): here in closed form, u_dc t_dead f_s
+        u_dt = drive.u_dc * drive.dead_time * rate
+        p = EstimatorParams(method="flux_pll", dead_time_voltage=u_dt)
+        c0 = time.perf_counter()
+        r = estimate(s.t, s.i_ab, s.v_ab, est_motor, p)
+        cpu = time.perf_counter() - c0
+        label = f"flux_pll, u_dt {u_dt:.3g} V"
+        rows.append(_row(name, label, s.t, r.omega_hat, s.omega, r.phi, sc.change_times(), cpu))
+        if name in CASE_WINDOWS:
+            win, floor = CASE_WINDOWS[name]
+            rows[-1]["windows"] = window_errors(s.t, r.omega_hat, s.omega, win, floor)
     if out_dir is not None and tracked:
         title = f"{name}: default estimator settings"
         plot_estimates(out_dir / f"{name}_estimates.png", s.t, tracked, s.omega, title=title)
@@ -449,6 +462,7 @@ def bar_chart(rows: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    rows = [r for r in rows if r["method"] in ESTIMATORS]  # the variants are in the tables
     case_names = list(dict.fromkeys(r["case"] for r in rows))
     methods = list(dict.fromkeys(r["method"] for r in rows))
     fig, ax = plt.subplots(figsize=(11, 4.5))
@@ -504,7 +518,9 @@ def main(argv: list[str] | None = None) -> int:
         " 1.5-2 s after the load step at 1 s, 2.5 s to the end after the speed step at 2 s;"
         " ramps: from 0.2 s after each ramp starts and ends, floor 0.1 pu; robot joint: idle"
         " 0.2-0.5 s, from 15 ms after the load step (0.5 s) and the speed step (0.8 s), the"
-        " last 0.2 s:\n\n" + windows_table(rows)
+        " last 0.2 s. Rows `flux_pll, u_dt ... V`: flux_pll given the inverter's dead-time"
+        " voltage (estimator.dead_time_voltage, here u_dc t_dead f_s; motor_identify"
+        " estimates it), on the FOC cases with dead time:\n\n" + windows_table(rows)
     )
     (args.out / "compare.md").write_text(md + "\n")
     bar_chart(rows, args.out / "final_error.png")
