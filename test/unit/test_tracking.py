@@ -182,3 +182,19 @@ def test_ipm_ramps_through_zero(method):
         # 1.7 % of the 0.1-pu floor measured (0.27 rad/s, 0.17 % of 1 pu): the issue's
         # 1 % is not met there
         assert err["ramp 3 pu/s through 0"] < 0.025
+
+
+def test_flux_pll_with_sensor_offsets_not_tuned_on(robot_offsets, ipm_offsets):
+    """flux_pll's offset rejection on the held-out offsets and seeds above (the windows
+    table's cases, seed 0, were its development cases: 0.5 %, 1.1 %, 0.7 %, 0.7 % and
+    0.5 %, 0.7 %, 0.7 %). Measured here: robot 1.70 % idle (the learning still
+    settling), 0.88 % load recovery, 0.58 % steady; IPM 0.85 % idle, 0.67/0.72 % after
+    the steps (22 % and 5 % before the rejection, on the seed-0 cases)."""
+    _, err = _window_errors(robot_offsets, "flux_pll")
+    assert err["idle"] < 0.025
+    assert err["load recovery"] < 0.015
+    assert err["steady"] < 0.01
+    _, err = _window_errors(ipm_offsets, "flux_pll")
+    assert err["idle"] < 0.012
+    assert err["after load step"] < 0.01
+    assert err["after speed step"] < 0.01
