@@ -142,8 +142,8 @@ TRANSIENT = {
 #: there: their rows are printed for comparison, with nothing independent to check them
 #: against (``paper`` at k = 20 has not even followed the reversal: a wrong sign).
 NOT_STEADY = ("foc_ramps_ipm", "foc_robot_joint", "foc_robot_joint_offsets")
-#: flux_pll on the cases with sensor offsets (its rejection learns above 200 rad/s
-#: electrical; the Table 1 motor's case is below): its bound.
+#: flux_pll on the Table 1 motor with offsets (its rejection learns above 200 rad/s
+#: electrical, this case is below; the other offset cases have the FOC bound).
 FLUX_PLL_OFFSETS = 0.1
 #: Offsets below 200 rad/s electrical are not learnt (the Table 1 motor at 20-30 rad/s):
 #: the frequency methods' bound there.
@@ -183,7 +183,7 @@ def test_comparison_rows(row):
     if method in UNBIASED:
         # the FOC cases: the 0.1 % of the last second that issue 10 set as target
         bound = TRANSIENT.get(case, 1e-3 if case.startswith("foc_") else 1e-4)
-        if method == "flux_pll" and case.endswith("_offsets"):
+        if method == "flux_pll" and case in UNLEARNT_OFFSETS:
             bound = FLUX_PLL_OFFSETS
         bound = UNLEARNT_OFFSETS.get(case, bound) if method != "flux_pll" else bound
         assert abs(err) < bound * abs(omega), (case, method)
