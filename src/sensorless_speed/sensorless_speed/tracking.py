@@ -129,6 +129,7 @@ COMPILED = (
     "fuse",
     "pll_bandwidth",
     "pll_step",
+    "restart_flux",
     "dead_time_sign",
     "flux_step",
     "alpha_beta",
@@ -314,6 +315,13 @@ def fresh_flux(w_pll: float) -> tuple:
     return (0.0,) * 9 + (w_pll,) + (0.0,) * 4 + fresh_noise()
 
 
+def restart_flux(fx):
+    """flux_pll's state after a degenerate flux: the observer starts again from the
+    next sample (flux and previous sample marked absent, the DC filter and the bias
+    forgotten); the PLL and the current's noise estimate go on."""
+    return fx[:2] + (0.0,) + fx[3:7] + (0.0,) + fx[8:10] + (0.0, 0.0, 0.0, 0.0) + fx[14:]
+
+
 def dead_time_sign(i1, i2, noise):
     """Clarke transform (amplitude-invariant) of the phase currents' expected signs.
 
@@ -383,7 +391,7 @@ def flux_step(
     er = xr - ind * i1
     ei = xi - ind * i2
     r2 = er * er + ei * ei
-    dead = (xr, xi, 0.0, i1, i2, v1, v2, 0.0, th, wp, 0.0, 0.0, 0.0, 0.0) + ns
+    dead = restart_flux((xr, xi, xh, i1, i2, v1, v2, ph, th, wp, yr, yi, dr, di) + ns)
     if not r2 > 0.0:
         return 0.0, 0.0, False, dead
     i_d = (i1 * er + i2 * ei) / math.sqrt(r2)

@@ -116,9 +116,7 @@ class FluxPLLEstimator(SpeedEstimator):
             # degenerate input (a flux of zero or beyond float range; numba gives NaN
             # where Python raises): no estimate from this sample, the observer starts
             # again from the next one
-            fx = self._fx
-            self._fx = (*fx[:2], 0.0, *fx[3:7], 0.0, *fx[8:10], 0.0, 0.0, 0.0, 0.0, *fx[14:])
-            # (the current's noise estimate goes on)
+            self._fx = tracking.restart_flux(self._fx)
             return 0.0, 0.0, False
 
     def _observe(self, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:

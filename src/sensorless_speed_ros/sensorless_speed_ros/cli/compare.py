@@ -222,30 +222,24 @@ def run_case(task: tuple[str, list[str], str, str | None]) -> list[dict]:
         file=sys.stderr,
         flush=True,
     )
-    tracked = {}
-    for method in methods:
-        c0 = time.perf_counter()
-        r = estimate(s.t, s.i_ab, s.v_ab, est_motor, EstimatorParams(method=method))
-        cpu = time.perf_counter() - c0
-        rows.append(_row(name, method, s.t, r.omega_hat, s.omega, r.phi, sc.change_times(), cpu))
-        if name in CASE_WINDOWS:
-            win, floor = CASE_WINDOWS[name]
-            rows[-1]["windows"] = window_errors(s.t, r.omega_hat, s.omega, win, floor)
-            if method in ("frequency", "frequency_rls", "flux_pll"):
-                tracked[method] = r.omega_hat
+    runs = [(m, EstimatorParams(method=m)) for m in methods]
     if "flux_pll" in methods and drive.mode == "foc" and drive.dead_time > 0.0:
         # flux_pll given the inverter's dead-time voltage (estimator.dead_time_voltage,
         # which motor_identify estimates): here in closed form, u_dc t_dead f_s
         u_dt = drive.u_dc * drive.dead_time * rate
         p = EstimatorParams(method="flux_pll", dead_time_voltage=u_dt)
+        runs.append((f"flux_pll, u_dt {u_dt:.3g} V", p))
+    tracked = {}
+    for label, p in runs:
         c0 = time.perf_counter()
         r = estimate(s.t, s.i_ab, s.v_ab, est_motor, p)
         cpu = time.perf_counter() - c0
-        label = f"flux_pll, u_dt {u_dt:.3g} V"
         rows.append(_row(name, label, s.t, r.omega_hat, s.omega, r.phi, sc.change_times(), cpu))
         if name in CASE_WINDOWS:
             win, floor = CASE_WINDOWS[name]
             rows[-1]["windows"] = window_errors(s.t, r.omega_hat, s.omega, win, floor)
+            if label in ("frequency", "frequency_rls", "flux_pll"):
+                tracked[label] = r.omega_hat
     if out_dir is not None and tracked:
         title = f"{name}: default estimator settings"
         plot_estimates(out_dir / f"{name}_estimates.png", s.t, tracked, s.omega, title=title)
