@@ -62,7 +62,7 @@ def compiled_loops():
         ("frequency_loop", 9),
         ("paper_rls_loop", 8),
         ("frequency_rls_loop", 10),
-        ("flux_pll_loop", 14),
+        ("flux_pll_loop", 16),
     ):
         fn = getattr(so, name)
         fn.argtypes = head + [ctypes.c_double] * n_double + [dp, dp]
@@ -84,6 +84,7 @@ def _c_args(method: str, motor: MotorParams, p: EstimatorParams) -> tuple[str, t
     if method == "frequency_rls":
         return "frequency_rls_loop", (float(motor.n_p), k, p.rls_memory(method), *tracking)
     args = (motor.L, motor.R, motor.lambda_m, motor.Ld - motor.Lq, float(motor.n_p), k)
+    args = (*args, p.noise_budget, p.min_bandwidth)
     tail = (p.offset_tau, p.noise_tau, p.min_current, p.dead_time_voltage, 0.0, 1.0)
     return "flux_pll_loop", (*args, p.observer_rate, p.pll_bandwidth, *tail)
 

@@ -129,6 +129,7 @@ static double paper_core(long n, const double *t, const double *i_ab, const doub
 #define BW_TURNS 0.25
 #define BIAS_TURNS 10.0
 #define FAST_MIN 20.0
+#define PLL_MIN 50.0
 #define BW_SMOOTH 5.0
 #define RLS_TURNS 2.0
 #define TUBE 3.0
@@ -206,14 +207,107 @@ static double ab_step(double *om, double *al, double h, double z, double delay, 
     return *om;
 }
 
+/* The speed law (tracking.tracker_step): the rates' noise from their second
+ * differences, a fast and a slow alpha-beta law (or a weighted line fit, rls) held in a
+ * tube around the fast one; gain > 0 fixes the bandwidth. */
+typedef struct {
+    double ws, al, log_bw, wf, af, r_bar, W, tbar, zbar, stt, stz, z1, z2, lacc, lw;
+} tracker_t;
+
+static void tracker_init(tracker_t *k, double omega0) {
+    *k = (tracker_t){omega0, 0.0, NAN, omega0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                     0.0, 0.0, 0.0, -1.0};
+}
+
+static void tracker_hold(tracker_t *k, double h, double gain, double bw_min) {
+    double bw = gain > 0.0 ? gain : (isnan(k->log_bw) ? bw_min : exp(k->log_bw));
+    double d = exp(-bw * h);
+    k->al *= d;
+    k->af *= d;
+}
+
+static double tracker(tracker_t *k, double h, double z, double vmod, double delay,
+                      double gain, int rls, double forget, double budget, double bw_min,
+                      double fast_min, double n_p, double ntau) {
+    if (k->lw == -1.0) {
+        k->r_bar = vmod;
+        k->z1 = z;
+        k->lw = -0.5;
+    } else if (k->lw == -0.5) {
+        k->r_bar = vmod;
+        k->z2 = k->z1;
+        k->z1 = z;
+        k->lw = 0.0;
+    } else {
+        double d2 = z - 2.0 * k->z1 + k->z2, g = -expm1(-h / ntau);
+        k->lacc = (1.0 - g) * k->lacc + g * log(fmax(d2 * d2 / 6.0, 1e-300));
+        k->lw = (1.0 - g) * k->lw + g;
+        k->r_bar = k->lw > 0.0 ? exp(k->lacc / k->lw) * EXP_LOG_CHI2 : vmod;
+        k->z2 = k->z1;
+        k->z1 = z;
+    }
+    double w_s, w_f, r_bar = k->r_bar;
+    if (gain > 0.0) {
+        w_s = w_f = gain;
+        k->log_bw = log(gain);
+    } else {
+        double speed = fmax(fabs(k->ws), fabs(k->wf)), hh = fmax(h, 1e-12);
+        w_f = fmin(fmax(fmax(BW_TURNS * n_p * speed, fast_min), bw_min), 0.5 / hh);
+        double e = budget * speed;
+        double w = r_bar > 0.0 ? e * e / (1.25 * r_bar * hh) : w_f;
+        w = fmin(fmax(w, bw_min), w_f);
+        if (isnan(k->log_bw)) k->log_bw = log(w);
+        else k->log_bw += -expm1(-exp(k->log_bw) * hh / BW_SMOOTH) * (log(w) - k->log_bw);
+        w_s = exp(k->log_bw);
+    }
+    double om;
+    if (rls) {
+        double ftau = forget > 0.0 ? forget : RLS_TURNS / w_s, fa = exp(-h / ftau);
+        double wt = 1.0 / r_bar, old = fa * k->W;
+        k->W = old + wt;
+        double dtau = -(k->tbar - h), dz = z - k->zbar, f = wt / k->W, c = wt * old / k->W;
+        k->tbar = (k->tbar - h) + f * dtau;
+        k->zbar += f * dz;
+        k->stt = fa * k->stt + c * dtau * dtau;
+        k->stz = fa * k->stz + c * dtau * dz;
+        if (k->stt > 0.0) k->al = k->stz / k->stt;
+        om = k->zbar + k->al * (delay - k->tbar);
+        if (!isfinite(om)) {
+            om = k->ws;
+            k->al = k->W = k->tbar = k->zbar = k->stt = k->stz = 0.0;
+        }
+    } else {
+        om = k->ws;
+        ab_step(&om, &k->al, h, z, delay, w_s);
+    }
+    if (gain > 0.0 && !rls) {
+        k->wf = om;
+        k->af = k->al;
+    } else {
+        ab_step(&k->wf, &k->af, h, z, delay, w_f);
+        double band = TUBE * sqrt(1.25 * r_bar * h * w_f);
+        if (om < k->wf - band || om > k->wf + band) {
+            om = om < k->wf - band ? k->wf - band : k->wf + band;
+            k->al = 0.0;
+            if (rls) {
+                double q = exp(-w_f * h);
+                k->W *= q;
+                k->stt *= q;
+                k->stz *= q;
+            }
+        }
+    }
+    k->ws = om;
+    return om;
+}
+
 static double frequency_core(long n, const double *t, const double *i_ab, const double *v_ab,
                              double n_p, double gain, int rls, double forget, double T0,
                              double off_tau, double budget, double bw_min, double omega0,
                              double snr, double tau, double *out, double *res) {
     double var = 0.0, t_prev = 0.0, thr = snr * snr;
-    double ws = omega0, al = 0.0, log_bw = NAN, wf = omega0, af = 0.0, r_bar = 0.0;
-    double W = 0.0, tbar = 0.0, zbar = 0.0, stt = 0.0, stz = 0.0;
-    double z1 = 0.0, z2 = 0.0, lacc = 0.0, lw = -1.0;
+    tracker_t k;
+    tracker_init(&k, omega0);
     int have_prev = 0;
     channel_t ch[2] = {{0}, {0}};
     noise_init(&ch[0].nz, 0.1, 1e-6);
@@ -221,14 +315,14 @@ static double frequency_core(long n, const double *t, const double *i_ab, const 
     for (long m = 0; m < n; ++m) {
         double i1 = i_ab[2 * m], i2 = i_ab[2 * m + 1], v1 = v_ab[2 * m], v2 = v_ab[2 * m + 1];
         if (!valid(t[m], i1, i2, v1, v2) || (have_prev && t[m] <= t_prev)) {
-            out[m] = ws;
+            out[m] = k.ws;
             res[m] = 0.0;
             continue;
         }
         double dt = have_prev ? t[m] - t_prev : 0.0;
         t_prev = t[m];
         have_prev = 1;
-        double safe_dt = dt > 0 ? dt : 1.0, h = fmin(dt, MAX_STEP), w_c = n_p * wf;
+        double safe_dt = dt > 0 ? dt : 1.0, h = fmin(dt, MAX_STEP), w_c = n_p * k.wf;
         double r_i, r_v, a_i, a_v;
         double s_i = channel(&ch[0], dt, safe_dt, i1 + I * i2, w_c, T0, off_tau, n_p, thr,
                              &r_i, &a_i);
@@ -239,90 +333,19 @@ static double frequency_core(long n, const double *t, const double *i_ab, const 
         s_v = s_v > thr ? s_v : 0.0;
         double total = s_i + s_v, psi = 0.0, phi = 0.0;
         if (!(total > 0.0)) {
-            double bw = gain > 0.0 ? gain : (isnan(log_bw) ? bw_min : exp(log_bw));
-            double d = exp(-bw * h);
-            al *= d;
-            af *= d;
+            tracker_hold(&k, h, gain, bw_min);
         } else {
             double z = (s_i * r_i + s_v * r_v) / total, q = n_p * safe_dt;
-            double vmod = (1.0 - a * a) / (2.0 * q * q * total), delay = 0.5 * h;
-            /* the rates' own noise */
-            if (lw == -1.0) {
-                r_bar = vmod;
-                z1 = z;
-                lw = -0.5;
-            } else if (lw == -0.5) {
-                r_bar = vmod;
-                z2 = z1;
-                z1 = z;
-                lw = 0.0;
-            } else {
-                double d2 = z - 2.0 * z1 + z2, g = -expm1(-h / 0.1);
-                lacc = (1.0 - g) * lacc + g * log(fmax(d2 * d2 / 6.0, 1e-300));
-                lw = (1.0 - g) * lw + g;
-                r_bar = lw > 0.0 ? exp(lacc / lw) * EXP_LOG_CHI2 : vmod;
-                z2 = z1;
-                z1 = z;
-            }
-            double w_s, w_f;
-            if (gain > 0.0) {
-                w_s = w_f = gain;
-                log_bw = log(gain);
-            } else {
-                double speed = fmax(fabs(ws), fabs(wf)), hh = fmax(h, 1e-12);
-                w_f = fmin(fmax(fmax(BW_TURNS * n_p * speed, FAST_MIN), bw_min), 0.5 / hh);
-                double e = budget * speed;
-                double w = r_bar > 0.0 ? e * e / (1.25 * r_bar * hh) : w_f;
-                w = fmin(fmax(w, bw_min), w_f);
-                if (isnan(log_bw)) log_bw = log(w);
-                else log_bw += -expm1(-exp(log_bw) * hh / BW_SMOOTH) * (log(w) - log_bw);
-                w_s = exp(log_bw);
-            }
-            double om;
-            if (rls) {
-                double ftau = forget > 0.0 ? forget : RLS_TURNS / w_s, fa = exp(-h / ftau);
-                double wt = 1.0 / r_bar, old = fa * W;
-                W = old + wt;
-                double dtau = -(tbar - h), dz = z - zbar, f = wt / W, c = wt * old / W;
-                tbar = (tbar - h) + f * dtau;
-                zbar += f * dz;
-                stt = fa * stt + c * dtau * dtau;
-                stz = fa * stz + c * dtau * dz;
-                if (stt > 0.0) al = stz / stt;
-                om = zbar + al * (delay - tbar);
-                if (!isfinite(om)) {
-                    om = ws;
-                    al = W = tbar = zbar = stt = stz = 0.0;
-                }
-            } else {
-                om = ws;
-                ab_step(&om, &al, h, z, delay, w_s);
-            }
-            if (gain > 0.0 && !rls) {
-                wf = om;
-                af = al;
-            } else {
-                ab_step(&wf, &af, h, z, delay, w_f);
-                double band = TUBE * sqrt(1.25 * r_bar * h * w_f);
-                if (om < wf - band || om > wf + band) {
-                    om = om < wf - band ? wf - band : wf + band;
-                    al = 0.0;
-                    if (rls) {
-                        double k = exp(-w_f * h);
-                        W *= k;
-                        stt *= k;
-                        stz *= k;
-                    }
-                }
-            }
-            ws = om;
+            double vmod = (1.0 - a * a) / (2.0 * q * q * total);
+            double ws = tracker(&k, h, z, vmod, 0.5 * h, gain, rls, forget, budget, bw_min,
+                                FAST_MIN, n_p, 0.1);
             psi = z;
             phi = 1.0;
             double x = h / tau;
             var = exp(-x) * var - expm1(-x) * (z - ws) * (z - ws);
         }
-        out[m] = ws;
-        res[m] = psi - ws * phi;
+        out[m] = k.ws;
+        res[m] = psi - k.ws * phi;
     }
     return var;
 }
@@ -357,13 +380,16 @@ double frequency_rls_loop(long n, const double *t, const double *i_ab, const dou
 }
 
 /* flux_pll (estimators/flux_pll.py): the flux observer with the exact radial correction,
- * the frequency-assisted PLL (tracking.pll_step), and the normalised gradient law on
- * psi = the PLL's frequency / n_p, phi = 1 (gain 1e9 without an explicit gain). */
+ * the frequency-assisted PLL (tracking.pll_step), and the speed law of the frequency
+ * methods on the PLL's frequency / n_p (no delay; the fast law at least PLL_MIN). */
 double flux_pll_loop(long n, const double *t, const double *i_ab, const double *v_ab, double L,
-                     double R, double lambda_m, double dL, double n_p, double k, double rate,
-                     double wn, double off_tau, double noise_tau, double min_current,
-                     double u_dt, double omega0, double tau, double *out, double *res) {
-    double w = omega0, var = 0.0, t_prev = 0.0, theta = 0.0, w_pll = n_p * omega0;
+                     double R, double lambda_m, double dL, double n_p, double gain,
+                     double budget, double bw_min, double rate, double wn, double off_tau,
+                     double noise_tau, double min_current, double u_dt, double omega0,
+                     double tau, double *out, double *res) {
+    double var = 0.0, t_prev = 0.0, theta = 0.0, w_pll = n_p * omega0;
+    tracker_t k;
+    tracker_init(&k, omega0);
     double complex x = 0, i0 = 0, v0 = 0, y = 0, bias = 0;
     noise_t ni;
     noise_init(&ni, noise_tau, min_current);
@@ -372,7 +398,7 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
     for (long m = 0; m < n; ++m) {
         double i1 = i_ab[2 * m], i2 = i_ab[2 * m + 1], v1 = v_ab[2 * m], v2 = v_ab[2 * m + 1];
         if (!valid(t[m], i1, i2, v1, v2) || (have_prev && t[m] <= t_prev)) {
-            out[m] = w;
+            out[m] = k.ws;
             res[m] = 0.0;
             continue;
         }
@@ -423,7 +449,7 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
                     bias -= -expm1(-dt * fabs(w_pll) / BIAS_TURNS) * (x - x_int) / dt;
                 double complex e0 = x0 - L * i0;
                 double err = (cimag(eta) * cos(theta) - creal(eta) * sin(theta)) / sqrt(r2n);
-                double w_n = wn > 0.0 ? wn : fmax(50.0, BW_TURNS * fabs(w_pll));
+                double w_n = wn > 0.0 ? wn : fmax(PLL_MIN, BW_TURNS * fabs(w_pll));
                 double complex pr = eta * conj(e0);
                 if (creal(pr) != 0.0 || cimag(pr) != 0.0)
                     w_pll += -expm1(-w_n * dt) * (carg(pr) / dt - w_pll);
@@ -438,13 +464,18 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
         i0 = i;
         v0 = v;
         have_iv = 1;
+        double h = fmin(dt, MAX_STEP);
         if (phi != 0.0 && fabs(psi) < MAX_SPEED) {
-            double h = fmin(dt, MAX_STEP), x2 = h / tau, omd = -expm1(-k * h);
-            w = (1.0 - omd) * w + omd * psi;
-            var = exp(-x2) * var - expm1(-x2) * (psi - w) * (psi - w);
+            double ws = tracker(&k, h, psi, 0.0, 0.0, gain, 0, 0.0, budget, bw_min, PLL_MIN,
+                                n_p, noise_tau);
+            double x2 = h / tau;
+            var = exp(-x2) * var - expm1(-x2) * (psi - ws) * (psi - ws);
+        } else {
+            psi = phi = 0.0;
+            tracker_hold(&k, h, gain, bw_min);
         }
-        out[m] = w;
-        res[m] = psi - w * phi;
+        out[m] = k.ws;
+        res[m] = psi - k.ws * phi;
     }
     return var;
 }

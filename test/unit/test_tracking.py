@@ -186,15 +186,46 @@ def test_ipm_ramps_through_zero(method):
 
 def test_flux_pll_with_sensor_offsets_not_tuned_on(robot_offsets, ipm_offsets):
     """flux_pll's offset rejection on the held-out offsets and seeds above (the windows
-    table's cases, seed 0, were its development cases: 0.5 %, 1.1 %, 0.7 %, 0.7 % and
-    0.5 %, 0.7 %, 0.7 %). Measured here: robot 1.70 % idle (the learning still
-    settling), 0.88 % load recovery, 0.58 % steady; IPM 0.85 % idle, 0.67/0.72 % after
-    the steps (22 % and 5 % before the rejection, on the seed-0 cases)."""
+    table's cases, seed 0, were its development cases). Measured here: robot 0.83 %
+    idle, 1.18 % load recovery, 0.31 % steady; IPM 0.22 % idle, 0.19/0.21 % after the
+    steps (22 % and 5 % before the rejection, on the seed-0 cases; with the PLL's
+    frequency as the output, before the speed law: robot 1.70/0.88/0.58 %, IPM
+    0.85/0.67/0.72 %)."""
     _, err = _window_errors(robot_offsets, "flux_pll")
-    assert err["idle"] < 0.025
-    assert err["load recovery"] < 0.015
-    assert err["steady"] < 0.01
+    assert err["idle"] < 0.01
+    assert err["load recovery"] < 0.015  # the issue's 1 %: not met
+    assert err["steady"] < 0.005
     _, err = _window_errors(ipm_offsets, "flux_pll")
-    assert err["idle"] < 0.012
-    assert err["after load step"] < 0.01
-    assert err["after speed step"] < 0.01
+    assert err["idle"] < 0.005
+    assert err["after load step"] < 0.005  # the issue's 0.5 %
+    assert err["after speed step"] < 0.005
+
+
+def _pll_frequency(b):
+    """flux_pll's PLL frequency per sample (psi of the excited samples, held between)."""
+    idx = np.where(b.excited, np.arange(len(b.psi)), 0)
+    np.maximum.accumulate(idx, out=idx)
+    return b.psi[idx]
+
+
+def test_flux_pll_steady_state_through_the_speed_law(robot):
+    """flux_pll's PLL frequency tracked by the frequency methods' speed law, on held-out
+    seeds (the windows table is seed 0). Measured: robot (seed 7) 0.08 % idle, 0.59 %
+    load recovery, 0.105 % steady; IPM (seed 5) 0.027 % after the load step, 0.060 %
+    after the speed step. The PLL's frequency as it is (the output before the law):
+    0.42 %, 0.64 %, 0.28 % and 0.26 %, 0.24 %. Asserted: the targets' 1 % where they
+    are 1 %, 0.2 % / 0.1 % in steady state, and at most half the PLL's own error there."""
+    s, _, windows, floor = robot
+    b, err = _window_errors(robot, "flux_pll")
+    raw = window_errors(s.t, _pll_frequency(b), s.omega, windows, floor)
+    assert err["idle"] < 0.01
+    assert err["load recovery"] < 0.01
+    assert err["steady"] < 0.002
+    assert err["steady"] < 0.5 * raw["steady"]
+    ipm = _case("ipm", seed=5)
+    s, _, windows, floor = ipm
+    b, err = _window_errors(ipm, "flux_pll")
+    raw = window_errors(s.t, _pll_frequency(b), s.omega, windows, floor)
+    for w in ("after load step", "after speed step"):
+        assert err[w] < 0.001, w
+        assert err[w] < 0.5 * raw[w], w

@@ -30,7 +30,7 @@ import types
 import numpy as np
 
 from . import tracking
-from .tracking import flux_step as _flux
+from .tracking import flux_pll_step as _flux_pll
 from .tracking import frequency_step as _frequency
 from .tracking import noise_step as _noise
 
@@ -282,31 +282,38 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
                 )
                 ph = 1.0 if exc else 0.0
                 target = ps
+            elif method == FLUX_PLL:  # observer, PLL and speed law in one step
+                w, ps, exc, _, fx, trk = _flux_pll(
+                    fx,
+                    trk,
+                    dt,
+                    a,
+                    b,
+                    c,
+                    d,
+                    ind,
+                    res,
+                    lam,
+                    ld_lq,
+                    rate_obs,
+                    wn,
+                    n_p,
+                    off_tau,
+                    ntau,
+                    fl_i2,
+                    u_dt,
+                    gain,
+                    budget,
+                    bw_min,
+                )
+                ph = 1.0 if exc else 0.0
+                if not exc:
+                    ps = 0.0
+                target = ps
             else:
-                if method == PAPER:
-                    ps, ph, fl, na, nb = _paper_regress(
-                        na, nb, dt, a, b, c, d, lam, ind, n_p, thr, ntau, fl_i2, fl_v2
-                    )
-                else:
-                    ps, ph, fl, fx = _flux(
-                        fx,
-                        dt,
-                        a,
-                        b,
-                        c,
-                        d,
-                        ind,
-                        res,
-                        lam,
-                        ld_lq,
-                        rate_obs,
-                        wn,
-                        n_p,
-                        off_tau,
-                        ntau,
-                        fl_i2,
-                        u_dt,
-                    )
+                ps, ph, fl, na, nb = _paper_regress(
+                    na, nb, dt, a, b, c, d, lam, ind, n_p, thr, ntau, fl_i2, fl_v2
+                )
                 w, exc, target, rs = _law(
                     w_hat, info_r, info_i, log_s, rls, gain, forget, h, ps, ph, fl
                 )
@@ -364,7 +371,7 @@ def kernel():
             t[name] = njit(**opts)(t[name])
         g["_noise"] = t["noise_step"]
         g["_frequency"] = t["frequency_step"]
-        g["_flux"] = t["flux_step"]
+        g["_flux_pll"] = t["flux_pll_step"]
         for name in ("_cmul", "_paper_regress", "_law"):
             g[name] = njit(**opts)(g[name])
         _compiled = njit(**opts)(_run)

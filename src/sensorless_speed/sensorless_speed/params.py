@@ -296,8 +296,6 @@ METHODS = ("paper", "frequency", "paper_rls", "frequency_rls", "flux_pll")
 PAPER_METHODS = ("paper", "paper_rls")
 #: The paper's gain k of scenario 1, the default of the paper methods.
 DEFAULT_GAIN = 20.0
-#: flux_pll without a gain: a law this fast passes the PLL's speed as it is [1/s].
-PASS_GAIN = 1e9
 
 
 @dataclass(frozen=True)
@@ -415,8 +413,6 @@ class EstimatorParams:
         if self.gain > 0.0:
             return self.gain
         method = method or self.method
-        if method == "flux_pll":
-            return PASS_GAIN
         return DEFAULT_GAIN if method in PAPER_METHODS else 0.0
 
     def rls_memory(self, method: str | None = None) -> float:

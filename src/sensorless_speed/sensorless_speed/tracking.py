@@ -108,6 +108,8 @@ DROP2 = 0.25
 #: flux_pll's integrator bias follows the observer's corrections over this many
 #: electrical radians [rad].
 BIAS_TURNS = 10.0
+#: A rate beyond this [rad/s] is degenerate (the kernel's MAX_SPEED).
+MAX_RATE = 1e9
 #: Filter memory at most this many electrical radians [rad].
 FILTER_TURNS = 2.0
 #: Bandwidth at most this fraction of |omega_e| [-].
@@ -138,6 +140,7 @@ COMPILED = (
     "rls_line",
     "tracker_step",
     "frequency_step",
+    "flux_pll_step",
 )
 #: Channel state: offset (re, im), filtered (re, im), have.
 CHANNEL = 5
@@ -479,12 +482,13 @@ def rate_noise(tr, h, z, var, ntau):
     return r, z, z1, lacc, lw
 
 
-def bandwidths(tr, h, r, budget, bw_min, n_p):
-    """(slow w_s, fast w_f, new log w_s) of the automatic law for rate noise r."""
+def bandwidths(tr, h, r, budget, bw_min, n_p, fast_min):
+    """(slow w_s, fast w_f, new log w_s) of the automatic law for rate noise r; the
+    fast law at least ``fast_min`` [1/s]."""
     log_bw = tr[2]
     speed = max(abs(tr[0]), abs(tr[8]))
     hh = max(h, 1e-12)
-    w_f = min(max(BW_TURNS * n_p * speed, FAST_MIN, bw_min), 0.5 / hh)
+    w_f = min(max(BW_TURNS * n_p * speed, fast_min, bw_min), 0.5 / hh)
     e = budget * speed
     w = e * e / (1.25 * r * hh) if r > 0.0 else w_f
     w = min(max(w, bw_min), w_f)
@@ -496,7 +500,9 @@ def bandwidths(tr, h, r, budget, bw_min, n_p):
     return math.exp(log_bw), w_f, log_bw
 
 
-def tracker_step(tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau, rls, forget):
+def tracker_step(
+    tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau, rls, forget, fast_min
+):
     """The speed law of one sample: (omega_hat, bandwidth in use, new tracker state).
 
     With ``gain`` > 0 one alpha-beta law at that bandwidth (the RLS line, memory
@@ -506,7 +512,8 @@ def tracker_step(tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau
     standard deviations of the fast one's noise (sigma_f^2 = 1.25 R dt w_f), so
     in steady state the output has the slow law's noise and in a transient it
     follows the fast law as soon as the slow one falls behind by more than the
-    fast one's noise could explain.
+    fast one's noise could explain. The fast law's lowest bandwidth is
+    ``fast_min`` [1/s] (FAST_MIN for the frequency methods, PLL_MIN for flux_pll).
     """
     ws, al, log_bw, big_w, tbar, zbar, stt, stz, wf, af, r_bar, used = tr[:12]
     z1, z2, lacc, lw = tr[12:16]
@@ -522,7 +529,7 @@ def tracker_step(tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau
             w_s, w_f = gain, gain
             log_bw = math.log(gain)
         else:
-            w_s, w_f, log_bw = bandwidths(tr, h, r_bar, budget, bw_min, n_p)
+            w_s, w_f, log_bw = bandwidths(tr, h, r_bar, budget, bw_min, n_p, fast_min)
         if rls:
             tau = forget if forget > 0.0 else RLS_TURNS / w_s
             # weights: the measured rate noise (slowly varying), not the per-sample
@@ -631,6 +638,46 @@ def frequency_step(
     # the phase increment over [t - dt, t] is the rate at t - dt/2
     delay = 0.5 * min(dt, 1e6)
     w, bw, tr = tracker_step(
-        tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau, rls, forget
+        tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau, rls, forget, FAST_MIN
     )
     return w, excited, z, var, bw, ch_i, ch_v, n_i, n_v, tr
+
+
+def flux_pll_step(
+    fx,
+    tr,
+    dt,
+    i1,
+    i2,
+    v1,
+    v2,
+    ind,
+    res,
+    lam,
+    ld_lq,
+    rate_obs,
+    wn,
+    n_p,
+    off_tau,
+    ntau,
+    fl_i2,
+    u_dt,
+    gain,
+    budget,
+    bw_min,
+):
+    """One sample of ``flux_pll``: the observer and PLL (:func:`flux_step`), whose
+    frequency [rad/s mechanical] is the rate the speed law of the frequency methods
+    (:func:`tracker_step`: type 2, bandwidth from the rates' measured noise, the
+    fast law at least PLL_MIN) tracks. The PLL's frequency is its state now (no
+    delay). Returns (omega_hat, rate, ok, bandwidth, flux state, tracker state).
+    """
+    z, _, ok, fx = flux_step(
+        fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p, off_tau, ntau, fl_i2, u_dt
+    )
+    if not abs(z) < MAX_RATE:  # degenerate (compiled, NaN where Python raises): restart
+        z, ok, fx = 0.0, False, restart_flux(fx)
+    w, bw, tr = tracker_step(
+        tr, dt, z, 0.0, ok, 0.0, gain, budget, bw_min, n_p, ntau, False, 0.0, PLL_MIN
+    )
+    return w, z, ok, bw, fx, tr

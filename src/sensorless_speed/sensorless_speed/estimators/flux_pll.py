@@ -14,14 +14,22 @@ PLL locks on the angle of eta,
     d theta_pll/dt = omega_pll + k_p e,   k_p = 2 w_n, k_i = w_n^2,
 
 and the PLL's frequency d theta_pll/dt = omega_pll + k_p e, over n_p, is the
-mechanical speed (the integrator omega_pll alone would lag a ramp of
+rotor's rate (the integrator omega_pll alone would lag a ramp of
 acceleration a by 2 a / w_n). The PLL is type 2 (no steady lag on a ramp) and
 frequency-assisted (it acquires lock from any start); its natural frequency
 w_n is ``pll_bandwidth``, or with 0 (the default) a quarter of the electrical speed
 (at least 50 rad/s), so that it keeps lock through the fast transients of
-small motors (:func:`sensorless_speed.tracking.pll_step`). With an explicit ``gain`` the PLL's
-speed is smoothed by a first-order law of that bandwidth; without, it is the
-output as it is.
+small motors (:func:`sensorless_speed.tracking.pll_step`).
+
+Speed law: the PLL's frequency is the rate that the frequency methods' law
+tracks (:func:`sensorless_speed.tracking.tracker_step`, the same code): type 2,
+the bandwidth from the rate's measured noise within a noise budget, held within
+the noise of a fast law at a quarter of the electrical speed (at least 50/s,
+the PLL's floor). The PLL needs its bandwidth for lock; the speed needs far less
+in steady state: measured on the FOC cases (seed 0) the steady error fell
+from 0.2-0.25 % (the PLL's frequency as it is) to 0.03-0.10 %. An explicit
+``gain`` fixes the law's bandwidth (one alpha-beta law); diagnostics report the
+law's bandwidth (``bandwidth``) and the PLL's (``pll_bandwidth``).
 
 Salient motors: with L = L_q, eta = x - L_q i is the active flux of Boldea,
 Paicu and Andreescu ("Active flux concept for motion-sensorless unified AC
@@ -41,29 +49,29 @@ above 200 rad/s electrical as the frequency methods' offsets; diagnostics
 Discretisation per sample step: the voltage model v - R i by the trapezoidal
 rule, then the radial correction by the exact solution of
 d(r^2)/dt = gamma r^2 (lambda_m^2 - r^2) (a logistic law, stable for any step),
-then the PLL by forward Euler. The observer is nonlinear and has no
-linear-recurrence form. The step is written once, in plain floats
-(:func:`sensorless_speed.tracking.flux_step`): the compiled kernel
+then the PLL by forward Euler, then the speed law. The observer is nonlinear and
+has no linear-recurrence form. The step is written once, in plain floats
+(:func:`sensorless_speed.tracking.flux_pll_step`): the compiled kernel
 (:mod:`sensorless_speed.kernels`) runs it at C speed, Python runs it as it is
 (about a microsecond per sample) without numba.
 """
 
 from __future__ import annotations
 
-import numpy as np
-
 from .. import kernels, tracking
 from .base import SpeedEstimator
 
 
 class FluxPLLEstimator(SpeedEstimator):
-    """Ortega flux observer + PLL; psi = omega_pll / n_p, phi = 1."""
+    """Ortega flux observer + PLL + type-2 speed law; psi = omega_pll / n_p, phi = 1."""
 
     method = "flux_pll"
     needs_voltage = True
 
     def _reset_regression(self) -> None:
         self._fx = tracking.fresh_flux(self.motor.n_p * self.omega_hat)
+        self._tr = tracking.fresh_tracker(self.omega_hat)
+        self._last: tuple[float, bool, float] = (self.omega_hat, False, 0.0)
 
     @property
     def _x(self) -> complex | None:
@@ -77,10 +85,14 @@ class FluxPLLEstimator(SpeedEstimator):
         return complex(self._fx[12], self._fx[13])
 
     def diagnostics(self) -> dict[str, float]:
-        """The PLL's natural frequency in use [rad/s] and the integrator's bias [V]."""
+        """The speed law's bandwidth [1/s], the PLL's natural frequency [rad/s] and
+        the integrator's bias [V]."""
         d = self.flux_offset_drift
+        p = self.params
+        used = self._tr[11]
         return {
-            "bandwidth": tracking.pll_bandwidth(self.params.pll_bandwidth, self._fx[9]),
+            "bandwidth": p.gain if p.gain > 0.0 else (used if used > 0.0 else tracking.PLL_MIN),
+            "pll_bandwidth": tracking.pll_bandwidth(p.pll_bandwidth, self._fx[9]),
             "flux_bias_alpha": d.real,
             "flux_bias_beta": d.imag,
         }
@@ -92,52 +104,59 @@ class FluxPLLEstimator(SpeedEstimator):
     def _pack(self, st) -> None:
         super()._pack(st)
         st[kernels.FLUX : kernels.FLUX + tracking.FLUX] = self._fx
+        st[kernels.TRK : kernels.TRK + tracking.TRACKER] = self._tr
 
     def _unpack(self, st) -> None:
         super()._unpack(st)
         self._fx = tuple(float(x) for x in st[kernels.FLUX : kernels.FLUX + tracking.FLUX])
+        self._tr = tuple(float(x) for x in st[kernels.TRK : kernels.TRK + tracking.TRACKER])
 
-    def _regress(self, t, dt, i1, i2, v1, v2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        # nonlinear: no array form; the array path runs the per-sample step
-        n = t.shape[0]
-        psi = np.zeros(n)
-        phi = np.zeros(n)
-        step = self._regress_step
-        for k, (tk, h, a, b, c, d) in enumerate(
-            zip(t.tolist(), dt.tolist(), i1.tolist(), i2.tolist(), v1.tolist(), v2.tolist())
-        ):
-            psi[k], phi[k], _ = step(tk, h, a, b, c, d)
-        return psi, phi, phi != 0.0
+    # -- the per-sample path (nonlinear: no array form) -------------------------
+    def _update_chunk(self, t, i_ab, v_ab):
+        return self._update_small(t, i_ab, v_ab)
+
+    def _regress(self, t, dt, i1, i2, v1, v2):  # pragma: no cover - not used
+        raise NotImplementedError("flux_pll runs per sample (tracking.flux_pll_step)")
 
     def _regress_step(self, t, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
-        try:
-            return self._observe(dt, i1, i2, v1, v2)
-        except (ZeroDivisionError, OverflowError, ValueError):
-            # degenerate input (a flux of zero or beyond float range; numba gives NaN
-            # where Python raises): no estimate from this sample, the observer starts
-            # again from the next one
-            self._fx = tracking.restart_flux(self._fx)
-            return 0.0, 0.0, False
-
-    def _observe(self, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
         m, p = self.motor, self.params
-        psi, phi, ok, self._fx = tracking.flux_step(
-            self._fx,
-            dt,
-            i1,
-            i2,
-            v1,
-            v2,
-            m.L,
-            m.R,
-            m.lambda_m,
-            m.Ld - m.Lq,
-            p.observer_rate,
-            p.pll_bandwidth,
-            m.n_p,
-            p.offset_tau,
-            p.noise_tau,
-            p.min_current * p.min_current,
-            p.dead_time_voltage,
-        )
-        return psi, phi, ok
+        gain = p.law_gain(self.method)
+        try:
+            w, z, ok, _, self._fx, self._tr = tracking.flux_pll_step(
+                self._fx,
+                self._tr,
+                dt,
+                i1,
+                i2,
+                v1,
+                v2,
+                m.L,
+                m.R,
+                m.lambda_m,
+                m.Ld - m.Lq,
+                p.observer_rate,
+                p.pll_bandwidth,
+                m.n_p,
+                p.offset_tau,
+                p.noise_tau,
+                p.min_current * p.min_current,
+                p.dead_time_voltage,
+                gain,
+                p.noise_budget,
+                p.min_bandwidth,
+            )
+        except (ZeroDivisionError, OverflowError, ValueError):
+            # degenerate input (a flux of zero or beyond float range; the kernel gets
+            # NaN where Python raises, and flux_pll_step restarts): no rate from this
+            # sample, the observer starts again from the next one, the law holds
+            self._fx = tracking.restart_flux(self._fx)
+            w, _, self._tr = tracking.tracker_step(
+                self._tr, dt, 0.0, 0.0, False, 0.0, gain, 0.0, p.min_bandwidth, m.n_p,
+                p.noise_tau, False, 0.0, tracking.PLL_MIN,
+            )  # fmt: skip
+            z, ok = 0.0, False
+        self._last = (w, ok, z if ok else 0.0)
+        return (z, 1.0, True) if ok else (0.0, 0.0, False)
+
+    def _law_step(self, dt, psi, phi, floor):
+        return self._last
