@@ -160,3 +160,31 @@ def test_flux_pll_through_zero_on_the_ipm_ramps_given_the_dead_time_voltage():
 
     assert crossing(0.0) == pytest.approx(0.51, abs=0.02)
     assert crossing(u_dt) == pytest.approx(0.0163, abs=0.001)
+
+
+def test_flux_pll_speed_law_bandwidth_from_the_noise_and_gain_fixes_it(motor, short_step):
+    """Without a gain the speed law's bandwidth comes from the PLL frequency's measured
+    noise: more sensor noise, a lower bandwidth, and the output nearer the truth than
+    the PLL's frequency (measured, last 4 s: 0.64x at 0.02 A, 0.65x at 0.1 A: the PLL's
+    frequency is coloured noise, which its second differences under-measure, so the
+    tube the output is held in stays narrow); an explicit gain fixes the bandwidth."""
+    _, s = short_step
+    tail = s.t > s.t[-1] - 4.0
+    bandwidth = {}
+    for sigma in (0.02, 0.1):
+        rng = np.random.default_rng(11)
+        i_ab = s.i_ab + sigma * rng.standard_normal(s.i_ab.shape)  # a current sensor's noise
+        v_ab = s.v_ab + 5.0 * sigma * rng.standard_normal(s.v_ab.shape)
+        est = make_estimator(motor, EstimatorParams(method="flux_pll"))
+        b = est.update(s.t, i_ab, v_ab)
+        d = est.diagnostics()
+        bandwidth[sigma] = d["bandwidth"]
+        assert d["pll_bandwidth"] >= 50.0
+        assert d["bandwidth"] <= d["pll_bandwidth"] + 1e-9
+        err_out = np.sqrt(np.mean((b.omega_hat[tail] - s.omega[tail]) ** 2))
+        err_pll = np.sqrt(np.mean((b.psi[tail] - s.omega[tail]) ** 2))
+        assert err_out < 0.8 * err_pll, sigma
+    assert bandwidth[0.1] < 0.5 * bandwidth[0.02]
+    fixed = make_estimator(motor, EstimatorParams(method="flux_pll", gain=30.0))
+    fixed.update(s.t, i_ab, v_ab)
+    assert fixed.diagnostics()["bandwidth"] == 30.0
