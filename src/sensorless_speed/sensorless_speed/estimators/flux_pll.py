@@ -53,7 +53,7 @@ then the PLL by forward Euler, then the speed law. The observer is nonlinear and
 has no linear-recurrence form. The step is written once, in plain floats
 (:func:`sensorless_speed.tracking.flux_pll_step`): the compiled kernel
 (:mod:`sensorless_speed.kernels`) runs it at C speed, Python runs it as it is
-(about a microsecond per sample) without numba.
+(tens of microseconds per sample, `bench_core.py`) without numba.
 """
 
 from __future__ import annotations
