@@ -46,13 +46,22 @@ def _kill_when_recorded(ctx, probe, rec, n: int) -> int:
     worst case, a loss of one checkpoint interval plus the checkpoint's own time.
     """
 
-    def pairs() -> float:
-        return min(
+    def counts() -> tuple[float, float]:
+        return tuple(
             probe.value("bag_recorder", f"messages motor/{t}") for t in ("current_ab", "voltage_ab")
         )
 
+    def pairs() -> float:
+        return min(counts())
+
     probe.last.clear()
-    assert ctx.spin_until(lambda: pairs() >= n, 120.0), (rec.output(), probe.last)
+    if not ctx.spin_until(lambda: pairs() >= n, 120.0):
+        c, v = counts()  # -1: no diagnostics from the recorder at all
+        pytest.fail(
+            f"{n} pairs not recorded in 120 s: current {c:.0f}, voltage {v:.0f} messages, "
+            f"recorder alive {rec.alive()}; its output: {rec.output()[-3000:]!r}; "
+            f"diagnostics: {probe.last}"
+        )
     rec.signal(signal.SIGKILL)
     rec.wait(10)
     return int(pairs())

@@ -30,6 +30,7 @@ import types
 import numpy as np
 
 from . import tracking
+from .tracking import MAX_SPEED
 from .tracking import flux_pll_step as _flux_pll
 from .tracking import frequency_step as _frequency
 from .tracking import noise_step as _noise
@@ -77,8 +78,10 @@ METHOD_CODES = {
     "flux_pll": (FLUX_PLL, 0.0),
 }
 
+#: Currents and voltages at or beyond this magnitude are rejected as invalid
+#: (no drive measures 1e12 A or V; it keeps every product below overflow).
 MAX_INPUT = 1e12
-MAX_SPEED = 1e9
+#: Steps longer than this [s] are treated as this long (no overflow in exp).
 MAX_STEP = 1e6
 
 
@@ -306,9 +309,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
                     budget,
                     bw_min,
                 )
-                ph = 1.0 if exc else 0.0
-                if not exc:
-                    ps = 0.0
+                ph = 1.0 if exc else 0.0  # psi is 0 where the PLL gave no rate
                 target = ps
             else:
                 ps, ph, fl, na, nb = _paper_regress(

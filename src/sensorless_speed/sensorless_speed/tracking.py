@@ -108,8 +108,9 @@ DROP2 = 0.25
 #: flux_pll's integrator bias follows the observer's corrections over this many
 #: electrical radians [rad].
 BIAS_TURNS = 10.0
-#: A rate beyond this [rad/s] is degenerate (the kernel's MAX_SPEED).
-MAX_RATE = 1e9
+#: A rate or instantaneous speed beyond this [rad/s] carries no information
+#: (degenerate: every estimator and the kernel reject it).
+MAX_SPEED = 1e9
 #: Filter memory at most this many electrical radians [rad].
 FILTER_TURNS = 2.0
 #: Bandwidth at most this fraction of |omega_e| [-].
@@ -132,6 +133,7 @@ COMPILED = (
     "pll_bandwidth",
     "pll_step",
     "restart_flux",
+    "hold_tracker",
     "dead_time_sign",
     "flux_step",
     "alpha_beta",
@@ -500,6 +502,18 @@ def bandwidths(tr, h, r, budget, bw_min, n_p, fast_min):
     return math.exp(log_bw), w_f, log_bw
 
 
+def hold_tracker(tr, dt, gain, bw_min):
+    """The speed law over a sample without a rate: (omega_hat, bandwidth in use,
+    new tracker state). The speeds are held; the accelerations fade at the
+    bandwidth in use (``gain``, or the automatic law's last, or ``bw_min``)."""
+    log_bw = tr[2]
+    h = min(dt, 1e6)
+    bw = gain if gain > 0.0 else (bw_min if math.isnan(log_bw) else math.exp(log_bw))
+    d = math.exp(-bw * h)
+    state = tr[:1] + (tr[1] * d,) + tr[2:9] + (tr[9] * d,) + tr[10:]
+    return tr[0], tr[11], state
+
+
 def tracker_step(
     tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau, rls, forget, fast_min
 ):
@@ -515,55 +529,51 @@ def tracker_step(
     fast one's noise could explain. The fast law's lowest bandwidth is
     ``fast_min`` [1/s] (FAST_MIN for the frequency methods, PLL_MIN for flux_pll).
     """
+    if not excited:
+        return hold_tracker(tr, dt, gain, bw_min)
     ws, al, log_bw, big_w, tbar, zbar, stt, stz, wf, af, r_bar, used = tr[:12]
     z1, z2, lacc, lw = tr[12:16]
     h = min(dt, 1e6)
-    if not excited:  # held; the accelerations fade
-        bw = gain if gain > 0.0 else (bw_min if math.isnan(log_bw) else math.exp(log_bw))
-        d = math.exp(-bw * h)
-        al *= d
-        af *= d
+    r_bar, z1, z2, lacc, lw = rate_noise(tr, h, z, var, ntau)
+    if gain > 0.0:
+        w_s, w_f = gain, gain
+        log_bw = math.log(gain)
     else:
-        r_bar, z1, z2, lacc, lw = rate_noise(tr, h, z, var, ntau)
-        if gain > 0.0:
-            w_s, w_f = gain, gain
-            log_bw = math.log(gain)
-        else:
-            w_s, w_f, log_bw = bandwidths(tr, h, r_bar, budget, bw_min, n_p, fast_min)
-        if rls:
-            tau = forget if forget > 0.0 else RLS_TURNS / w_s
-            # weights: the measured rate noise (slowly varying), not the per-sample
-            # SNR model, which follows the harmonics' phase and would bias the line
-            ws, al, big_w, tbar, zbar, stt, stz = rls_line(
-                big_w, tbar, zbar, stt, stz, al, h, z, r_bar, delay, tau
-            )
-            if not math.isfinite(ws):  # degenerate sums: start the fit again
-                ws, al, big_w, tbar, zbar, stt, stz = tr[0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-        else:
-            ws, al = alpha_beta(ws, al, h, z, delay, w_s)
-        used = w_s
-        if gain > 0.0 and not rls:
-            wf, af = ws, al
-        else:
-            # the fast law: the guard of the slow one (and of the RLS line, whose
-            # memory of a slope could carry it off), and the channels' centre
-            wf, af = alpha_beta(wf, af, h, z, delay, w_f)
-            band = TUBE * math.sqrt(1.25 * r_bar * h * w_f)
-            if ws < wf - band or ws > wf + band:  # the slow law falls behind
-                ws = wf - band if ws < wf - band else wf + band
-                # anti-windup: pulled along, the slow law assumes no acceleration
-                # (its own update from a state it was pulled off winds up, the fast
-                # law's is too noisy: either makes it wander for 1/w_s after the
-                # transient); a steady ramp is followed at the tube's edge
-                al = 0.0
-                if rls:
-                    # the line is a fit of the rates, not a loop: it stays as it is
-                    # and forgets at the fast law's pace while it is held in the tube
-                    k = math.exp(-w_f * h)
-                    big_w *= k
-                    stt *= k
-                    stz *= k
-                used = w_f
+        w_s, w_f, log_bw = bandwidths(tr, h, r_bar, budget, bw_min, n_p, fast_min)
+    if rls:
+        tau = forget if forget > 0.0 else RLS_TURNS / w_s
+        # weights: the measured rate noise (slowly varying), not the per-sample
+        # SNR model, which follows the harmonics' phase and would bias the line
+        ws, al, big_w, tbar, zbar, stt, stz = rls_line(
+            big_w, tbar, zbar, stt, stz, al, h, z, r_bar, delay, tau
+        )
+        if not math.isfinite(ws):  # degenerate sums: start the fit again
+            ws, al, big_w, tbar, zbar, stt, stz = tr[0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    else:
+        ws, al = alpha_beta(ws, al, h, z, delay, w_s)
+    used = w_s
+    if gain > 0.0 and not rls:
+        wf, af = ws, al
+    else:
+        # the fast law: the guard of the slow one (and of the RLS line, whose
+        # memory of a slope could carry it off), and the channels' centre
+        wf, af = alpha_beta(wf, af, h, z, delay, w_f)
+        band = TUBE * math.sqrt(1.25 * r_bar * h * w_f)
+        if ws < wf - band or ws > wf + band:  # the slow law falls behind
+            ws = wf - band if ws < wf - band else wf + band
+            # anti-windup: pulled along, the slow law assumes no acceleration
+            # (its own update from a state it was pulled off winds up, the fast
+            # law's is too noisy: either makes it wander for 1/w_s after the
+            # transient); a steady ramp is followed at the tube's edge
+            al = 0.0
+            if rls:
+                # the line is a fit of the rates, not a loop: it stays as it is
+                # and forgets at the fast law's pace while it is held in the tube
+                k = math.exp(-w_f * h)
+                big_w *= k
+                stt *= k
+                stz *= k
+            used = w_f
     state = (ws, al, log_bw, big_w, tbar, zbar, stt, stz, wf, af, r_bar, used)
     return ws, used, state + (z1, z2, lacc, lw)
 
@@ -675,7 +685,7 @@ def flux_pll_step(
     z, _, ok, fx = flux_step(
         fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p, off_tau, ntau, fl_i2, u_dt
     )
-    if not abs(z) < MAX_RATE:  # degenerate (compiled, NaN where Python raises): restart
+    if not abs(z) < MAX_SPEED:  # degenerate (compiled, NaN where Python raises): restart
         z, ok, fx = 0.0, False, restart_flux(fx)
     w, bw, tr = tracker_step(
         tr, dt, z, 0.0, ok, 0.0, gain, budget, bw_min, n_p, ntau, False, 0.0, PLL_MIN

@@ -42,18 +42,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import kernels as _kernels
+from ..kernels import MAX_INPUT, MAX_STEP
 from ..params import EstimatorParams, MotorParams
 from ..recurrence import linear_recurrence
+from ..tracking import MAX_SPEED
 
 #: Samples per internal chunk of :meth:`SpeedEstimator.update` (fits in L2 cache).
 CHUNK = 65536
-#: Currents and voltages at or beyond this magnitude are rejected as invalid
-#: (no drive measures 1e12 A or V; it keeps every product below overflow).
-MAX_INPUT = 1e12
-#: Instantaneous solutions psi/phi beyond this speed [rad/s] carry no information.
-MAX_SPEED = 1e9
-#: Steps longer than this [s] are treated as this long (no overflow in exp).
-MAX_STEP = 1e6
 #: Groups of at most this many samples take the per-sample path in plain
 #: floats (:meth:`SpeedEstimator._update_small`): the same arithmetic, sample
 #: by sample, without the fixed cost of some hundred numpy calls a group.

@@ -59,19 +59,19 @@ has no linear-recurrence form. The step is written once, in plain floats
 from __future__ import annotations
 
 from .. import kernels, tracking
-from .base import SpeedEstimator
+from .tracked import TrackedEstimator
 
 
-class FluxPLLEstimator(SpeedEstimator):
+class FluxPLLEstimator(TrackedEstimator):
     """Ortega flux observer + PLL + type-2 speed law; psi = omega_pll / n_p, phi = 1."""
 
     method = "flux_pll"
     needs_voltage = True
+    idle_bandwidth = tracking.PLL_MIN
 
     def _reset_regression(self) -> None:
         self._fx = tracking.fresh_flux(self.motor.n_p * self.omega_hat)
-        self._tr = tracking.fresh_tracker(self.omega_hat)
-        self._last: tuple[float, bool, float] = (self.omega_hat, False, 0.0)
+        self._reset_tracker()
 
     @property
     def _x(self) -> complex | None:
@@ -88,11 +88,9 @@ class FluxPLLEstimator(SpeedEstimator):
         """The speed law's bandwidth [1/s], the PLL's natural frequency [rad/s] and
         the integrator's bias [V]."""
         d = self.flux_offset_drift
-        p = self.params
-        used = self._tr[11]
         return {
-            "bandwidth": p.gain if p.gain > 0.0 else (used if used > 0.0 else tracking.PLL_MIN),
-            "pll_bandwidth": tracking.pll_bandwidth(p.pll_bandwidth, self._fx[9]),
+            "bandwidth": self.bandwidth,
+            "pll_bandwidth": tracking.pll_bandwidth(self.params.pll_bandwidth, self._fx[9]),
             "flux_bias_alpha": d.real,
             "flux_bias_beta": d.imag,
         }
@@ -104,20 +102,12 @@ class FluxPLLEstimator(SpeedEstimator):
     def _pack(self, st) -> None:
         super()._pack(st)
         st[kernels.FLUX : kernels.FLUX + tracking.FLUX] = self._fx
-        st[kernels.TRK : kernels.TRK + tracking.TRACKER] = self._tr
 
     def _unpack(self, st) -> None:
         super()._unpack(st)
         self._fx = tuple(float(x) for x in st[kernels.FLUX : kernels.FLUX + tracking.FLUX])
-        self._tr = tuple(float(x) for x in st[kernels.TRK : kernels.TRK + tracking.TRACKER])
 
     # -- the per-sample path (nonlinear: no array form) -------------------------
-    def _update_chunk(self, t, i_ab, v_ab):
-        return self._update_small(t, i_ab, v_ab)
-
-    def _regress(self, t, dt, i1, i2, v1, v2):  # pragma: no cover - not used
-        raise NotImplementedError("flux_pll runs per sample (tracking.flux_pll_step)")
-
     def _regress_step(self, t, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
         m, p = self.motor, self.params
         gain = p.law_gain(self.method)
@@ -150,13 +140,6 @@ class FluxPLLEstimator(SpeedEstimator):
             # NaN where Python raises, and flux_pll_step restarts): no rate from this
             # sample, the observer starts again from the next one, the law holds
             self._fx = tracking.restart_flux(self._fx)
-            w, _, self._tr = tracking.tracker_step(
-                self._tr, dt, 0.0, 0.0, False, 0.0, gain, 0.0, p.min_bandwidth, m.n_p,
-                p.noise_tau, False, 0.0, tracking.PLL_MIN,
-            )  # fmt: skip
-            z, ok = 0.0, False
-        self._last = (w, ok, z if ok else 0.0)
+            w, z, ok = self._hold(dt), 0.0, False
+        self._last = (w, ok, z)
         return (z, 1.0, True) if ok else (0.0, 0.0, False)
-
-    def _law_step(self, dt, psi, phi, floor):
-        return self._last

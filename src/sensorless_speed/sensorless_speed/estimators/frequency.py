@@ -27,10 +27,10 @@ variance and the residual mean what they mean for the other methods.
 from __future__ import annotations
 
 from .. import kernels, tracking
-from .base import SpeedEstimator
+from .tracked import TrackedEstimator
 
 
-class FrequencyEstimator(SpeedEstimator):
+class FrequencyEstimator(TrackedEstimator):
     """SNR-weighted rotation rates of the current and voltage, type-2 tracking law."""
 
     method = "frequency"
@@ -41,19 +41,9 @@ class FrequencyEstimator(SpeedEstimator):
     def _reset_regression(self) -> None:
         self._ch = [tracking.fresh_channel(), tracking.fresh_channel()]
         self._ns = [tracking.fresh_noise(), tracking.fresh_noise()]
-        self._tr = tracking.fresh_tracker(self.omega_hat)
-        self._last: tuple[float, bool, float] = (self.omega_hat, False, 0.0)
+        self._reset_tracker()
 
     # -- what the diagnostics show --------------------------------------------
-    @property
-    def bandwidth(self) -> float:
-        """Bandwidth of the speed law in use [1/s]."""
-        p = self.params
-        if p.gain > 0.0:
-            return p.gain
-        used = self._tr[11]
-        return used if used > 0.0 else p.min_bandwidth
-
     @property
     def offsets(self) -> tuple[float, float, float, float]:
         """Estimated offsets (i_alpha [A], i_beta [A], v_alpha [V], v_beta [V])."""
@@ -76,7 +66,6 @@ class FrequencyEstimator(SpeedEstimator):
         super()._pack(st)
         st[kernels.CH_I : kernels.CH_I + tracking.CHANNEL] = self._ch[0]
         st[kernels.CH_V : kernels.CH_V + tracking.CHANNEL] = self._ch[1]
-        st[kernels.TRK : kernels.TRK + tracking.TRACKER] = self._tr
         st[kernels.NOISE_A : kernels.NOISE_A + 8] = self._ns[0]
         st[kernels.NOISE_B : kernels.NOISE_B + 8] = self._ns[1]
 
@@ -87,15 +76,7 @@ class FrequencyEstimator(SpeedEstimator):
             return tuple(float(x) for x in st[o : o + n])
 
         self._ch = [grab(kernels.CH_I, tracking.CHANNEL), grab(kernels.CH_V, tracking.CHANNEL)]
-        self._tr = grab(kernels.TRK, tracking.TRACKER)
         self._ns = [grab(kernels.NOISE_A, 8), grab(kernels.NOISE_B, 8)]
-
-    # -- the per-sample path (the array path is the same loop) ------------------
-    def _update_chunk(self, t, i_ab, v_ab):
-        return self._update_small(t, i_ab, v_ab)
-
-    def _regress(self, t, dt, i1, i2, v1, v2):  # pragma: no cover - not used
-        raise NotImplementedError("frequency runs per sample (tracking.frequency_step)")
 
     def _regress_step(self, t, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
         p = self.params
@@ -129,6 +110,3 @@ class FrequencyEstimator(SpeedEstimator):
         self._tr = tr
         self._last = (w, exc, z if exc else 0.0)
         return z, 1.0 if exc else 0.0, exc
-
-    def _law_step(self, dt, psi, phi, floor):
-        return self._last
