@@ -69,16 +69,19 @@ def test_identify_then_estimate_with_the_written_file(ipm_bag, tmp_path, capsys)
     out = tmp_path / "found.yaml"
     assert motor_identify.main([str(bag), "--params", str(given), "--out", str(out)]) == 0
     printed = capsys.readouterr()
-    # a table row per identified parameter with its standard error; the refusal line
-    assert any(line.startswith("lambda_m") for line in printed.out.splitlines())
-    assert "L_d: not" in printed.out
+    # a table row per identified parameter with its standard error
+    rows = printed.out.splitlines()
+    for name in ("lambda_m", "R", "L_q", "L_d"):
+        assert any(line.startswith(name) for line in rows), printed.out
     assert f"wrote {out}" in printed.err
     section = load_params_file(out, "speed_estimator")
     found = MotorParams.from_mapping(section["motor"])  # the estimators' own reader
     assert found.n_p == 3 and found.scaling == "amplitude_invariant"
     assert found.lambda_m == pytest.approx(motor.lambda_m, rel=0.02)
     assert found.R == pytest.approx(motor.R, rel=0.10)
-    assert "L_d" not in section["motor"]  # refused, so not written
+    # salient: both inductances written (L_q -5.9 %, L_d -7.9 %: README)
+    assert found.Lq == pytest.approx(motor.Lq, rel=0.07)
+    assert found.Ld == pytest.approx(motor.Ld, rel=0.10)
     assert "is not in the file" not in printed.err  # R, L and lambda_m are all there
     # the inverter's dead-time voltage, for flux_pll: u_dc t_dead f_s in closed form
     drive = DriveParams.from_mapping(
@@ -171,8 +174,9 @@ def test_the_installed_executable_runs(ipm_bag, tmp_path):
 
 
 def test_a_missing_parameter_is_said_with_the_default_it_would_leave(tmp_path, capsys):
-    """No load: only lambda_m is identified; the file says, and the run says, that R and L
-    are missing and which defaults speed_estimator would take instead."""
+    """No load after the start-up: L is not identified (the start-up's acceleration
+    current at the record's start identifies R); the file says, and the run says, that
+    L is missing and which default speed_estimator would take instead."""
     sc = make_scenario(
         "foc_idle_load_step",
         duration=1.5,
@@ -188,10 +192,10 @@ def test_a_missing_parameter_is_said_with_the_default_it_would_leave(tmp_path, c
     out = tmp_path / "idle.yaml"
     assert motor_identify.main([str(bag), "--params", str(given), "--out", str(out)]) == 0
     err = capsys.readouterr().err
-    assert "note: R is not in the file: speed_estimator would take its default 0.47" in err
-    assert "note: L is not in the file" in err
+    assert "note: L is not in the file: speed_estimator would take its default" in err
     text = out.read_text()
-    assert "# R is not in the file" in text
+    assert "# L is not in the file" in text
     section = load_params_file(out, "speed_estimator")["motor"]
-    assert set(section) == {"lambda_m", "n_p"}
+    assert set(section) == {"lambda_m", "R", "n_p"}
+    assert section["R"] == pytest.approx(motor.R, rel=0.10)
     assert section["lambda_m"] == pytest.approx(motor.lambda_m, rel=0.02)

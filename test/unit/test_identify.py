@@ -105,30 +105,37 @@ def test_ideal_drive_with_the_true_speed_gives_the_published_parameters(name, to
 
 def test_salient_motor_under_foc_without_an_encoder(ipm):
     """The IPM under FOC with MTPA, PWM, 2 us dead time, noise and a 12-bit ADC, only n_p
-    given: lambda_m within 2 %, R within 10 %; L_q within 15 % (the issue's 5 % is not met,
-    README); L_d is refused with a line that names it; the dead-time voltage
+    given: lambda_m within 2 %, R within 10 %; L_q within 7 % (the issue's 5 % is not met:
+    -5.9 %, README) and L_d within 10 % (-7.9 %), both from the transients, whose speed
+    follows the rotor's fitted mechanics; the dead-time voltage
     u_dc dead_time / T_s = 4.32 V comes out as the nuisance it is."""
     s, motor, drive = ipm
     r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
     assert abs(_err(r, motor, "lambda_m")) < 0.02
     assert abs(_err(r, motor, "R")) < 0.10
-    assert abs(_err(r, motor, "L_q")) < 0.15
-    assert "L_d" in r.refused and r.refused["L_d"].startswith("L_d")
+    assert abs(_err(r, motor, "L_q")) < 0.07
+    assert r.salient and "L_d" in r.std_errors, r.refused
+    assert abs(_err(r, motor, "L_d")) < 0.10
     u_dt = drive.u_dc * drive.dead_time * 4000.0
     assert r.values["u_dt"] == pytest.approx(u_dt, rel=0.15)
 
 
 def test_non_salient_motor_with_pwm_and_dead_time_without_an_encoder(table1_pwm):
     """Table 1 motor (L = 3.4 mH: L i is 1 % of lambda_m) under FOC with PWM and dead time:
-    lambda_m within 2 %, L within 5 %; R is refused (one load level: its drop is not told
-    from the dead-time voltage), never written."""
+    lambda_m within 2 %; L within 5 % where it is written, else refused (this record does
+    not determine it: with the recorded speed too it comes out -14 % +- 16 %, and its fit
+    moves with the windows' placement); R is refused (one load level: its drop is not
+    told from the dead-time voltage), never written."""
     s, motor, _ = table1_pwm
     r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
     assert abs(_err(r, motor, "lambda_m")) < 0.02
-    assert abs(_err(r, motor, "L_q")) < 0.05
     assert not r.salient
     section = r.motor_section(motor.n_p)
-    assert "L" in section and "L_d" not in section
+    assert "L_d" not in section
+    if "L_q" in r.refused:
+        assert "L" not in section and r.refused["L_q"].startswith("L:")
+    else:
+        assert abs(_err(r, motor, "L_q")) < 0.05
     if "R" in r.refused:
         assert "R" not in section and r.refused["R"].startswith("R:")
     else:

@@ -319,10 +319,13 @@ def make_windows(
     omega_e: np.ndarray,
     options: IdentifyOptions = IdentifyOptions(),
     delay: int = 0,
+    phase: float = 0.0,
 ) -> _Windows:
     """The windows of (I1)-(I2) over a record (vectorised: prefix sums).
 
     ``delay`` = 1 pairs the current's period k with the voltage stamped k - 1.
+    ``phase`` (0..1) starts the chain of windows that fraction of a half
+    window later: another placement over the same samples.
     """
     t = np.asarray(t, dtype=float)
     i = i_ab[:, 0] + 1j * i_ab[:, 1]
@@ -350,6 +353,9 @@ def make_windows(
     sel = []
     k = 0
     starts_ok = np.flatnonzero(ok)
+    if phase > 0.0 and len(starts_ok):
+        first = starts_ok[0]
+        k = np.searchsorted(starts_ok, first + int(phase * max(1, (ends[first] - first) // 2)))
     while k < len(starts_ok):
         a = starts_ok[k]
         sel.append(a)
@@ -385,51 +391,89 @@ def make_windows(
     )
 
 
-def speed_knots(t: np.ndarray, omega_e: np.ndarray, trusted: np.ndarray) -> np.ndarray:
-    """Hat functions (left, centre, right) [s] of the speed corrections where it is not trusted.
+def speed_basis(
+    t: np.ndarray,
+    i_ab: np.ndarray,
+    v_ab: np.ndarray,
+    omega_e: np.ndarray,
+    trusted: np.ndarray,
+    lead_s: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The speed where it is not trusted: a base and the columns of its correction.
 
-    Each run of untrusted samples gets one knot per pi of electrical rotation
-    (at least one), the run's ends held at the trusted speed: electrical
-    transients are faster than the rotor's speed changes, so a speed smooth
-    on that scale cannot mimic the current steps that identify L_q.
+    In each run of untrusted samples the rotor obeys its mechanics,
+    J d omega/dt = k_t i_q - T_L, with the torque-producing current i_q
+    approximated by the active current i_p = Re(i conj(u)) / |u| (the
+    current's part along the voltage, which in a steady state is close to
+    the back-EMF's q axis; its sign follows the power flow) and a load that
+    may step once, when the transient starts (``lead_s`` [s] after the run's
+    first sample: how long before its first unsteady sample a run begins).
+    Integrated, with the trusted speed at the run's ends w_lo, w_hi::
+
+        omega(t) = w_lo + (w_hi - w_lo) x + c_1 (Q(t) - Q_hi x) + c_2 (D(t) - D_hi x)
+
+    with x = (t - t_lo) / (t_hi - t_lo), Q = int i_p dt and D = max(0, t - t_s)
+    from the run's start: exact for a rigid rotor with a constant k_t / J
+    and one load step at t_s, whatever k_t, J and the loads (c_1, c_2 are
+    fitted with the parameters). A run at the record's start or end is held
+    at its one trusted end and gets the free slope instead. Two columns a
+    run, where hat functions would need one per pi of rotation: a wrong
+    L_q's current-step signature cannot be mimicked by the rotor's torque.
+
+    Returns (base speed [rad/s], columns (n, m), each scaled to at most 1
+    [rad/s per unit coefficient], zero outside its run).
     """
-    out = []
+    t = np.asarray(t, dtype=float)
+    w = np.array(omega_e, dtype=float)
+    n = len(t)
     bad = ~np.asarray(trusted, bool)
     if not bad.any():
-        return np.zeros((0, 3))
+        return w, np.zeros((n, 0))
+    i = i_ab[:, 0] + 1j * i_ab[:, 1]
+    u = v_ab[:, 0] + 1j * v_ab[:, 1]
+    active = (i * np.conj(u)).real / np.maximum(np.abs(u), 1e-300)
+    cols = []
     edges = np.flatnonzero(np.diff(np.r_[0, bad.astype(int), 0]))
     for start, stop in zip(edges[::2], edges[1::2]):
-        lo = t[max(start - 1, 0)]
-        hi = t[min(stop, len(t) - 1)]
-        if hi <= lo:
+        left, right = start > 0, stop < n
+        lo = start - 1 if left else 0
+        hi = stop if right else n - 1
+        if hi - lo < 3 or not (left or right):
             continue
-        k = slice(max(start - 1, 0), min(stop + 1, len(t)))
-        rotation = float(np.trapezoid(np.abs(omega_e[k]), t[k]))
-        n = max(1, int(round(rotation / math.pi)))
-        grid = np.linspace(lo, hi, n + 2)
-        out.extend(zip(grid[:-2], grid[1:-1], grid[2:]))
-    return np.array(out, dtype=float).reshape(-1, 3)
+        k = slice(lo, hi + 1)
+        tt = t[k]
+        q = np.r_[0.0, np.cumsum(0.5 * (active[k][1:] + active[k][:-1]) * np.diff(tt))]
+        ramp = np.maximum(0.0, tt - (tt[0] + (lead_s if left else 0.0)))
+        x = (tt - tt[0]) / (tt[-1] - tt[0])
+        if left and right:
+            w[k] = w[lo] + (w[hi] - w[lo]) * x
+            basis = [q - q[-1] * x, ramp - ramp[-1] * x]
+        elif right:  # the record's start: held at its trusted end
+            w[k] = w[hi]
+            basis = [q - q[-1], ramp - ramp[-1]]
+        else:
+            w[k] = w[lo]
+            basis = [q, ramp]
+        for f in basis:
+            size = float(np.max(np.abs(f)))
+            if size > 0:
+                col = np.zeros(n)
+                col[k] = f / size
+                cols.append(col)
+    return w, (np.column_stack(cols) if cols else np.zeros((n, 0)))
 
 
-def _hat_integral(t: np.ndarray, hats: np.ndarray) -> np.ndarray:
-    """int_0^t of each hat function (rows of t x columns of hats) [s]."""
-    t = np.asarray(t, dtype=float)[:, None]
-    lo, c, hi = hats[:, 0][None, :], hats[:, 1][None, :], hats[:, 2][None, :]
-    rise = np.clip(t, lo, c) - lo
-    out = rise**2 / (2.0 * (c - lo))
-    fall = np.clip(t, c, hi) - c
-    out += (fall * (hi - c) - 0.5 * fall**2) / (hi - c)
-    return out
-
-
-def with_speed_knots(win: _Windows, t: np.ndarray, hats: np.ndarray) -> _Windows:
+def with_speed_basis(win: _Windows, t: np.ndarray, basis: np.ndarray) -> _Windows:
     """The windows with the sensitivities of their rotation to the speed corrections."""
-    if len(hats) == 0:
+    if basis.shape[1] == 0:
         return win
-    Ia = _hat_integral(t[win.a], hats)
-    Ib = _hat_integral(t[win.b], hats)
-    Im = _hat_integral(win.t_mid, hats)
-    return replace(win, G=csr_matrix(Ib - Ia), H=csr_matrix(Im))
+    dt = np.diff(np.asarray(t, dtype=float))[:, None]
+    P = np.vstack(
+        [np.zeros((1, basis.shape[1])), np.cumsum(0.5 * (basis[1:] + basis[:-1]) * dt, axis=0)]
+    )
+    return replace(
+        win, G=csr_matrix(P[win.b] - P[win.a]), H=csr_matrix(0.5 * (P[win.a] + P[win.b]))
+    )
 
 
 def _residuals(p: np.ndarray, win: _Windows, salient: bool) -> np.ndarray:
@@ -600,6 +644,7 @@ def identify(
     options: IdentifyOptions = IdentifyOptions(),
     trusted: np.ndarray | None = None,
     delay: int | None = None,
+    lead_s: float = 0.0,
 ) -> Identification:
     """Identify lambda_m, R, L_q, L_d (and the dead-time voltage) from a record, given a speed.
 
@@ -618,7 +663,11 @@ def identify(
         ``L_d``; ``L`` holds both inductances).
     trusted : ndarray (n,) of bool
         Samples where the speed is trusted; a window is used when its first
-        and last sample are. None trusts every sample.
+        and last sample are. None trusts every sample. Elsewhere the speed
+        follows the rotor's mechanics, fitted (:func:`speed_basis`).
+    lead_s : float
+        How long a run of untrusted samples starts before its transient [s]
+        (where a load step would be; :func:`speed_basis`).
 
     Raises
     ------
@@ -629,9 +678,16 @@ def identify(
     t, i_ab, v_ab, omega_e, trusted = _usable(t, i_ab, v_ab, omega_e, trusted)
     if delay is None:
         delay = options.delay
-    win = _trusted_windows(t, i_ab, v_ab, omega_e, trusted, options, delay)
+    base, basis = (
+        speed_basis(t, i_ab, v_ab, omega_e, trusted, lead_s)
+        if not trusted.all()
+        else (omega_e, np.zeros((len(t), 0)))
+    )
+    win, *others = (
+        _trusted_windows(t, i_ab, v_ab, base, basis, options, delay, f) for f in PLACEMENTS
+    )
     try:
-        result = _identify_windows(win, hold, options)
+        result = _identify_windows(win, hold, options, others)
     except IdentificationError:
         # the speed corrections may take what the steady windows alone determine
         if not win.G.shape[1]:
@@ -639,7 +695,8 @@ def identify(
         plain = _steady_part(win)
         if len(plain.a) < 2 * len(PARAMETERS):
             raise
-        result = _identify_windows(plain, hold, options)
+        others = [_steady_part(w) for w in others]
+        result = _identify_windows(plain, hold, options, others, steady_only=True)
         result.notes.append(
             "transients: left out (with the speed fitted there, lambda_m was not determined)"
         )
@@ -674,9 +731,9 @@ def _usable(t, i_ab, v_ab, omega_e, trusted):
     return t[good], i_ab[good], v_ab[good], omega_e[good], trusted[good]
 
 
-def _trusted_windows(t, i_ab, v_ab, omega_e, trusted, options, delay) -> _Windows:
-    """The windows, with speed corrections to fit where the speed is not trusted."""
-    win = make_windows(t, i_ab, v_ab, omega_e, options, delay)
+def _trusted_windows(t, i_ab, v_ab, omega_e, basis, options, delay, phase) -> _Windows:
+    """The windows over the speed ``omega_e``, with the speed corrections of ``basis``."""
+    win = make_windows(t, i_ab, v_ab, omega_e, options, delay, phase)
     if len(win.a) < 2 * len(PARAMETERS):
         top = float(np.max(np.abs(omega_e))) if len(omega_e) else 0.0
         raise IdentificationError(
@@ -684,9 +741,7 @@ def _trusted_windows(t, i_ab, v_ab, omega_e, trusted, options, delay) -> _Window
             f"most {top:.3g} rad/s; a window of at most {options.max_window_s * 1e3:g} ms "
             f"needs {options.min_rotation:g} rad): record the motor running"
         )
-    if trusted is not None and not trusted.all():
-        win = with_speed_knots(win, t, speed_knots(t, omega_e, trusted))
-    return win
+    return with_speed_basis(win, t, basis)
 
 
 def _rms(p: np.ndarray, win: _Windows, salient: bool) -> float:
@@ -697,6 +752,10 @@ def _rms(p: np.ndarray, win: _Windows, salient: bool) -> float:
 NO_CURRENT_A = 1e-6
 #: Function evaluations of a jackknife refit (it starts at the whole record's solution).
 JACKKNIFE_STEPS = 20
+#: Placements of the window chain (fractions of a half window): the first is the
+#: fit, the others are refitted to measure how much the result depends on where
+#: the windows fall (:func:`_identify_windows`).
+PLACEMENTS = (0.0, 0.25, 0.5, 0.75)
 #: How closely the transients (their speed fitted) must agree with the steady windows on lambda_m.
 LAMBDA_AGREEMENT = 0.005
 #: Spread of i_d (1..99 %) against the largest current below which L_d is not identified.
@@ -748,6 +807,10 @@ def _steady_part(win: _Windows) -> _Windows:
     if not win.G.shape[1]:
         return win
     return _plain(win.take(np.asarray(abs(win.G).sum(axis=1)).ravel() == 0))
+
+
+def _same(win: _Windows) -> _Windows:
+    return win
 
 
 def _plain(win: _Windows) -> _Windows:
@@ -846,8 +909,21 @@ def _jackknife(
     return np.sqrt((g - 1) / g * ((est - est.mean(axis=0)) ** 2).sum(axis=0))
 
 
-def _reason(name: str, value: float = math.nan, se: float = math.nan, spread: float = 0.0) -> str:
+def _reason(
+    name: str,
+    value: float = math.nan,
+    se: float = math.nan,
+    spread: float = 0.0,
+    steady: bool = False,
+) -> str:
     """Why ``name`` is not identified, and what would identify it (one line)."""
+    if steady and name in ("L_q", "L_d"):
+        return (
+            f"{'L' if name == 'L_q' else name}: not identified from steady states alone (the "
+            "transients, where the current's steps show it, were left out: their speed was "
+            "not found); --use-truth with a recorded speed, or a recording with load steps "
+            "at steady speed, identifies it"
+        )
     fit = f" ({value:.3g} +- {se:.2g})" if math.isfinite(se) else ""
     if name == "R":
         return (
@@ -905,13 +981,33 @@ def _points(win: _Windows, jac_col: np.ndarray) -> str:
 
 
 def _identify_windows(
-    win: _Windows, hold: dict[str, float], options: IdentifyOptions
+    win: _Windows,
+    hold: dict[str, float],
+    options: IdentifyOptions,
+    others: list[_Windows] | None = None,
+    steady_only: bool = False,
 ) -> Identification:
     """Fit every parameter not held, then judge each by its standard error.
 
     A parameter that is not identified stays in the fit (a nuisance, so that
     it biases nothing else) but is refused: not reported, not written.
+    ``others`` are the same record's windows at other placements: the fit
+    is repeated on each (same model, same windows kept), and the spread of
+    those fits adds to the jackknife's variance. A parameter that the record
+    determines does not move with the windows' placement; one that only
+    the model's small errors determine (an inductance from steady states
+    alone, where it is a second-order term) moves, while the jackknife,
+    which keeps the placement, can report it to a few percent.
+
+    With only steady windows (``steady_only``, or the transients left out)
+    the inductances are refused: in a steady state L_q i_q is in quadrature
+    with the flux and changes its magnitude only to second order, while
+    L_d i_d (MTPA) changes it to first order, so that a non-salient fit's
+    L is L_d, consistently over blocks and placements (seen: the IPM's L
+    40 % low with a standard error of 5 %). The transients' current steps,
+    fitted with their speed, show L_q to first order.
     """
+    reduce = _same
     names = list(PARAMETERS)
     notes = []
     user_hold = dict(hold)
@@ -959,9 +1055,9 @@ def _identify_windows(
                     f"transients: left out (with the speed fitted there, lambda_m moves "
                     f"{abs(p[0] / p1[0] - 1) * 100:.2g} % from the steady windows' value)"
                 )
-                win = plain
+                win, reduce, steady_only = plain, _steady_part, True
         else:
-            win = _plain(win)
+            win, reduce = _plain(win), _plain
             notes.append("transients: left out (too few steady windows to anchor them)")
     p = _raw_fit(win, hold, options, start if not win.G.shape[1] else p)
     salient = bool(p[3] != p[2]) or ("L_d" in hold and hold["L_d"] != hold.get("L_q"))
@@ -977,12 +1073,26 @@ def _identify_windows(
     p, jac = _fit(win, p, free, salient)
     se = np.full(len(names), np.nan)
     se[free] = _jackknife(win, p, free, salient, options.blocks)
+    if others:
+        moved = [p[:N_PAR][free]]
+        for other in others:
+            other = reduce(other)
+            if len(other.a) > free.sum() + 2:
+                moved.append(
+                    _fit(other, p, free, salient, max_nfev=JACKKNIFE_STEPS)[0][:N_PAR][free]
+                )
+        if len(moved) > 1:
+            se[free] = np.hypot(se[free], np.std(moved, axis=0, ddof=1))
     refused: dict[str, str] = {}
     for k in np.flatnonzero(free[:4]):  # u_dt and the offsets are nuisances, never judged
         if not (p[k] > 0 and se[k] < options.max_relative_error * p[k]):
             refused[names[k]] = _reason(names[k], p[k], se[k], _d_spread(p, win))
     if not salient and "L_d" not in hold:
         refused["L_d"] = _reason("L_d", spread=_d_spread(p, win))
+    if steady_only:
+        for name in ("L_q", "L_d"):
+            if free[names.index(name)] or (name == "L_d" and name not in hold):
+                refused[name] = _reason(name, steady=True)
     refused.update(no_current)
     if "lambda_m" in refused:
         raise IdentificationError("nothing to identify: " + refused["lambda_m"].split(": ", 1)[-1])
@@ -1022,8 +1132,8 @@ def identify_recording(
     With ``omega_truth`` (mechanical [rad/s], at the samples) the speed is
     taken as it is. Without, it is the parameter-free ``frequency`` estimate
     where that is steady (:func:`steady_samples`), and in the transients,
-    where the estimate lags, a smooth correction to it is fitted with the
-    parameters (:func:`speed_knots`).
+    where the estimate lags, the rotor's mechanics are fitted with the
+    parameters (:func:`speed_basis`).
     """
     from .estimators import FrequencyEstimator
     from .params import EstimatorParams, MotorParams
@@ -1036,7 +1146,16 @@ def identify_recording(
     est = FrequencyEstimator(MotorParams(n_p=n_p), EstimatorParams(method="frequency"))
     batch = est.update(t, np.asarray(i_ab, float), np.asarray(v_ab, float))
     steady = steady_samples(t, batch.psi, batch.omega_hat, est.bandwidth)
-    result = identify(t, i_ab, v_ab, n_p * batch.omega_hat, hold, options, trusted=steady)
+    result = identify(
+        t,
+        i_ab,
+        v_ab,
+        n_p * batch.omega_hat,
+        hold,
+        options,
+        trusted=steady,
+        lead_s=1.0 / est.bandwidth,
+    )
     result.notes.append(
         f"speed: parameter-free estimate (frequency), steady on {100 * steady.mean():.0f} % "
         "of the samples; fitted with the parameters in the transients"
