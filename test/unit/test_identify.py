@@ -24,6 +24,7 @@ from sensorless_speed.identify import (
     identify_recording,
     make_windows,
     sign_vector,
+    speed_basis,
 )
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams
 from sensorless_speed.scenarios import make_scenario, scenario_from_mapping
@@ -163,6 +164,11 @@ def test_standard_errors_cover_the_truth_over_noise_seeds(use_truth):
             s.t, s.i_ab, s.v_ab, motor.n_p, omega_truth=s.omega if use_truth else None
         )
         assert "lambda_m" in r.std_errors
+        if not use_truth:
+            # held out (the speed model was developed on seed 0): the README's ranges,
+            # L_q 5.8-6.0 % low, L_d 8.9-11.0 % low
+            assert abs(_err(r, motor, "L_q")) < 0.07, (seed, r.refused)
+            assert "L_d" in r.std_errors and abs(_err(r, motor, "L_d")) < 0.12, seed
         for key, se in r.std_errors.items():
             if key not in TRUE_KEYS:
                 continue
@@ -253,3 +259,55 @@ def test_a_clean_record_fits_no_offsets(table1_pwm):
     s, motor, _ = table1_pwm
     r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
     assert r.values["offset_alpha"] == 0.0 and r.values["offset_beta"] == 0.0
+
+
+def test_speed_basis_spans_a_rigid_rotor_under_its_torque_and_a_load_step():
+    """J d omega/dt = k i_p - T_L(t) with i_p the active current and one load step in the
+    transient: integrated apart (closed form per interval), the true speed lies in the
+    span of the base line and the two columns of :func:`speed_basis` to rounding, at any
+    k/J and load; the base equals the trusted speed outside the transient."""
+    t = np.arange(0.0, 1.0, 1e-4)
+    theta = 200.0 * t
+    amp = 2.0 + np.where((t > 0.4) & (t < 0.6), 5.0 * np.sin(np.pi * (t - 0.4) / 0.2), 0.0)
+    # the current leads the voltage by 30 degrees: active current amp cos(30 deg)
+    u = 50.0 * np.exp(1j * theta)
+    i = amp * np.exp(1j * (theta + math.pi / 6))
+    i_ab = np.column_stack([i.real, i.imag])
+    v_ab = np.column_stack([u.real, u.imag])
+    k_over_j, t_step, load_step = 40.0, 0.43, 60.0  # [rad/s per A s], [s], [rad/s^2]
+    accel = k_over_j * amp * math.cos(math.pi / 6) - 80.0  # the load before the step
+    omega = 100.0 + np.r_[0.0, np.cumsum(0.5 * (accel[1:] + accel[:-1]) * np.diff(t))]
+    omega -= load_step * np.maximum(0.0, t - t_step)  # the step, integrated exactly
+    trusted = (t < 0.38) | (t > 0.7)
+    lead = t_step - t[np.flatnonzero(~trusted)[0] - 1]
+    base, cols = speed_basis(t, i_ab, v_ab, omega, trusted, lead_s=lead)
+    assert cols.shape == (len(t), 2)
+    np.testing.assert_array_equal(base[trusted], omega[trusted])
+    bad = ~trusted
+    c, *_ = np.linalg.lstsq(cols[bad], (omega - base)[bad], rcond=None)
+    assert np.max(np.abs(base + cols @ c - omega)[bad]) < 1e-8
+    assert np.max(np.abs(base - omega)[bad]) > 1.0  # the line alone is far off
+
+
+def test_windows_at_another_placement_start_later_by_that_fraction():
+    s, motor, _ = _case("foc_idle_load_step", converter="zoh", current_noise_std=0.0)
+    w0 = make_windows(s.t, s.i_ab, s.v_ab, motor.n_p * s.omega)
+    w5 = make_windows(s.t, s.i_ab, s.v_ab, motor.n_p * s.omega, phase=0.5)
+    half = (w0.b[0] - w0.a[0]) // 2
+    assert w5.a[0] - w0.a[0] == pytest.approx(half // 2, abs=1)
+    assert abs(len(w5.a) - len(w0.a)) <= 2
+
+
+def test_inductances_from_steady_states_alone_are_refused():
+    """The IPM's speed ramps: the transients' speed is not found (lambda_m moves beyond
+    its steady value), so only steady windows remain, where under MTPA the inductance
+    shows through L_d i_d, not L_q (measured: L 37 % low with a standard error of 2 %).
+    L_q and L_d are refused with the line that says why; lambda_m holds."""
+    s, motor, _ = _case("foc_ramps_ipm")
+    r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
+    assert any("transients: left out" in n for n in r.notes), r.notes
+    assert abs(_err(r, motor, "lambda_m")) < 0.02
+    for name in ("L_q", "L_d"):
+        assert name in r.refused and "steady states alone" in r.refused[name], r.refused
+    section = r.motor_section(motor.n_p)
+    assert not {"L", "L_q", "L_d"} & set(section)

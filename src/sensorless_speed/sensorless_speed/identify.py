@@ -45,16 +45,25 @@ The speed. With a recorded truth it is taken as it is. Without, it is the
 parameter-free ``frequency`` estimate, exact in a steady state (0.01 % here)
 but lagging in a transient, where a window's speed error would be a
 proportional lambda_m error. So the estimate is trusted only where it is
-steady (:func:`steady_samples`), and in each transient a speed correction
-(hat functions, one per pi of electrical rotation) is fitted jointly with
-the parameters: the rotor's speed changes slowly against the current's
-steps, so a smooth correction cannot mimic the chord direction jumps that a
-wrong L_q makes (I3), and the transients identify L_q, R and u_dt (their
-currents differ from the steady ones). The steady windows are fitted first;
-when the joint fit moves lambda_m from their value by more than 3 standard
-errors and 0.5 %, the transients are left out (their speed was not found).
-An inductance first guess of lambda_m / (3 |i|max) avoids L_q = 0, where the
-residuals of a steady state are flat in L_q.
+steady (:func:`steady_samples`), and in each transient the speed follows
+the rotor's mechanics (:func:`speed_basis`): a line between the trusted
+speeds at the transient's ends plus two fitted terms, the integral of the
+active current (the torque over the inertia, k_t / J unknown) and a load
+step at the transient's start, both zero at the ends. Two coefficients a
+transient, fitted jointly with the parameters: a rotor's torque cannot mimic
+the chord direction jumps that a wrong L_q makes in every current step (I3),
+and the transients identify L_q, R and u_dt (their currents differ from
+the steady ones). Measured on the IPM recording (seed 0): the estimate is
+14.5 rad/s (electrical, rms) off the truth in the transients, the best
+fit of this model 0.35 rad/s. (Hat functions, one per pi of rotation, were
+the model before: their freedom took the L_q signature, L_q 13 % low and
+L_d refused, against 6 % and 8 % low now.) The steady windows are fitted
+first; when the joint fit moves lambda_m from their value by more than 3
+standard errors and 0.5 %, the transients are left out (their speed was not
+found), and with them the inductances (steady states alone show L_d i_d,
+not L_q: :func:`_identify_windows`). An inductance first guess of
+lambda_m / (3 |i|max) avoids L_q = 0, where the residuals of a steady state
+are flat in L_q.
 
 Current sensor offsets delta. A drive regulates the *measured* current, so
 the motor carries -delta at DC: the voltage holds -R delta, and the phase
@@ -68,7 +77,10 @@ dead-time term, where it enters only as R delta.
 Standard errors are delete-one-block jackknife estimates over ``blocks``
 contiguous parts of the recording: they carry the noise and also how much the
 operating points disagree (model error, a biased speed in a transient),
-which an error from the residuals alone would not. A parameter whose
+which an error from the residuals alone would not. To them adds the spread
+of the fits over four placements of the window chain (``PLACEMENTS``): a
+parameter that only the model's small errors determine moves with the
+placement, which the jackknife keeps. A parameter whose
 standard error exceeds ``max_relative_error`` of its value stays in the fit
 (so that it biases nothing else) but is refused: not reported, not written.
 L_d is separated only when i_d spreads over more than a tenth of the largest
@@ -230,8 +242,8 @@ class _Windows:
     current: np.ndarray  # mean |i| [A]
     phi_mid: np.ndarray  # electrical angle from the speed at mid-window [rad]
     near: np.ndarray  # 1 where the next window overlaps this one, else 0
-    G: np.ndarray  # (windows, knots): d dtheta / d (speed correction at a knot) [s]
-    H: np.ndarray  # (windows, knots): d phi_mid / d (speed correction at a knot) [s]
+    G: np.ndarray  # (windows, columns): d dtheta / d (speed correction coefficient) [s]
+    H: np.ndarray  # (windows, columns): d phi_mid / d (speed correction coefficient) [s]
     T: np.ndarray  # duration [s]
     periods: _Periods  # the samples, to recompute S for a current offset (not per window)
 
@@ -248,6 +260,10 @@ class _Windows:
         """S and its derivatives by the offset's alpha and beta parts, for the currents
         minus ``offset`` (the expected signs, erf, so that the derivatives exist)."""
         per = self.periods
+        cached = per.signs.get("last")
+        if cached is not None and cached[0] == offset:
+            # the fit asks for the residuals and the Jacobian at the same offset
+            return tuple(P[self.b] - P[self.a] for P in cached[1])
         i0 = per.i0 - offset
         sig = max(per.sigma, 1e-12)
         phases = inverse_clarke(i0.real, i0.imag)
@@ -258,11 +274,11 @@ class _Windows:
         h = 0.5 * math.sqrt(3.0)
         da = clarke(-slope[0], 0.5 * slope[1], 0.5 * slope[2])
         db = clarke(0.0 * slope[0], -h * slope[1], h * slope[2])
-        out = []
-        for x, y in ((al, be), (da[0], da[1]), (db[0], db[1])):
-            P = _prefix((x + 1j * y) * per.dt)
-            out.append(P[self.b] - P[self.a])
-        return out[0], out[1], out[2]
+        prefixes = tuple(
+            _prefix((x + 1j * y) * per.dt) for x, y in ((al, be), (da[0], da[1]), (db[0], db[1]))
+        )
+        per.signs["last"] = (offset, prefixes)
+        return tuple(P[self.b] - P[self.a] for P in prefixes)
 
 
 @dataclass(frozen=True)
@@ -272,6 +288,9 @@ class _Periods:
     i0: np.ndarray
     dt: np.ndarray
     sigma: float
+    #: the sign integrals' prefix sums at the last offset asked for (every window
+    #: set of the record shares them: fits, jackknife, placements)
+    signs: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 def _near(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -479,7 +498,7 @@ def with_speed_basis(win: _Windows, t: np.ndarray, basis: np.ndarray) -> _Window
 def _residuals(p: np.ndarray, win: _Windows, salient: bool) -> np.ndarray:
     """Residuals [V s]: (I2) per window, then the angle steps between neighbours (I3).
 
-    p = (lambda_m, R, L_q, L_d, u_dt, speed corrections at the knots...);
+    p = (lambda_m, R, L_q, L_d, u_dt, speed correction coefficients...);
     L_d = L_q unless ``salient``.
     """
     return _model(p, win, salient, jacobian=False)[0]
@@ -529,7 +548,7 @@ def _model(
     """Residuals of (I2)-(I3) and, with ``jacobian``, their derivatives (rows x len(p))."""
     lam, R, Lq, Ld, udt = p[:5]
     c = p[N_PAR:]
-    n_knots = len(c)
+    n_corr = len(c)
     g = _geometry(p, win, derivatives=jacobian)
     S, B, chord, dtheta, half, sgn, size, d, proj = (
         g.S,
@@ -547,7 +566,7 @@ def _model(
     r_mag = size - 2.0 * np.abs(half) * m
     n = len(win.a)
     if n > 1:
-        phi_mid = win.phi_mid + win.H @ c if n_knots else win.phi_mid
+        phi_mid = win.phi_mid + win.H @ c if n_corr else win.phi_mid
         step = d[1:] * np.conj(d[:-1]) * np.exp(-1j * np.diff(phi_mid))
         mean_size = 0.5 * (size[1:] + size[:-1])
         near = win.near[:-1]
@@ -585,9 +604,9 @@ def _model(
             da = dalpha[k][1:] - dalpha[k][:-1]
             ds = 0.5 * (dsize[k][1:] + dsize[k][:-1])
             J[rows, k] = beta_cos * da * mean_size + beta_sin * ds
-    if not n_knots:
+    if not n_corr:
         return r, J
-    K = np.zeros((len(r), n_knots))
+    K = np.zeros((len(r), n_corr))
     K[:n] = win.G.multiply((-m * sgn * np.cos(0.5 * dtheta))[:, None]).toarray()
     if n > 1:
         K[n:] = (win.H[1:] - win.H[:-1]).multiply((-beta_cos * mean_size)[:, None]).toarray()
@@ -608,10 +627,10 @@ def _fit(
     ``start`` holds the 5 parameters (and, optionally, the corrections);
     returns (parameters and corrections, Jacobian of the free parameters).
     """
-    n_knots = win.G.shape[1]
-    p = np.zeros(N_PAR + n_knots)
+    n_corr = win.G.shape[1]
+    p = np.zeros(N_PAR + n_corr)
     p[: min(len(start), len(p))] = start[: len(p)]
-    mask = np.r_[free, np.ones(n_knots, bool)]
+    mask = np.r_[free, np.ones(n_corr, bool)]
     if not mask.any():
         return p, np.zeros((len(win.a), 0))
 
@@ -629,7 +648,7 @@ def _fit(
         return _model(full(x), win, salient)[1][:, cols]
 
     typical = np.array([max(abs(p[0]), 1e-6), 1.0, 1e-3, 1e-3, 1.0, 0.1, 0.1])
-    scale = np.r_[typical[free], np.ones(n_knots)]
+    scale = np.r_[typical[free], np.ones(n_corr)]
     res = least_squares(fun, p[mask], jac=jac, x_scale=scale, method="lm", max_nfev=max_nfev)
     p[mask] = res.x
     return p, res.jac[:, : int(free.sum())]
@@ -803,7 +822,7 @@ def _significant_offsets(
 
 
 def _steady_part(win: _Windows) -> _Windows:
-    """The windows that no speed correction moves (their speed trusted), without knots."""
+    """The windows that no speed correction moves (their speed trusted), without the corrections."""
     if not win.G.shape[1]:
         return win
     return _plain(win.take(np.asarray(abs(win.G).sum(axis=1)).ravel() == 0))
