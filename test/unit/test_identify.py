@@ -311,3 +311,14 @@ def test_inductances_from_steady_states_alone_are_refused():
         assert name in r.refused and "steady states alone" in r.refused[name], r.refused
     section = r.motor_section(motor.n_p)
     assert not {"L", "L_q", "L_d"} & set(section)
+
+
+def test_a_speed_never_trusted_is_said_in_the_notes(table1_pwm):
+    """No trusted sample: no transient has an end to hold its speed to, so the speed is
+    used as it is, and the result says so (not silently)."""
+    s, motor, _ = table1_pwm
+    r = identify(s.t, s.i_ab, s.v_ab, motor.n_p * s.omega, trusted=np.zeros(len(s.t), bool))
+    assert any("never steady" in n for n in r.notes), r.notes
+    assert abs(_err(r, motor, "lambda_m")) < 0.02  # the true speed, taken as it is
+    r = identify(s.t, s.i_ab, s.v_ab, motor.n_p * s.omega)
+    assert not any("never steady" in n for n in r.notes)

@@ -719,6 +719,12 @@ def identify(
         result.notes.append(
             "transients: left out (with the speed fitted there, lambda_m was not determined)"
         )
+    if not trusted.any():
+        # no trusted end to hold a transient to: the speed was taken as it is
+        result.notes.append(
+            "speed: never steady in this recording; taken as it is (a lagging estimate "
+            "biases lambda_m: record a steady part, or use --use-truth)"
+        )
     result.delay = delay
     return result
 
