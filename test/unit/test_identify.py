@@ -107,7 +107,7 @@ def test_ideal_drive_with_the_true_speed_gives_the_published_parameters(name, to
 def test_salient_motor_under_foc_without_an_encoder(ipm):
     """The IPM under FOC with MTPA, PWM, 2 us dead time, noise and a 12-bit ADC, only n_p
     given: lambda_m within 2 %, R within 10 %; L_q within 7 % (the issue's 5 % is not met:
-    -5.9 %, README) and L_d within 10 % (-7.9 %), both from the transients, whose speed
+    -5.5 %, README) and L_d within 10 % (-7.7 %), both from the transients, whose speed
     follows the rotor's fitted mechanics; the dead-time voltage
     u_dc dead_time / T_s = 4.32 V comes out as the nuisance it is."""
     s, motor, drive = ipm
@@ -166,9 +166,9 @@ def test_standard_errors_cover_the_truth_over_noise_seeds(use_truth):
         assert "lambda_m" in r.std_errors
         if not use_truth:
             # held out (the speed model was developed on seed 0): the README's ranges,
-            # L_q 5.8-6.0 % low, L_d 8.9-11.0 % low
+            # L_q 5.4-5.6 % low, L_d 8.8-9.9 % low
             assert abs(_err(r, motor, "L_q")) < 0.07, (seed, r.refused)
-            assert "L_d" in r.std_errors and abs(_err(r, motor, "L_d")) < 0.12, seed
+            assert "L_d" in r.std_errors and abs(_err(r, motor, "L_d")) < 0.11, seed
         for key, se in r.std_errors.items():
             if key not in TRUE_KEYS:
                 continue
@@ -262,25 +262,29 @@ def test_a_clean_record_fits_no_offsets(table1_pwm):
 
 
 def test_speed_basis_spans_a_rigid_rotor_under_its_torque_and_a_load_step():
-    """J d omega/dt = k i_p - T_L(t) with i_p the active current and one load step in the
-    transient: integrated apart (closed form per interval), the true speed lies in the
-    span of the base line and the two columns of :func:`speed_basis` to rounding, at any
-    k/J and load; the base equals the trusted speed outside the transient."""
+    """J d omega/dt = k |i| sign(P) - T_L(t): the torque from the current's magnitude,
+    braking where the power flows back (the current more than 90 degrees from the voltage),
+    and one load step in the transient; integrated apart (closed form per interval), the
+    true speed lies in the span of the base line and the two columns of
+    :func:`speed_basis` to rounding, at any k/J and load; the base equals the trusted speed
+    outside the transient."""
     t = np.arange(0.0, 1.0, 1e-4)
     theta = 200.0 * t
     amp = 2.0 + np.where((t > 0.4) & (t < 0.6), 5.0 * np.sin(np.pi * (t - 0.4) / 0.2), 0.0)
-    # the current leads the voltage by 30 degrees: active current amp cos(30 deg)
+    # the current 30 degrees from the voltage (motoring), 150 degrees while braking
+    braking = (t > 0.5) & (t < 0.55)
+    lead = np.where(braking, 5 * math.pi / 6, math.pi / 6)
     u = 50.0 * np.exp(1j * theta)
-    i = amp * np.exp(1j * (theta + math.pi / 6))
+    i = amp * np.exp(1j * (theta + lead))
     i_ab = np.column_stack([i.real, i.imag])
     v_ab = np.column_stack([u.real, u.imag])
     k_over_j, t_step, load_step = 40.0, 0.43, 60.0  # [rad/s per A s], [s], [rad/s^2]
-    accel = k_over_j * amp * math.cos(math.pi / 6) - 80.0  # the load before the step
+    accel = k_over_j * amp * np.where(braking, -1.0, 1.0) - 80.0  # the load before the step
     omega = 100.0 + np.r_[0.0, np.cumsum(0.5 * (accel[1:] + accel[:-1]) * np.diff(t))]
     omega -= load_step * np.maximum(0.0, t - t_step)  # the step, integrated exactly
     trusted = (t < 0.38) | (t > 0.7)
-    lead = t_step - t[np.flatnonzero(~trusted)[0] - 1]
-    base, cols = speed_basis(t, i_ab, v_ab, omega, trusted, lead_s=lead)
+    lead_s = t_step - t[np.flatnonzero(~trusted)[0] - 1]
+    base, cols = speed_basis(t, i_ab, v_ab, omega, trusted, lead_s=lead_s)
     assert cols.shape == (len(t), 2)
     np.testing.assert_array_equal(base[trusted], omega[trusted])
     bad = ~trusted

@@ -48,16 +48,17 @@ proportional lambda_m error. So the estimate is trusted only where it is
 steady (:func:`steady_samples`), and in each transient the speed follows
 the rotor's mechanics (:func:`speed_basis`): a line between the trusted
 speeds at the transient's ends plus two fitted terms, the integral of the
-active current (the torque over the inertia, k_t / J unknown) and a load
+current's magnitude signed by the power flow (the torque over the inertia,
+k_t / J unknown) and a load
 step at the transient's start, both zero at the ends. Two coefficients a
 transient, fitted jointly with the parameters: a rotor's torque cannot mimic
 the chord direction jumps that a wrong L_q makes in every current step (I3),
 and the transients identify L_q, R and u_dt (their currents differ from
 the steady ones). Measured on the IPM recording (seed 0): the estimate is
 14.5 rad/s (electrical, rms) off the truth in the transients, the best
-fit of this model 0.35 rad/s. (Hat functions, one per pi of rotation, were
+fit of this model 0.27 rad/s. (Hat functions, one per pi of rotation, were
 the model before: their freedom took the L_q signature, L_q 13 % low and
-L_d refused, against 6 % and 8 % low now.) The steady windows are fitted
+L_d refused, against 5.5 % and 7.7 % low now.) The steady windows are fitted
 first; when the joint fit moves lambda_m from their value by more than 3
 standard errors and 0.5 %, the transients are left out (their speed was not
 found), and with them the inductances (steady states alone show L_d i_d,
@@ -421,17 +422,17 @@ def speed_basis(
     """The speed where it is not trusted: a base and the columns of its correction.
 
     In each run of untrusted samples the rotor obeys its mechanics,
-    J d omega/dt = k_t i_q - T_L, with the torque-producing current i_q
-    approximated by the active current i_p = Re(i conj(u)) / |u| (the
-    current's part along the voltage, which in a steady state is close to
-    the back-EMF's q axis; its sign follows the power flow) and a load that
-    may step once, when the transient starts (``lead_s`` [s] after the run's
-    first sample: how long before its first unsteady sample a run begins).
-    Integrated, with the trusted speed at the run's ends w_lo, w_hi::
+    J d omega/dt = T_e - T_L, with the torque T_e = k_t i_tau, i_tau = |i|
+    sign(i_p): the current's magnitude (the torque's measure under i_d = 0
+    and, to first order in the saliency, under MTPA) with the sign of the
+    active current i_p = Re(i conj(u)) / |u| (motoring or braking), and a
+    load that may step once, when the transient starts (``lead_s`` [s] after
+    the run's first sample: how long before its first unsteady sample a run
+    begins). Integrated, with the trusted speed at the run's ends w_lo, w_hi::
 
         omega(t) = w_lo + (w_hi - w_lo) x + c_1 (Q(t) - Q_hi x) + c_2 (D(t) - D_hi x)
 
-    with x = (t - t_lo) / (t_hi - t_lo), Q = int i_p dt and D = max(0, t - t_s)
+    with x = (t - t_lo) / (t_hi - t_lo), Q = int i_tau dt and D = max(0, t - t_s)
     from the run's start: exact for a rigid rotor with a constant k_t / J
     and one load step at t_s, whatever k_t, J and the loads (c_1, c_2 are
     fitted with the parameters). A run at the record's start or end is held
@@ -450,7 +451,8 @@ def speed_basis(
         return w, np.zeros((n, 0))
     i = i_ab[:, 0] + 1j * i_ab[:, 1]
     u = v_ab[:, 0] + 1j * v_ab[:, 1]
-    active = (i * np.conj(u)).real / np.maximum(np.abs(u), 1e-300)
+    # the active current alone (tried) follows the load angle as well: L_q 0.4 % lower
+    torque = np.abs(i) * np.sign((i * np.conj(u)).real)
     cols = []
     edges = np.flatnonzero(np.diff(np.r_[0, bad.astype(int), 0]))
     for start, stop in zip(edges[::2], edges[1::2]):
@@ -461,7 +463,7 @@ def speed_basis(
             continue
         k = slice(lo, hi + 1)
         tt = t[k]
-        q = np.r_[0.0, np.cumsum(0.5 * (active[k][1:] + active[k][:-1]) * np.diff(tt))]
+        q = np.r_[0.0, np.cumsum(0.5 * (torque[k][1:] + torque[k][:-1]) * np.diff(tt))]
         ramp = np.maximum(0.0, tt - (tt[0] + (lead_s if left else 0.0)))
         x = (tt - tt[0]) / (tt[-1] - tt[0])
         if left and right:
@@ -1183,6 +1185,7 @@ def identify_recording(
     )
     result.notes.append(
         f"speed: parameter-free estimate (frequency), steady on {100 * steady.mean():.0f} % "
-        "of the samples; fitted with the parameters in the transients"
+        "of the samples; in the transients the rotor's mechanics (torque from the current, "
+        "one load step) fitted with the parameters"
     )
     return result
