@@ -699,11 +699,7 @@ def identify(
     t, i_ab, v_ab, omega_e, trusted = _usable(t, i_ab, v_ab, omega_e, trusted)
     if delay is None:
         delay = options.delay
-    base, basis = (
-        speed_basis(t, i_ab, v_ab, omega_e, trusted, lead_s)
-        if not trusted.all()
-        else (omega_e, np.zeros((len(t), 0)))
-    )
+    base, basis = speed_basis(t, i_ab, v_ab, omega_e, trusted, lead_s)
     win, *others = (
         _trusted_windows(t, i_ab, v_ab, base, basis, options, delay, f) for f in PLACEMENTS
     )
@@ -1118,7 +1114,7 @@ def _identify_windows(
         refused["L_d"] = _reason("L_d", spread=_d_spread(p, win))
     if steady_only:
         for name in ("L_q", "L_d"):
-            if free[names.index(name)] or (name == "L_d" and name not in hold):
+            if name not in hold:
                 refused[name] = _reason(name, steady=True)
     refused.update(no_current)
     if "lambda_m" in refused:
