@@ -19,12 +19,17 @@ import pytest
 from sensorless_speed.config import load_params_file
 from sensorless_speed.estimators import estimate
 from sensorless_speed.identify import (
+    PLACEMENTS,
     IdentificationError,
+    IdentifyOptions,
+    _identify_windows,
+    _model,
     identify,
     identify_recording,
     make_windows,
     sign_vector,
     speed_basis,
+    with_speed_basis,
 )
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams
 from sensorless_speed.scenarios import make_scenario, scenario_from_mapping
@@ -106,15 +111,15 @@ def test_ideal_drive_with_the_true_speed_gives_the_published_parameters(name, to
 
 def test_salient_motor_under_foc_without_an_encoder(ipm):
     """The IPM under FOC with MTPA, PWM, 2 us dead time, noise and a 12-bit ADC, only n_p
-    given: lambda_m within 2 %, R within 10 %; L_q within 7 % (the issue's 5 % is not met:
-    -5.5 %, README) and L_d within 10 % (-7.7 %), both from the transients, whose speed
+    given: lambda_m within 2 %, R within 10 %, L_q within 5 % and L_d within 10 % (the
+    issue's targets; measured -2.4 % and -1.9 %), both from the transients, whose speed
     follows the rotor's fitted mechanics; the dead-time voltage
     u_dc dead_time / T_s = 4.32 V comes out as the nuisance it is."""
     s, motor, drive = ipm
     r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
     assert abs(_err(r, motor, "lambda_m")) < 0.02
     assert abs(_err(r, motor, "R")) < 0.10
-    assert abs(_err(r, motor, "L_q")) < 0.07
+    assert abs(_err(r, motor, "L_q")) < 0.05
     assert r.salient and "L_d" in r.std_errors, r.refused
     assert abs(_err(r, motor, "L_d")) < 0.10
     u_dt = drive.u_dc * drive.dead_time * 4000.0
@@ -165,10 +170,10 @@ def test_standard_errors_cover_the_truth_over_noise_seeds(use_truth):
         )
         assert "lambda_m" in r.std_errors
         if not use_truth:
-            # held out (the speed model was developed on seed 0): the README's ranges,
-            # L_q 5.4-5.6 % low, L_d 8.8-9.9 % low
-            assert abs(_err(r, motor, "L_q")) < 0.07, (seed, r.refused)
-            assert "L_d" in r.std_errors and abs(_err(r, motor, "L_d")) < 0.11, seed
+            # held out (the speed model was developed on seed 0): the issue's targets
+            # (measured: L_q 2.0-2.9 % low, L_d 2.3-4.4 % low)
+            assert abs(_err(r, motor, "L_q")) < 0.05, (seed, r.refused)
+            assert "L_d" in r.std_errors and abs(_err(r, motor, "L_d")) < 0.10, seed
         for key, se in r.std_errors.items():
             if key not in TRUE_KEYS:
                 continue
@@ -302,19 +307,74 @@ def test_windows_at_another_placement_start_later_by_that_fraction():
     assert abs(len(w5.a) - len(w0.a)) <= 2
 
 
-def test_inductances_from_steady_states_alone_are_refused():
-    """The IPM's speed ramps: the transients' speed is not found (lambda_m moves beyond
-    its steady value), so only steady windows remain, where under MTPA the inductance
-    shows through L_d i_d, not L_q (measured: L 37 % low with a standard error of 2 %).
+def test_inductances_from_steady_states_alone_are_refused(ipm):
+    """Only the steady windows (as when the transients' speed is not found): under MTPA
+    the inductance shows there through L_d i_d, not L_q (measured on the IPM's ramps
+    before their transients were fitted: L 37 % low with a standard error of 2 %).
     L_q and L_d are refused with the line that says why; lambda_m holds."""
-    s, motor, _ = _case("foc_ramps_ipm")
-    r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
-    assert any("transients: left out" in n for n in r.notes), r.notes
+    s, motor, _ = ipm
+    w = motor.n_p * s.omega
+    steady = np.abs(np.gradient(w, s.t)) < 1.0  # rad/s^2: the speed holds
+    win = _steady_windows(s, w, steady, PLACEMENTS[0])
+    others = [_steady_windows(s, w, steady, f) for f in PLACEMENTS[1:]]
+    r = _identify_windows(win, {}, IdentifyOptions(), others, steady_only=True)
     assert abs(_err(r, motor, "lambda_m")) < 0.02
     for name in ("L_q", "L_d"):
         assert name in r.refused and "steady states alone" in r.refused[name], r.refused
     section = r.motor_section(motor.n_p)
     assert not {"L", "L_q", "L_d"} & set(section)
+
+
+def _steady_windows(s, w, steady, phase):
+    win = make_windows(s.t, s.i_ab, s.v_ab, w, IdentifyOptions(), 0, phase)
+    return win.take(steady[win.a] & steady[win.b])
+
+
+def test_salient_ramps_under_a_constant_load_without_an_encoder():
+    """The IPM's speed ramps (2 and 3 pu/s, through zero) under a constant load: i_d moves
+    only with the ramps' torque (4 % of the largest current), enough to separate L_d.
+    A recording of another kind than the load step the method was developed on: the
+    issue's salient targets hold (measured: lambda_m -0.0 %, R -0.0 %, L_q -0.8 %,
+    L_d -1.9 %), at the held-out seeds 1 and 3 too. At seed 4 (as at 2) the speed is
+    steady on 17 % of the samples only and the transients are left out: the
+    inductances are then refused with the reason, never written wrong."""
+    for seed in (0, 1, 3, 4):
+        s, motor, _ = _case("foc_ramps_ipm", seed=seed)
+        r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
+        assert abs(_err(r, motor, "lambda_m")) < 0.02, seed
+        assert abs(_err(r, motor, "R")) < 0.10, seed
+        if seed == 4:
+            assert any("transients: left out" in n for n in r.notes), r.notes
+            assert "steady states alone" in r.refused["L_q"], r.refused
+            continue
+        assert r.salient and not r.refused, (seed, r.refused)
+        assert abs(_err(r, motor, "L_q")) < 0.05, seed
+        assert abs(_err(r, motor, "L_d")) < 0.10, seed
+
+
+def test_analytic_jacobian_equals_finite_differences():
+    """The fit's Jacobian (chord size and angle, the ends' i_d, offsets, dead time and
+    speed corrections) against central differences of the residuals, on the IPM with a
+    sensor offset and the speed basis of its estimate, at a point off the optimum."""
+    s, motor, _ = _case("foc_idle_load_step_ipm", current_offset_a=0.2)
+    w = motor.n_p * s.omega
+    steady = np.abs(np.gradient(w, s.t)) < 1.0
+    base, basis = speed_basis(s.t, s.i_ab, s.v_ab, w, steady, 0.01)
+    win = with_speed_basis(make_windows(s.t, s.i_ab, s.v_ab, base), s.t, basis)
+    rng = np.random.default_rng(1)
+    p = np.r_[0.54, 3.5, 0.05, 0.037, 4.2, 0.1, -0.05, rng.standard_normal(basis.shape[1])]
+    for salient in (True, False):
+        _, J = _model(p, win, salient)
+        for k in range(len(p)):
+            h = 1e-6 * max(abs(p[k]), 1e-3 if k in (2, 3) else 1.0)  # above the roundoff
+            q = p.copy()
+            q[k] += h
+            up = _model(q, win, salient, jacobian=False)[0]
+            q[k] -= 2 * h
+            down = _model(q, win, salient, jacobian=False)[0]
+            fd = (up - down) / (2 * h)
+            scale = max(float(np.max(np.abs(fd))), 1e-12)
+            assert np.max(np.abs(J[:, k] - fd)) < 1e-3 * scale, (salient, k)
 
 
 def test_a_speed_never_trusted_is_said_in_the_notes(table1_pwm):

@@ -84,7 +84,7 @@ parameter that only the model's small errors determine moves with the
 placement, which the jackknife keeps. A parameter whose
 standard error exceeds ``max_relative_error`` of its value stays in the fit
 (so that it biases nothing else) but is refused: not reported, not written.
-L_d is separated only when i_d spreads over more than a tenth of the largest
+L_d is separated only when i_d spreads over more than 3 % of the largest
 current (1 to 99 % of the windows); otherwise the model is non-salient.
 
 Assumptions and their cost
@@ -238,6 +238,9 @@ class _Windows:
     C: np.ndarray  # i_b - i_a [A] (complex)
     dtheta: np.ndarray  # electrical rotation [rad]
     Q: np.ndarray  # mean current rotated to the middle of the window [A] (complex)
+    IA: np.ndarray  # current at the start, rotated to mid-window: i_a e^{j dtheta/2} [A]
+    IB: np.ndarray  # current at the end, rotated to mid-window: i_b e^{-j dtheta/2} [A]
+    RA: np.ndarray  # e^{j dtheta/2} (to take an offset out of IA; IB's is its conjugate)
     t_mid: np.ndarray  # [s]
     speed: np.ndarray  # mean electrical speed [rad/s]
     current: np.ndarray  # mean |i| [A]
@@ -390,6 +393,7 @@ def make_windows(
     rot = i * np.exp(-1j * phi)
     PR = _prefix(0.5 * (rot[:-1] + rot[1:]) * dt)
     Q = (PR[b] - PR[a]) / dur * np.exp(1j * mid_phi)
+    half_turn = np.exp(0.5j * (phi[b] - phi[a]))
     return _Windows(
         a=a,
         b=b,
@@ -399,6 +403,9 @@ def make_windows(
         C=i[b] - i[a],
         dtheta=phi[b] - phi[a],
         Q=Q,
+        IA=i[a] * half_turn,
+        IB=i[b] * np.conj(half_turn),
+        RA=half_turn,
         t_mid=0.5 * (t[a] + t[b]),
         speed=(phi[b] - phi[a]) / dur,
         current=(PA[b] - PA[a]) / dur,
@@ -519,8 +526,12 @@ class _Geometry:
     half: np.ndarray  # sin(dtheta / 2)
     sgn: np.ndarray  # its sign (+1 at 0)
     size: np.ndarray  # |chord| (> 0)
-    d: np.ndarray  # e^{j theta_mid}: chord / (j sin(dtheta / 2)), normalised
-    proj: np.ndarray  # i_d at mid-window
+    d: np.ndarray  # e^{j theta_mid} as if m_a = m_b: chord / (j sin(dtheta / 2)), normalised
+    proj: np.ndarray  # mean i_d over the window
+    IA: np.ndarray  # the motor's current at the window's ends, rotated to mid-window
+    IB: np.ndarray
+    i_da: np.ndarray  # i_d at the window's start and end (along d)
+    i_db: np.ndarray
 
 
 def _geometry(p: np.ndarray, win: _Windows, derivatives: bool = False) -> _Geometry:
@@ -541,31 +552,47 @@ def _geometry(p: np.ndarray, win: _Windows, derivatives: bool = False) -> _Geome
     size = np.maximum(np.abs(chord), 1e-300)
     d = -1j * sgn * chord / size
     proj = (win.Q * np.conj(d)).real
-    return _Geometry(S, dS_a, dS_b, B, chord, dtheta, half, sgn, size, d, proj)
+    IA = win.IA - offset * win.RA
+    IB = win.IB - offset * np.conj(win.RA)
+    i_da = (IA * np.conj(d)).real
+    i_db = (IB * np.conj(d)).real
+    return _Geometry(S, dS_a, dS_b, B, chord, dtheta, half, sgn, size, d, proj, IA, IB, i_da, i_db)
 
 
 def _model(
     p: np.ndarray, win: _Windows, salient: bool, jacobian: bool = True
 ) -> tuple[np.ndarray, np.ndarray | None]:
-    """Residuals of (I2)-(I3) and, with ``jacobian``, their derivatives (rows x len(p))."""
+    """Residuals of (I2)-(I3) and, with ``jacobian``, their derivatives (rows x len(p)).
+
+    With m_a != m_b (the flux's magnitude moves with i_d in a salient motor)
+    the chord is, h = (theta_b - theta_a) / 2::
+
+        c_ab = e^{j theta_mid} ((m_b - m_a) cos h + j (m_a + m_b) sin h)
+
+    so |c_ab| = hypot(2 m sin h, Delta cos h) with m = (m_a + m_b) / 2,
+    Delta = m_b - m_a, and the chord turns from j e^{j theta_mid} by
+    -eps, eps = atan(Delta cos h / (2 m sin h)). i_d at the window's ends
+    comes from the uncorrected direction (eps is small: second order).
+    (The window's mean i_d in place of the ends' mean, and eps left out,
+    cost the salient motor's L_q 2 % and L_d 3 % with the true speed.)
+    """
     lam, R, Lq, Ld, udt = p[:5]
     c = p[N_PAR:]
     n_corr = len(c)
     g = _geometry(p, win, derivatives=jacobian)
-    S, B, chord, dtheta, half, sgn, size, d, proj = (
-        g.S,
-        g.B,
-        g.chord,
-        g.dtheta,
-        g.half,
-        g.sgn,
-        g.size,
-        g.d,
-        g.proj,
-    )
+    chord, half, sgn, size = g.chord, g.half, g.sgn, g.size
     dL = (Ld - Lq) if salient else 0.0
-    m = lam + dL * proj
-    r_mag = size - 2.0 * np.abs(half) * m
+    cos_h = np.cos(0.5 * g.dtheta)
+    i_dm = 0.5 * (g.i_da + g.i_db)
+    i_dd = g.i_db - g.i_da
+    m = lam + dL * i_dm
+    delta = dL * i_dd
+    A = 2.0 * m * half
+    D = delta * cos_h
+    M = np.maximum(np.hypot(A, D), 1e-300)
+    eps = np.arctan2(sgn * D, sgn * A)
+    d = g.d * np.exp(1j * eps)
+    r_mag = size - M
     n = len(win.a)
     if n > 1:
         phi_mid = win.phi_mid + win.H @ c if n_corr else win.phi_mid
@@ -577,41 +604,75 @@ def _model(
         r = r_mag
     if not jacobian:
         return r, None
-    J = np.zeros((len(r), N_PAR))
-    # derivatives of the chord by (R, L_q, u_dt, offset); the rest do not move it
+    # per parameter: the chord's size and angle, m and Delta; then M and eps
+    d0c = np.conj(g.d)
+    qa = (g.IA * d0c).imag  # d i_da / d (chord angle)
+    qb = (g.IB * d0c).imag
     dchord = {
-        1: -B,
+        1: -g.B,
         2: -win.C,
-        4: -S,
+        4: -g.S,
         5: -udt * g.dS_a + R * win.T,
         6: -udt * g.dS_b + 1j * R * win.T,
     }
-    dsize = {k: (np.conj(chord) * v).real / size for k, v in dchord.items()}
-    dalpha = {k: (np.conj(chord) * v).imag / size**2 for k, v in dchord.items()}
-    qperp = (win.Q * np.conj(d)).imag  # d proj / d alpha
-    two_half = 2.0 * np.abs(half)
-    J[:n, 0] = -two_half
-    for k in dchord:
-        dm = dL * qperp * dalpha[k]
-        if k == 2 and salient:
-            dm = dm - proj
-        J[:n, k] = dsize[k] - two_half * dm
-    if salient:
-        J[:n, 3] = -two_half * proj
+    zero = np.zeros(n)
+    J = np.zeros((len(r), N_PAR))
+    dang_all = {}
+    for k in range(N_PAR):
+        if k in dchord:
+            v = dchord[k]
+            dsize = (np.conj(chord) * v).real / size
+            dalpha = (np.conj(chord) * v).imag / size**2
+            da, db = qa * dalpha, qb * dalpha
+            if k == 5:
+                da = da - (win.RA * d0c).real
+                db = db - (np.conj(win.RA) * d0c).real
+            elif k == 6:
+                da = da - (1j * win.RA * d0c).real
+                db = db - (1j * np.conj(win.RA) * d0c).real
+            dm = dL * 0.5 * (da + db)
+            ddelta = dL * (db - da)
+        else:
+            dsize = dalpha = zero
+            dm = ddelta = zero
+        if k == 0:
+            dm = dm + 1.0
+        elif k == 2 and salient:
+            dm, ddelta = dm - i_dm, ddelta - i_dd
+        elif k == 3:
+            if not salient:
+                continue
+            dm, ddelta = i_dm, i_dd
+        elif k not in dchord:
+            continue
+        dA = 2.0 * half * dm
+        dD = cos_h * ddelta
+        J[:n, k] = dsize - (A * dA + D * dD) / M
+        dang_all[k] = (dalpha + (A * dD - D * dA) / M**2, dsize)
     if n > 1:
         beta_cos = step.real * near
         beta_sin = step.imag * near
         rows = slice(n, len(r))
-        for k in dchord:
-            da = dalpha[k][1:] - dalpha[k][:-1]
-            ds = 0.5 * (dsize[k][1:] + dsize[k][:-1])
-            J[rows, k] = beta_cos * da * mean_size + beta_sin * ds
+        for k, (dang, dsize) in dang_all.items():
+            J[rows, k] = beta_cos * (dang[1:] - dang[:-1]) * mean_size + beta_sin * 0.5 * (
+                dsize[1:] + dsize[:-1]
+            )
     if not n_corr:
         return r, J
+    # the corrections move the rotation (h = dtheta / 2) and the mid-window angle
+    dA_th = m * cos_h
+    dD_th = -0.5 * delta * half
+    dM_th = (A * dA_th + D * dD_th) / M
+    deps_th = (A * dD_th - D * dA_th) / M**2
     K = np.zeros((len(r), n_corr))
-    K[:n] = win.G.multiply((-m * sgn * np.cos(0.5 * dtheta))[:, None]).toarray()
+    K[:n] = win.G.multiply((-dM_th)[:, None]).toarray()
     if n > 1:
-        K[n:] = (win.H[1:] - win.H[:-1]).multiply((-beta_cos * mean_size)[:, None]).toarray()
+        Ge = csr_matrix(win.G.multiply(deps_th[:, None]))
+        K[n:] = (
+            ((win.H[1:] - win.H[:-1]) - (Ge[1:] - Ge[:-1]))
+            .multiply((-beta_cos * mean_size)[:, None])
+            .toarray()
+        )
     return r, np.hstack([J, K])
 
 
@@ -700,6 +761,8 @@ def identify(
     if delay is None:
         delay = options.delay
     base, basis = speed_basis(t, i_ab, v_ab, omega_e, trusted, lead_s)
+    if basis.shape[1]:
+        base = _placing_speed(t, i_ab, v_ab, base, basis, hold, options, delay)
     win, *others = (
         _trusted_windows(t, i_ab, v_ab, base, basis, options, delay, f) for f in PLACEMENTS
     )
@@ -725,6 +788,24 @@ def identify(
         )
     result.delay = delay
     return result
+
+
+def _placing_speed(t, i_ab, v_ab, base, basis, hold, options, delay) -> np.ndarray:
+    """The speed that places the windows: the base corrected by a first fit.
+
+    A window spans a fixed rotation of the speed it is placed by; placed by
+    the base (a line across each transient, tens of rad/s off) the
+    transients' windows span other rotations than the fit finds, and their
+    chords are fitted worse (IPM, seed 0: rms residual 30 % higher, L_q
+    -7.5 % and L_d +23 % against -2.4 % and -1.9 % placed by the fitted
+    speed). One refit suffices: a second moves L_q by 0.01 %.
+    """
+    try:
+        win = _trusted_windows(t, i_ab, v_ab, base, basis, options, delay, PLACEMENTS[0])
+        c = _identify_windows(win, hold, options, fit_only=True)
+    except IdentificationError:
+        return base
+    return base if c is None else base + basis @ c
 
 
 def _holdings(hold: dict[str, float] | None) -> dict[str, float]:
@@ -781,8 +862,12 @@ JACKKNIFE_STEPS = 20
 PLACEMENTS = (0.0, 0.25, 0.5, 0.75)
 #: How closely the transients (their speed fitted) must agree with the steady windows on lambda_m.
 LAMBDA_AGREEMENT = 0.005
-#: Spread of i_d (1..99 %) against the largest current below which L_d is not identified.
-D_CURRENT_SPREAD = 0.1
+#: Spread of i_d (1..99 %) against the largest current below which L_d is not
+#: identified. Measured (seed 0): the non-salient robot motor under i_d = 0 spreads
+#: 1.2-1.4 % (fitted as salient it would report L_d 27 % off with se 11 %); the
+#: IPM's ramps under a constant load 4.4 % (L_d then within 2 %; non-salient, its
+#: L_q was 7 % and R 5 % off with the true speed).
+D_CURRENT_SPREAD = 0.03
 
 
 def _d_spread(p: np.ndarray, win: _Windows) -> float:
@@ -792,7 +877,7 @@ def _d_spread(p: np.ndarray, win: _Windows) -> float:
 
 
 def _d_current_moves(p: np.ndarray, win: _Windows) -> bool:
-    """Whether i_d spreads enough to tell L_d from L_q (a tenth of the largest current)."""
+    """Whether i_d spreads enough to tell L_d from L_q (3 % of the largest current)."""
     return _d_spread(p, win) > D_CURRENT_SPREAD * float(np.percentile(np.abs(win.Q), 99))
 
 
@@ -908,7 +993,8 @@ def _start(win: _Windows, hold: dict[str, float]) -> np.ndarray:
     lam = hold.get("lambda_m", lam)
     i_max = max(float(np.max(win.current)), 1e-12)
     L = hold.get("L_q", lam / i_max / 3.0)
-    return np.array([lam, hold.get("R", 0.0), L, hold.get("L_d", L), 0.0, 0.0, 0.0])
+    rest = (hold.get(n, 0.0) for n in PARAMETERS[4:])
+    return np.array([lam, hold.get("R", 0.0), L, hold.get("L_d", L), *rest])
 
 
 def _jackknife(
@@ -1009,8 +1095,12 @@ def _identify_windows(
     options: IdentifyOptions,
     others: list[_Windows] | None = None,
     steady_only: bool = False,
-) -> Identification:
+    fit_only: bool = False,
+) -> Identification | np.ndarray | None:
     """Fit every parameter not held, then judge each by its standard error.
+
+    With ``fit_only``, the fit's speed corrections are returned instead
+    (None when the transients were left out): no judging.
 
     A parameter that is not identified stays in the fit (a nuisance, so that
     it biases nothing else) but is refused: not reported, not written.
@@ -1094,6 +1184,8 @@ def _identify_windows(
     free[3] &= salient
     free[4] &= options.dead_time
     p, jac = _fit(win, p, free, salient)
+    if fit_only:
+        return p[N_PAR:] if win.G.shape[1] and not steady_only else None
     se = np.full(len(names), np.nan)
     se[free] = _jackknife(win, p, free, salient, options.blocks)
     if others:
