@@ -23,15 +23,20 @@ integrated over a window [t_a, t_b] of the recording::
 dead-time voltage (each phase loses dead_time/T_s of u_dc against its
 current's sign), a nuisance parameter that would otherwise be read as
 resistance. The left side is linear in the parameters; the right side needs
-the rotor angle only through theta_b - theta_a = int omega_e dt, since
-with m_a = m_b = m::
+the rotor angle only through theta_b - theta_a = 2 h = int omega_e dt,
+since with m = (m_a + m_b)/2 and Delta = m_b - m_a::
 
-    |c_ab| = 2 m |sin((theta_b - theta_a)/2)|                              (I2)
+    c_ab = e^{j theta_mid} (Delta cos h + 2 j m sin h)
+    |c_ab| = hypot(2 m sin h, Delta cos h)                                  (I2)
 
 exactly, in transients as in steady state, for any rotor angle. The chord's
-direction gives the angle at the window's middle (c_ab / (j sin) is along
-e^{j theta_mid}), hence i_d there, so that m = lambda_m + (L_d - L_q) i_d
-separates L_d from L_q whenever i_d moves (MTPA under a load change).
+direction gives the angle at the window's middle (c_ab / (j sin h) is along
+e^{j theta_mid}, turned by eps = atan(Delta cos h / (2 m sin h))), hence
+i_d at the window's ends, so that m_a, m_b = lambda_m + (L_d - L_q) i_d
+separate L_d from L_q whenever i_d moves (MTPA under a load change).
+(m_a = m_b, the window's mean i_d and eps = 0 were the model before: with
+the true speed the IPM's L_q came out 2.9 % low and L_d 3.4 %, now 1.3 %
+and 0.5 %.)
 
 The windows span a fixed electrical rotation (``rotation``, default pi/2) so
 that the chord is large against the noise at every speed; one window starts
@@ -54,11 +59,13 @@ step at the transient's start, both zero at the ends. Two coefficients a
 transient, fitted jointly with the parameters: a rotor's torque cannot mimic
 the chord direction jumps that a wrong L_q makes in every current step (I3),
 and the transients identify L_q, R and u_dt (their currents differ from
-the steady ones). Measured on the IPM recording (seed 0): the estimate is
-14.5 rad/s (electrical, rms) off the truth in the transients, the best
-fit of this model 0.27 rad/s. (Hat functions, one per pi of rotation, were
-the model before: their freedom took the L_q signature, L_q 13 % low and
-L_d refused, against 5.5 % and 7.7 % low now.) The steady windows are fitted
+the steady ones). Once the transients are accepted, the windows are placed
+anew by the fitted speed and fitted again (:func:`_identify_windows`).
+Measured on the IPM recording (seed 0): the estimate is 14.5 rad/s
+(electrical, rms) off the truth in the transients, the fitted speed
+0.29 rad/s. (Hat functions, one per pi of rotation, were the model before:
+their freedom took the L_q signature, L_q 13 % low and L_d refused, against
+2.4 % and 1.9 % low now.) The steady windows are fitted
 first; when the joint fit moves lambda_m from their value by more than 3
 standard errors and 0.5 %, the transients are left out (their speed was not
 found), and with them the inductances (steady states alone show L_d i_d,
@@ -96,8 +103,8 @@ Assumptions and their cost
   of the estimate in a steady state biases lambda_m by the same fraction.
 - i is the current at the period's start; int i dt is the trapezoid of the
   samples (a PWM drive samples at the carrier peak, where the ripple is zero).
-- m changes little within a window (m_a = m_b in (I2)): slow against the
-  window (a few ms), or the fast part of a transient is averaged.
+- i_d at the window's ends from the chord's direction: eps and the ends'
+  rotation from mid-window are small, their errors second order.
 - A parameter that the recording does not determine (R with almost no
   current, L_d with i_d at 0, lambda_m with no speed) is named with the
   operation that would identify it and left out, never guessed.
@@ -106,6 +113,7 @@ Assumptions and their cost
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -761,13 +769,17 @@ def identify(
     if delay is None:
         delay = options.delay
     base, basis = speed_basis(t, i_ab, v_ab, omega_e, trusted, lead_s)
-    if basis.shape[1]:
-        base = _placing_speed(t, i_ab, v_ab, base, basis, hold, options, delay)
-    win, *others = (
-        _trusted_windows(t, i_ab, v_ab, base, basis, options, delay, f) for f in PLACEMENTS
-    )
+
+    def place(speed: np.ndarray) -> list[_Windows]:
+        return [
+            _trusted_windows(t, i_ab, v_ab, speed, basis, options, delay, f) for f in PLACEMENTS
+        ]
+
+    win, *others = place(base)
     try:
-        result = _identify_windows(win, hold, options, others)
+        result = _identify_windows(
+            win, hold, options, others, reposition=lambda c: place(base + basis @ c)
+        )
     except IdentificationError:
         # the speed corrections may take what the steady windows alone determine
         if not win.G.shape[1]:
@@ -788,24 +800,6 @@ def identify(
         )
     result.delay = delay
     return result
-
-
-def _placing_speed(t, i_ab, v_ab, base, basis, hold, options, delay) -> np.ndarray:
-    """The speed that places the windows: the base corrected by a first fit.
-
-    A window spans a fixed rotation of the speed it is placed by; placed by
-    the base (a line across each transient, tens of rad/s off) the
-    transients' windows span other rotations than the fit finds, and their
-    chords are fitted worse (IPM, seed 0: rms residual 30 % higher, L_q
-    -7.5 % and L_d +23 % against -2.4 % and -1.9 % placed by the fitted
-    speed). One refit suffices: a second moves L_q by 0.01 %.
-    """
-    try:
-        win = _trusted_windows(t, i_ab, v_ab, base, basis, options, delay, PLACEMENTS[0])
-        c = _identify_windows(win, hold, options, fit_only=True)
-    except IdentificationError:
-        return base
-    return base if c is None else base + basis @ c
 
 
 def _holdings(hold: dict[str, float] | None) -> dict[str, float]:
@@ -1095,12 +1089,9 @@ def _identify_windows(
     options: IdentifyOptions,
     others: list[_Windows] | None = None,
     steady_only: bool = False,
-    fit_only: bool = False,
-) -> Identification | np.ndarray | None:
+    reposition: Callable[[np.ndarray], list[_Windows]] | None = None,
+) -> Identification:
     """Fit every parameter not held, then judge each by its standard error.
-
-    With ``fit_only``, the fit's speed corrections are returned instead
-    (None when the transients were left out): no judging.
 
     A parameter that is not identified stays in the fit (a nuisance, so that
     it biases nothing else) but is refused: not reported, not written.
@@ -1119,6 +1110,16 @@ def _identify_windows(
     L is L_d, consistently over blocks and placements (seen: the IPM's L
     40 % low with a standard error of 5 %). The transients' current steps,
     fitted with their speed, show L_q to first order.
+
+    ``reposition`` places the windows anew (all placements) by the base speed
+    corrected by the given coefficients. A window spans a fixed rotation of
+    the speed it is placed by: placed by the base (a line across each
+    transient, tens of rad/s off) the transients' windows span other
+    rotations than the fit then finds, and their chords are fitted worse
+    (IPM, seed 0: rms residual 30 % higher, L_q -7.5 % and L_d +23 %,
+    against -2.4 % and -1.9 % placed by the fitted speed). So once the
+    transients are accepted, the windows are placed by the fitted speed and
+    fitted again (a second round moves L_q by 0.01 %).
     """
     reduce = _same
     names = list(PARAMETERS)
@@ -1169,6 +1170,9 @@ def _identify_windows(
                     f"{abs(p[0] / p1[0] - 1) * 100:.2g} % from the steady windows' value)"
                 )
                 win, reduce, steady_only = plain, _steady_part, True
+            elif reposition is not None:
+                win, *others = reposition(p[N_PAR:])
+                p = p[:N_PAR]
         else:
             win, reduce = _plain(win), _plain
             notes.append("transients: left out (too few steady windows to anchor them)")
@@ -1184,8 +1188,6 @@ def _identify_windows(
     free[3] &= salient
     free[4] &= options.dead_time
     p, jac = _fit(win, p, free, salient)
-    if fit_only:
-        return p[N_PAR:] if win.G.shape[1] and not steady_only else None
     se = np.full(len(names), np.nan)
     se[free] = _jackknife(win, p, free, salient, options.blocks)
     if others:
