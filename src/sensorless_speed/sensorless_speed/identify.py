@@ -770,16 +770,25 @@ def identify(
         delay = options.delay
     base, basis = speed_basis(t, i_ab, v_ab, omega_e, trusted, lead_s)
 
-    def place(speed: np.ndarray) -> list[_Windows]:
+    def place(speed: np.ndarray, columns: np.ndarray) -> list[_Windows]:
         return [
-            _trusted_windows(t, i_ab, v_ab, speed, basis, options, delay, f) for f in PLACEMENTS
+            _trusted_windows(t, i_ab, v_ab, speed, columns, options, delay, f) for f in PLACEMENTS
         ]
 
-    win, *others = place(base)
+    def reposition(c: np.ndarray, offset: complex) -> list[_Windows]:
+        # the torque from the motor's current (the measured one minus the
+        # offsets the fit found), its columns matched to the fitted speed
+        fitted = basis @ c
+        columns = basis
+        if offset != 0:
+            shift = np.array([offset.real, offset.imag])
+            columns = speed_basis(t, i_ab - shift, v_ab, omega_e, trusted, lead_s)[1]
+            c = np.linalg.lstsq(columns, fitted, rcond=None)[0]
+        return place(base + columns @ c, columns)
+
+    win, *others = place(base, basis)
     try:
-        result = _identify_windows(
-            win, hold, options, others, reposition=lambda c: place(base + basis @ c)
-        )
+        result = _identify_windows(win, hold, options, others, reposition=reposition)
     except IdentificationError:
         # the speed corrections may take what the steady windows alone determine
         if not win.G.shape[1]:
@@ -1089,7 +1098,7 @@ def _identify_windows(
     options: IdentifyOptions,
     others: list[_Windows] | None = None,
     steady_only: bool = False,
-    reposition: Callable[[np.ndarray], list[_Windows]] | None = None,
+    reposition: Callable[[np.ndarray, complex], list[_Windows]] | None = None,
 ) -> Identification:
     """Fit every parameter not held, then judge each by its standard error.
 
@@ -1112,7 +1121,9 @@ def _identify_windows(
     fitted with their speed, show L_q to first order.
 
     ``reposition`` places the windows anew (all placements) by the base speed
-    corrected by the given coefficients. A window spans a fixed rotation of
+    corrected by the given coefficients, the torque taken from the current
+    less the fitted sensor offsets (IPM with offsets, seed 0: L_q -6.3 ->
+    -3.7 %). A window spans a fixed rotation of
     the speed it is placed by: placed by the base (a line across each
     transient, tens of rad/s off) the transients' windows span other
     rotations than the fit then finds, and their chords are fitted worse
@@ -1171,7 +1182,7 @@ def _identify_windows(
                 )
                 win, reduce, steady_only = plain, _steady_part, True
             elif reposition is not None:
-                win, *others = reposition(p[N_PAR:])
+                win, *others = reposition(p[N_PAR:], complex(p[5], p[6]))
                 p = p[:N_PAR]
         else:
             win, reduce = _plain(win), _plain
