@@ -247,13 +247,16 @@ def test_current_sensor_offsets_are_found_and_do_not_bias_r():
     drive regulates the measured current, so the motor carries a DC current that the
     voltage shows as R times it and that moves the dead-time voltage's zero crossings.
     Fitted as nuisances, they come out as the simulated sensors' alpha-beta offsets, and
-    lambda_m and R hold (no encoder)."""
+    lambda_m, R and the inductances hold (no encoder; the transients' torque taken from
+    the current less the fitted offsets; measured L_q -3.7 %, L_d -2.1 %)."""
     s, motor, _ = _case(
         "foc_idle_load_step_ipm", current_offset_a=0.2, current_offset_b=-0.12, current_gain_b=1.02
     )
     r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
     assert abs(_err(r, motor, "lambda_m")) < 0.02
     assert abs(_err(r, motor, "R")) < 0.10
+    assert abs(_err(r, motor, "L_q")) < 0.05
+    assert "L_d" in r.std_errors and abs(_err(r, motor, "L_d")) < 0.10
     true_offset = (s.i_ab - s.i_ab_true).mean(axis=0)  # measured minus the motor's current
     found = np.array([r.values["offset_alpha"], r.values["offset_beta"]])
     np.testing.assert_allclose(found, true_offset, atol=0.02)
