@@ -301,6 +301,34 @@ def test_speed_basis_spans_a_rigid_rotor_under_its_torque_and_a_load_step():
     assert np.max(np.abs(base - omega)[bad]) > 1.0  # the line alone is far off
 
 
+def test_speed_basis_follows_a_reversal_under_braking():
+    """A braked rotor reversing inside the transient (the IPM's ramp through zero): the
+    power's sign is the torque's times the speed's, so after the zero crossing the
+    braking current draws power; the torque's sign from the power and the speed's sign
+    keeps the true speed in the span (to rounding), though the base line crosses zero
+    elsewhere (more than 50 ms off)."""
+    t = np.arange(0.0, 1.0, 1e-4)
+    amp = 2.0 + np.where((t > 0.2) & (t < 0.45), 6.0 * np.sin(np.pi * (t - 0.2) / 0.25), 0.0)
+    accel = -40.0 * amp  # braking torque over the inertia [rad/s^2]
+    omega = 80.0 + np.r_[0.0, np.cumsum(0.5 * (accel[1:] + accel[:-1]) * np.diff(t))]
+    omega -= 30.0 * t  # a load that brakes too (no step)
+    theta = np.r_[0.0, np.cumsum(0.5 * (omega[1:] + omega[:-1]) * np.diff(t))]
+    e = np.exp(1j * theta)
+    u = 1j * 0.5 * omega * e  # the back-EMF: turns over with the speed
+    i = -1j * amp * e  # negative q current: braking at either sign of the speed
+    trusted = (t < 0.15) | (t > 0.85)
+    assert omega[t < 0.15].min() > 0 > omega[t > 0.85].max()
+    base, cols = speed_basis(
+        t, np.column_stack([i.real, i.imag]), np.column_stack([u.real, u.imag]), omega, trusted
+    )
+    bad = ~trusted
+    crossing_true = t[np.argmin(np.abs(omega))]
+    crossing_line = t[bad][np.argmin(np.abs(base[bad]))]
+    assert abs(crossing_true - crossing_line) > 0.05
+    c, *_ = np.linalg.lstsq(cols[bad], (omega - base)[bad], rcond=None)
+    assert np.max(np.abs(base + cols @ c - omega)[bad]) < 1e-8
+
+
 def test_windows_at_another_placement_start_later_by_that_fraction():
     s, motor, _ = _case("foc_idle_load_step", converter="zoh", current_noise_std=0.0)
     w0 = make_windows(s.t, s.i_ab, s.v_ab, motor.n_p * s.omega)

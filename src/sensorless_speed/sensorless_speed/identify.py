@@ -459,7 +459,8 @@ def speed_basis(
     [rad/s per unit coefficient], zero outside its run).
     """
     t = np.asarray(t, dtype=float)
-    w = np.array(omega_e, dtype=float)
+    omega_e0 = np.asarray(omega_e, dtype=float)
+    w = omega_e0.copy()
     n = len(t)
     bad = ~np.asarray(trusted, bool)
     if not bad.any():
@@ -478,17 +479,24 @@ def speed_basis(
             continue
         k = slice(lo, hi + 1)
         tt = t[k]
-        q = np.r_[0.0, np.cumsum(0.5 * (torque[k][1:] + torque[k][:-1]) * np.diff(tt))]
-        ramp = np.maximum(0.0, tt - (tt[0] + (lead_s if left else 0.0)))
         x = (tt - tt[0]) / (tt[-1] - tt[0])
         if left and right:
             w[k] = w[lo] + (w[hi] - w[lo]) * x
+        else:  # the record's start or end: held at its trusted end
+            w[k] = w[hi] if right else w[lo]
+        # the power's sign is the torque's times the speed's; in a run that
+        # reverses, the estimate's sign is known better than the line's (the
+        # IPM's ramp through zero: the fitted speed's error 42 -> 3 rad/s rms);
+        # elsewhere the run's own sign (the estimate's wavers at a start-up)
+        reverses = left and right and w[lo] * w[hi] < 0.0
+        tk = torque[k] * np.where((omega_e0[k] if reverses else w[k]) < 0.0, -1.0, 1.0)
+        q = np.r_[0.0, np.cumsum(0.5 * (tk[1:] + tk[:-1]) * np.diff(tt))]
+        ramp = np.maximum(0.0, tt - (tt[0] + (lead_s if left else 0.0)))
+        if left and right:
             basis = [q - q[-1] * x, ramp - ramp[-1] * x]
-        elif right:  # the record's start: held at its trusted end
-            w[k] = w[hi]
+        elif right:
             basis = [q - q[-1], ramp - ramp[-1]]
         else:
-            w[k] = w[lo]
             basis = [q, ramp]
         for f in basis:
             size = float(np.max(np.abs(f)))
