@@ -225,6 +225,18 @@ def test_held_values_are_held_and_not_reported():
     assert r.motor_section(motor.n_p)["R"] == 0.5
 
 
+def test_a_held_dead_time_voltage_is_the_one_fitted_with(ipm):
+    """Holding the nuisance u_dt at the inverter's u_dc t_dead f_s (4.32 V) fits the
+    rest with that value (it was held at 0 before, R then 36 % high), and the result
+    stays within the targets (the true speed)."""
+    s, motor, drive = ipm
+    u_dt = drive.u_dc * drive.dead_time * 4000.0
+    r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p, omega_truth=s.omega, hold={"u_dt": u_dt})
+    assert r.values["u_dt"] == u_dt and "u_dt" not in r.std_errors
+    assert abs(_err(r, motor, "R")) < 0.10
+    assert abs(_err(r, motor, "L_q")) < 0.05
+
+
 def test_standstill_identifies_nothing():
     t = np.arange(0, 1.0, 2.5e-4)
     i_ab = np.zeros((len(t), 2)) + 1.0
