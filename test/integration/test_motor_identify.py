@@ -79,7 +79,7 @@ def test_identify_then_estimate_with_the_written_file(ipm_bag, tmp_path, capsys)
     assert found.n_p == 3 and found.scaling == "amplitude_invariant"
     assert found.lambda_m == pytest.approx(motor.lambda_m, rel=0.02)
     assert found.R == pytest.approx(motor.R, rel=0.10)
-    # salient: both inductances written (L_q -2.4 %, L_d -1.9 %: README)
+    # salient: both inductances written (L_q -2.6 %, L_d -2.3 %: README)
     assert found.Lq == pytest.approx(motor.Lq, rel=0.05)
     assert found.Ld == pytest.approx(motor.Ld, rel=0.10)
     assert "is not in the file" not in printed.err  # R, L and lambda_m are all there

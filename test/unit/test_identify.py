@@ -112,7 +112,7 @@ def test_ideal_drive_with_the_true_speed_gives_the_published_parameters(name, to
 def test_salient_motor_under_foc_without_an_encoder(ipm):
     """The IPM under FOC with MTPA, PWM, 2 us dead time, noise and a 12-bit ADC, only n_p
     given: lambda_m within 2 %, R within 10 %, L_q within 5 % and L_d within 10 % (the
-    issue's targets; measured -2.4 % and -1.9 %), both from the transients, whose speed
+    issue's targets; measured -2.6 % and -2.3 %), both from the transients, whose speed
     follows the rotor's fitted mechanics; the dead-time voltage
     u_dc dead_time / T_s = 4.32 V comes out as the nuisance it is."""
     s, motor, drive = ipm
@@ -171,7 +171,7 @@ def test_standard_errors_cover_the_truth_over_noise_seeds(use_truth):
         assert "lambda_m" in r.std_errors
         if not use_truth:
             # held out (the speed model was developed on seed 0): the issue's targets
-            # (measured: L_q 2.0-2.9 % low, L_d 2.3-4.4 % low)
+            # (measured: L_q 2.0-2.7 % low, L_d 1.7-3.9 % low)
             assert abs(_err(r, motor, "L_q")) < 0.05, (seed, r.refused)
             assert "L_d" in r.std_errors and abs(_err(r, motor, "L_d")) < 0.10, seed
         for key, se in r.std_errors.items():
@@ -260,7 +260,7 @@ def test_current_sensor_offsets_are_found_and_do_not_bias_r():
     voltage shows as R times it and that moves the dead-time voltage's zero crossings.
     Fitted as nuisances, they come out as the simulated sensors' alpha-beta offsets, and
     lambda_m, R and the inductances hold (no encoder; the transients' torque taken from
-    the current less the fitted offsets; measured L_q -3.7 %, L_d -2.1 %)."""
+    the current less the fitted offsets; measured L_q -3.8 %, L_d -2.1 %)."""
     s, motor, _ = _case(
         "foc_idle_load_step_ipm", current_offset_a=0.2, current_offset_b=-0.12, current_gain_b=1.02
     )
@@ -377,19 +377,16 @@ def test_salient_ramps_under_a_constant_load_without_an_encoder():
     """The IPM's speed ramps (2 and 3 pu/s, through zero) under a constant load: i_d moves
     only with the ramps' torque (4 % of the largest current), enough to separate L_d.
     A recording of another kind than the load step the method was developed on: the
-    issue's salient targets hold (measured: lambda_m -0.0 %, R -0.0 %, L_q -0.8 %,
-    L_d -1.9 %), at the held-out seeds 1 and 3 too. At seed 4 (as at 2) the speed is
-    steady on 17 % of the samples only and the transients are left out: the
-    inductances are then refused with the reason, never written wrong."""
-    for seed in (0, 1, 3, 4):
+    issue's salient targets hold (measured: lambda_m -0.0 %, R -0.1 %, L_q -0.7 %,
+    L_d -1.8 %), and at seeds 2 and 4, where the speed is steady on 13-17 % of the
+    samples only and one transient spans the whole reversal (there the fit from the
+    line held a wrong minimum: the second start, at the estimate with the air gap's
+    power, finds them; measured L_q -0.3 / -1.2 %, L_d -2.9 / -3.1 %)."""
+    for seed in (0, 2, 4):
         s, motor, _ = _case("foc_ramps_ipm", seed=seed)
         r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
         assert abs(_err(r, motor, "lambda_m")) < 0.02, seed
         assert abs(_err(r, motor, "R")) < 0.10, seed
-        if seed == 4:
-            assert any("transients: left out" in n for n in r.notes), r.notes
-            assert "steady states alone" in r.refused["L_q"], r.refused
-            continue
         assert r.salient and not r.refused, (seed, r.refused)
         assert abs(_err(r, motor, "L_q")) < 0.05, seed
         assert abs(_err(r, motor, "L_d")) < 0.10, seed

@@ -59,13 +59,17 @@ step at the transient's start, both zero at the ends. Two coefficients a
 transient, fitted jointly with the parameters: a rotor's torque cannot mimic
 the chord direction jumps that a wrong L_q makes in every current step (I3),
 and the transients identify L_q, R and u_dt (their currents differ from
-the steady ones). Once the transients are accepted, the windows are placed
-anew by the fitted speed and fitted again (:func:`_identify_windows`).
+the steady ones). The transients' fit starts twice: with the corrections at
+zero (the line), and at the estimate with the torque's sign from the air
+gap's power (the steady windows' R and u_dt taken out of the terminals'
+power, which near zero speed the losses outweigh); the lower residual goes
+on. Once the transients are accepted, the windows are placed anew by the
+fitted speed and fitted again (:func:`_identify_windows`).
 Measured on the IPM recording (seed 0): the estimate is 14.5 rad/s
 (electrical, rms) off the truth in the transients, the fitted speed
 0.29 rad/s. (Hat functions, one per pi of rotation, were the model before:
 their freedom took the L_q signature, L_q 13 % low and L_d refused, against
-2.4 % and 1.9 % low now.) The steady windows are fitted
+2.6 % and 2.3 % low now.) The steady windows are fitted
 first; when the joint fit moves lambda_m from their value by more than 3
 standard errors and 0.5 %, the transients are left out (their speed was not
 found), and with them the inductances (steady states alone show L_d i_d,
@@ -433,6 +437,8 @@ def speed_basis(
     omega_e: np.ndarray,
     trusted: np.ndarray,
     lead_s: float = 0.0,
+    R: float = 0.0,
+    u_dt: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The speed where it is not trusted: a base and the columns of its correction.
 
@@ -468,6 +474,9 @@ def speed_basis(
     i = i_ab[:, 0] + 1j * i_ab[:, 1]
     u = v_ab[:, 0] + 1j * v_ab[:, 1]
     # the active current alone (tried) follows the load angle as well: L_q 0.4 % lower
+    if R or u_dt:
+        # the air gap's power: the losses (once fitted) out of the terminals'
+        u = u - R * i - u_dt * sign_vector(i_ab, current_noise(i_ab))
     torque = np.abs(i) * np.sign((i * np.conj(u)).real)
     cols = []
     edges = np.flatnonzero(np.diff(np.r_[0, bad.astype(int), 0]))
@@ -783,16 +792,21 @@ def identify(
             _trusted_windows(t, i_ab, v_ab, speed, columns, options, delay, f) for f in PLACEMENTS
         ]
 
-    def reposition(c: np.ndarray, offset: complex) -> list[_Windows]:
-        # the torque from the motor's current (the measured one minus the
-        # offsets the fit found), its columns matched to the fitted speed
-        fitted = basis @ c
-        columns = basis
-        if offset != 0:
-            shift = np.array([offset.real, offset.imag])
-            columns = speed_basis(t, i_ab - shift, v_ab, omega_e, trusted, lead_s)[1]
-            c = np.linalg.lstsq(columns, fitted, rcond=None)[0]
-        return place(base + columns @ c, columns)
+    placed = {"speed": base, "columns": basis}
+
+    def reposition(c: np.ndarray | None, p: np.ndarray, keep: bool = True) -> list[_Windows]:
+        # the torque from the motor's current (the measured one less the fitted
+        # offsets) and the air gap's power (the fitted losses out); the
+        # columns matched to the fitted speed (c None: to the estimate)
+        fitted = omega_e if c is None else placed["speed"] + placed["columns"] @ c
+        shift = np.array([p[5], p[6]])
+        columns = speed_basis(t, i_ab - shift, v_ab, omega_e, trusted, lead_s, p[1], p[4])[1]
+        runs = ~trusted
+        c = np.linalg.lstsq(columns[runs], (fitted - base)[runs], rcond=None)[0]
+        speed = base + columns @ c
+        if keep:
+            placed.update(speed=speed, columns=columns)
+        return place(speed, columns)
 
     win, *others = place(base, basis)
     try:
@@ -1106,7 +1120,7 @@ def _identify_windows(
     options: IdentifyOptions,
     others: list[_Windows] | None = None,
     steady_only: bool = False,
-    reposition: Callable[[np.ndarray, complex], list[_Windows]] | None = None,
+    reposition: Callable[..., list[_Windows]] | None = None,
 ) -> Identification:
     """Fit every parameter not held, then judge each by its standard error.
 
@@ -1139,6 +1153,16 @@ def _identify_windows(
     against -2.4 % and -1.9 % placed by the fitted speed). So once the
     transients are accepted, the windows are placed by the fitted speed and
     fitted again (a second round moves L_q by 0.01 %).
+
+    Before that the transients' fit is started a second time, at the estimate
+    with the torque from the air gap's power (``reposition(None, p1)``), and
+    the lower residual is kept: from the line, windows that span other
+    rotations than the rotor's held the fit of the IPM's ramp record in a
+    wrong minimum at two of five seeds (R -10.7 ohm, lambda_m 1.3 % off, the
+    transients then left out); near zero speed the losses outweigh the
+    mechanical power, so the terminals' power gives the torque's sign wrong
+    there (the fitted speed 3 rad/s rms off through the reversal, 0.06 with
+    the losses out).
     """
     reduce = _same
     names = list(PARAMETERS)
@@ -1179,6 +1203,14 @@ def _identify_windows(
         if len(plain.a) >= 2 * len(PARAMETERS):
             p1 = _raw_fit(plain, hold, options, start)
             p = _raw_fit(win, hold, options, p1[:N_PAR])
+            if reposition is not None:
+                # a second start: the speed at the estimate, the torque with the
+                # steady windows' losses and offsets; the better fit goes on
+                win_e, *_ = reposition(None, p1[:N_PAR], keep=False)
+                p_e = _raw_fit(win_e, hold, options, p1[:N_PAR])
+                if _rms(p_e, win_e, True) < _rms(p, win, True):
+                    win, *others = reposition(None, p1[:N_PAR])
+                    p = p_e
             free1 = np.array([n not in hold for n in names])
             free1[3] &= bool(p1[3] != p1[2])
             free1[4] &= options.dead_time
@@ -1190,7 +1222,7 @@ def _identify_windows(
                 )
                 win, reduce, steady_only = plain, _steady_part, True
             elif reposition is not None:
-                win, *others = reposition(p[N_PAR:], complex(p[5], p[6]))
+                win, *others = reposition(p[N_PAR:], p[:N_PAR])
                 p = p[:N_PAR]
         else:
             win, reduce = _plain(win), _plain
