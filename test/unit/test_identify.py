@@ -158,6 +158,31 @@ def test_robot_joint_motor_the_method_was_not_developed_on():
     assert abs(_err(r, motor, "L_q")) < 0.05
 
 
+def test_a_second_robot_motor_the_method_never_saw():
+    """The 14-pole robot-joint motor of issue 20 (R 80 mOhm, L 60 uH, lambda_m 5.5 mVs,
+    J 5e-5 kg m^2), run by the foc_robot_joint drive (24 V, 20 kHz, PWM, dead time, noise,
+    ADC) with a 0.3-N m load step, seed 3: added after the method was settled, never
+    used to develop it. The non-salient targets: lambda_m within 2 %, R within 10 %,
+    L within 5 % (measured +0.3 %, -2.4 %, -2.9 %), no encoder."""
+    sim = load_params_file(CONFIG / "foc_robot_joint.yaml", "motor_sim")
+    motor = MotorParams.from_mapping(
+        {**sim["motor"], "R": 0.08, "L": 6.0e-5, "lambda_m": 0.0055, "n_p": 7, "j": 5.0e-5}
+    )
+    scenario = {**sim["scenario"], "load_values": [0.0, 0.0, 0.3]}
+    s = simulate(
+        scenario_from_mapping(scenario),
+        motor,
+        DriveParams.from_mapping(sim["drive"]),
+        sim["sample_rate"],
+        seed=3,
+    )
+    r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
+    assert not r.salient
+    assert abs(_err(r, motor, "lambda_m")) < 0.02
+    assert abs(_err(r, motor, "R")) < 0.10
+    assert abs(_err(r, motor, "L_q")) < 0.05
+
+
 @pytest.mark.parametrize("use_truth", [False, True])
 def test_standard_errors_cover_the_truth_over_noise_seeds(use_truth):
     """Three noise seeds of the IPM recording: every identified parameter lies within the
