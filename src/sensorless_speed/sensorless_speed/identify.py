@@ -262,11 +262,15 @@ class _Windows:
     H: np.ndarray  # (windows, columns): d phi_mid / d (speed correction coefficient) [s]
     T: np.ndarray  # duration [s]
     periods: _Periods  # the samples, to recompute S for a current offset (not per window)
+    #: the speed the windows were placed by and its correction columns, (n,) and
+    #: (n, m) over the samples (not per window); None: placed by a speed as it is
+    placement: tuple[np.ndarray, np.ndarray] | None = None
 
     def take(self, keep: np.ndarray) -> _Windows:
         keep = np.flatnonzero(keep)
+        whole = ("periods", "placement")
         parts = {
-            f: getattr(self, f) if f == "periods" else getattr(self, f)[keep]
+            f: getattr(self, f) if f in whole else getattr(self, f)[keep]
             for f in self.__dataclass_fields__
         }
         out = _Windows(**parts)
@@ -473,10 +477,10 @@ def speed_basis(
         return w, np.zeros((n, 0))
     i = i_ab[:, 0] + 1j * i_ab[:, 1]
     u = v_ab[:, 0] + 1j * v_ab[:, 1]
-    # the active current alone (tried) follows the load angle as well: L_q 0.4 % lower
     if R or u_dt:
         # the air gap's power: the losses (once fitted) out of the terminals'
         u = u - R * i - u_dt * sign_vector(i_ab, current_noise(i_ab))
+    # the active current alone (tried) follows the load angle as well: L_q 0.4 % lower
     torque = np.abs(i) * np.sign((i * np.conj(u)).real)
     cols = []
     edges = np.flatnonzero(np.diff(np.r_[0, bad.astype(int), 0]))
@@ -668,8 +672,6 @@ def _model(
             if not salient:
                 continue
             dm, ddelta = i_dm, i_dd
-        elif k not in dchord:
-            continue
         dA = 2.0 * half * dm
         dD = cos_h * ddelta
         J[:n, k] = dsize - (A * dA + D * dD) / M
@@ -792,21 +794,17 @@ def identify(
             _trusted_windows(t, i_ab, v_ab, speed, columns, options, delay, f) for f in PLACEMENTS
         ]
 
-    placed = {"speed": base, "columns": basis}
-
-    def reposition(c: np.ndarray | None, p: np.ndarray, keep: bool = True) -> list[_Windows]:
+    def reposition(win: _Windows, c: np.ndarray | None, p: np.ndarray) -> list[_Windows]:
         # the torque from the motor's current (the measured one less the fitted
         # offsets) and the air gap's power (the fitted losses out); the
-        # columns matched to the fitted speed (c None: to the estimate)
-        fitted = omega_e if c is None else placed["speed"] + placed["columns"] @ c
+        # columns matched to the speed ``win`` fitted (c None: to the estimate)
+        speed, columns = win.placement
+        fitted = omega_e if c is None else speed + columns @ c
         shift = np.array([p[5], p[6]])
         columns = speed_basis(t, i_ab - shift, v_ab, omega_e, trusted, lead_s, p[1], p[4])[1]
         runs = ~trusted
         c = np.linalg.lstsq(columns[runs], (fitted - base)[runs], rcond=None)[0]
-        speed = base + columns @ c
-        if keep:
-            placed.update(speed=speed, columns=columns)
-        return place(speed, columns)
+        return place(base + columns @ c, columns)
 
     win, *others = place(base, basis)
     try:
@@ -870,7 +868,7 @@ def _trusted_windows(t, i_ab, v_ab, omega_e, basis, options, delay, phase) -> _W
             f"most {top:.3g} rad/s; a window of at most {options.max_window_s * 1e3:g} ms "
             f"needs {options.min_rotation:g} rad): record the motor running"
         )
-    return with_speed_basis(win, t, basis)
+    return replace(with_speed_basis(win, t, basis), placement=(omega_e, basis))
 
 
 def _rms(p: np.ndarray, win: _Windows, salient: bool) -> float:
@@ -1142,8 +1140,8 @@ def _identify_windows(
     40 % low with a standard error of 5 %). The transients' current steps,
     fitted with their speed, show L_q to first order.
 
-    ``reposition`` places the windows anew (all placements) by the base speed
-    corrected by the given coefficients, the torque taken from the current
+    ``reposition(win, c, p)`` places the windows anew (all placements) by the
+    speed that ``win``'s corrections ``c`` give, the torque taken from the current
     less the fitted sensor offsets (IPM with offsets, seed 0: L_q -6.3 ->
     -3.7 %). A window spans a fixed rotation of
     the speed it is placed by: placed by the base (a line across each
@@ -1155,7 +1153,7 @@ def _identify_windows(
     fitted again (a second round moves L_q by 0.01 %).
 
     Before that the transients' fit is started a second time, at the estimate
-    with the torque from the air gap's power (``reposition(None, p1)``), and
+    with the torque from the air gap's power (``reposition(win, None, p1)``), and
     the lower residual is kept: from the line, windows that span other
     rotations than the rotor's held the fit of the IPM's ramp record in a
     wrong minimum at two of five seeds (R -10.7 ohm, lambda_m 1.3 % off, the
@@ -1206,11 +1204,10 @@ def _identify_windows(
             if reposition is not None:
                 # a second start: the speed at the estimate, the torque with the
                 # steady windows' losses and offsets; the better fit goes on
-                win_e, *_ = reposition(None, p1[:N_PAR], keep=False)
+                win_e, *others_e = reposition(win, None, p1[:N_PAR])
                 p_e = _raw_fit(win_e, hold, options, p1[:N_PAR])
                 if _rms(p_e, win_e, True) < _rms(p, win, True):
-                    win, *others = reposition(None, p1[:N_PAR])
-                    p = p_e
+                    win, others, p = win_e, others_e, p_e
             free1 = np.array([n not in hold for n in names])
             free1[3] &= bool(p1[3] != p1[2])
             free1[4] &= options.dead_time
@@ -1222,7 +1219,7 @@ def _identify_windows(
                 )
                 win, reduce, steady_only = plain, _steady_part, True
             elif reposition is not None:
-                win, *others = reposition(p[N_PAR:], p[:N_PAR])
+                win, *others = reposition(win, p[N_PAR:], p[:N_PAR])
                 p = p[:N_PAR]
         else:
             win, reduce = _plain(win), _plain
