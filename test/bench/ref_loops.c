@@ -136,6 +136,9 @@ static double paper_core(long n, const double *t, const double *i_ab, const doub
 #define NOISE_UP 10.0
 #define DROP2 0.25
 #define EXP_LOG_CHI2 3.5622757
+#define COMB_HARMONIC 6.0
+#define COMB_MAX 0.05
+#define COMB_SAMPLES 1024
 
 static double noise_rot(noise_t *n, double dt, double complex x, double rot) {
     double out = INFINITY;
@@ -226,25 +229,26 @@ static void tracker_hold(tracker_t *k, double h, double gain, double bw_min) {
     k->af *= d;
 }
 
-static double tracker(tracker_t *k, double h, double z, double vmod, double delay,
-                      double gain, int rls, double forget, double budget, double bw_min,
-                      double fast_min, double n_p, double ntau) {
+/* z_raw: the rate whose second differences measure the noise (before the comb). */
+static double tracker(tracker_t *k, double h, double z, double z_raw, double vmod,
+                      double delay, double gain, int rls, double forget, double budget,
+                      double bw_min, double fast_min, double n_p, double ntau) {
     if (k->lw == -1.0) {
         k->r_bar = vmod;
-        k->z1 = z;
+        k->z1 = z_raw;
         k->lw = -0.5;
     } else if (k->lw == -0.5) {
         k->r_bar = vmod;
         k->z2 = k->z1;
-        k->z1 = z;
+        k->z1 = z_raw;
         k->lw = 0.0;
     } else {
-        double d2 = z - 2.0 * k->z1 + k->z2, g = -expm1(-h / ntau);
+        double d2 = z_raw - 2.0 * k->z1 + k->z2, g = -expm1(-h / ntau);
         k->lacc = (1.0 - g) * k->lacc + g * log(fmax(d2 * d2 / 6.0, 1e-300));
         k->lw = (1.0 - g) * k->lw + g;
         k->r_bar = k->lw > 0.0 ? exp(k->lacc / k->lw) * EXP_LOG_CHI2 : vmod;
         k->z2 = k->z1;
-        k->z1 = z;
+        k->z1 = z_raw;
     }
     double w_s, w_f, r_bar = k->r_bar;
     if (gain > 0.0) {
@@ -301,6 +305,33 @@ static double tracker(tracker_t *k, double h, double z, double vmod, double dela
     return om;
 }
 
+/* The low-speed harmonic comb (tracking.comb_step): prefix sums of the fused rates in a
+ * ring; the mean over one period of the 6th harmonic, blended in at the fast law's floor. */
+typedef struct {
+    double hist[COMB_SAMPLES];
+    long head, count;
+} comb_t;
+
+static double comb(comb_t *c, double z, double h, double w_c, int autom, double *lag) {
+    *lag = 0.0;
+    double s_new = c->hist[c->head] + z;
+    c->head = (c->head + 1) % COMB_SAMPLES;
+    c->hist[c->head] = s_new;
+    c->count = c->count + 1 < COMB_SAMPLES - 1 ? c->count + 1 : COMB_SAMPLES - 1;
+    if (fabs(s_new) > 1e8)
+        for (long j = 0; j < COMB_SAMPLES; ++j) c->hist[j] -= s_new;
+    double beta = fmin(fmax(2.0 - BW_TURNS * fabs(w_c) / FAST_MIN, 0.0), 1.0);
+    if (beta == 0.0 || !(h > 0.0) || !autom) return z;
+    double span = COMB_MAX;
+    if (fabs(w_c) * COMB_MAX * COMB_HARMONIC > 2.0 * M_PI)
+        span = 2.0 * M_PI / (COMB_HARMONIC * fabs(w_c));
+    double n = fmin(floor(span / h + 0.5), (double)c->count);
+    if (n < 2.0) return z;
+    double mean = (c->hist[c->head] - c->hist[(c->head - (long)n + COMB_SAMPLES) % COMB_SAMPLES]) / n;
+    *lag = beta * (n - 1.0) * h / 2.0;
+    return z + beta * (mean - z);
+}
+
 static double frequency_core(long n, const double *t, const double *i_ab, const double *v_ab,
                              double n_p, double gain, int rls, double forget, double T0,
                              double off_tau, double budget, double bw_min, double omega0,
@@ -310,6 +341,10 @@ static double frequency_core(long n, const double *t, const double *i_ab, const 
     tracker_init(&k, omega0);
     int have_prev = 0;
     channel_t ch[2] = {{0}, {0}};
+    static comb_t cmb;
+    cmb.head = 0;
+    cmb.count = 0;
+    for (long j = 0; j < COMB_SAMPLES; ++j) cmb.hist[j] = 0.0;
     noise_init(&ch[0].nz, 0.1, 1e-6);
     noise_init(&ch[1].nz, 0.1, 1e-6);
     for (long m = 0; m < n; ++m) {
@@ -333,12 +368,14 @@ static double frequency_core(long n, const double *t, const double *i_ab, const 
         s_v = s_v > thr ? s_v : 0.0;
         double total = s_i + s_v, psi = 0.0, phi = 0.0;
         if (!(total > 0.0)) {
+            cmb.count = 0;
             tracker_hold(&k, h, gain, bw_min);
         } else {
             double z = (s_i * r_i + s_v * r_v) / total, q = n_p * safe_dt;
             double vmod = (1.0 - a * a) / (2.0 * q * q * total);
-            double ws = tracker(&k, h, z, vmod, 0.5 * h, gain, rls, forget, budget, bw_min,
-                                FAST_MIN, n_p, 0.1);
+            double lag, zc = comb(&cmb, z, h, w_c, !(gain > 0.0), &lag);
+            double ws = tracker(&k, h, zc, z, vmod, 0.5 * h + lag, gain, rls, forget, budget,
+                                bw_min, FAST_MIN, n_p, 0.1);
             psi = z;
             phi = 1.0;
             double x = h / tau;
@@ -466,7 +503,7 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
         have_iv = 1;
         double h = fmin(dt, MAX_STEP);
         if (phi != 0.0 && fabs(psi) < MAX_SPEED) {
-            double ws = tracker(&k, h, psi, 0.0, 0.0, gain, 0, 0.0, budget, bw_min, PLL_MIN,
+            double ws = tracker(&k, h, psi, psi, 0.0, 0.0, gain, 0, 0.0, budget, bw_min, PLL_MIN,
                                 n_p, noise_tau);
             double x2 = h / tau;
             var = exp(-x2) * var - expm1(-x2) * (psi - ws) * (psi - ws);

@@ -171,17 +171,140 @@ def test_table_1_ramp_not_tuned_on(method):
     assert err["hold"] < 0.002
 
 
+@pytest.fixture(scope="module")
+def ramps_seed_5():
+    return _case("ramps", seed=5)
+
+
 @pytest.mark.parametrize("method", (*TRACKING, "flux_pll"))
-def test_ipm_ramps_through_zero(method):
-    """The shipped ramp case at seed 5 (the windows table is seed 0)."""
-    _, err = _window_errors(_case("ramps", seed=5), method)
+def test_ipm_ramps_through_zero(method, ramps_seed_5):
+    """The shipped ramp case at seed 5 (the windows table is seed 0): within 1 % from
+    0.2 s after each ramp starts, through zero too (of the 0.1-pu floor; measured
+    0.58 % frequency, 0.83 % frequency_rls; 1.7 % before the harmonic comb)."""
+    _, err = _window_errors(ramps_seed_5, method)
     assert err["ramp 2 pu/s"] < 0.01
     assert err["hold 0.9 pu"] < 0.01
     assert err["hold -0.5 pu"] < 0.01
     if method != "flux_pll":  # a back-EMF observer does not hold through zero speed
-        # 1.7 % of the 0.1-pu floor measured (0.27 rad/s, 0.17 % of 1 pu): the issue's
-        # 1 % is not met there
-        assert err["ramp 3 pu/s through 0"] < 0.025
+        assert err["ramp 3 pu/s through 0"] < 0.01
+
+
+def test_the_comb_is_what_holds_the_ramp_through_zero(ramps_seed_5, monkeypatch):
+    """The same record on the float path without the comb (its span set to 0): the
+    dead time's ripple comes back (1.7 % of the floor measured at seed 0)."""
+    s, motor, windows, floor = ramps_seed_5
+    errs = []
+    for span in (tracking.COMB_MAX, 0.0):
+        monkeypatch.setattr(tracking, "COMB_MAX", span)
+        est = make_estimator(motor, EstimatorParams(method="frequency"))
+        est.kernel = False  # the module's constant is read at run time there
+        b = est.update(s.t, s.i_ab, s.v_ab)
+        errs.append(window_errors(s.t, b.omega_hat, s.omega, windows, floor))
+    with_comb, without = (e["ramp 3 pu/s through 0"] for e in errs)
+    assert with_comb < 0.01 < without
+    assert with_comb < 0.6 * without
+
+
+@pytest.mark.parametrize("method", TRACKING)
+def test_ramp_through_zero_not_tuned_on(method):
+    """Held out: the IPM ramped at 1.5 pu/s from +0.6 to -0.6 pu under 0.5 pu load
+    (7 N m, not the shipped 0.3 pu), seed 7. frequency within 1 % of the 0.1-pu floor
+    through zero (measured 0.80 %); frequency_rls 1.15 % there: the issue's 1 % is not
+    met by the line fit on this record (it sits on the tube's leading edge)."""
+    sc, drive, motor, plant, fs, _ = foc_case(CONFIG / "foc_ramps_ipm.yaml", {})
+    sc = foc_ramp_load(
+        duration=2.0,
+        speed_times=(0.0, 0.3, 1.1),
+        speed_values=(94.25, 94.25, -94.25),
+        load_times=(0.0,),
+        load_values=(7.0,),
+    )
+    s = simulate(sc, plant, drive, fs, seed=7)
+    b = make_estimator(motor, EstimatorParams(method=method)).update(s.t, s.i_ab, s.v_ab)
+    err = window_errors(s.t, b.omega_hat, s.omega, (("ramp", 0.5, 1.1), ("hold", 1.3, None)), 15.71)
+    assert err["ramp"] < (0.01 if method == "frequency" else 0.015)
+    assert err["hold"] < 0.002
+
+
+def test_low_speed_under_load_with_dead_time_not_tuned_on(monkeypatch):
+    """The Table 1 motor held at 5 rad/s (15 rad/s electrical, 2.4 Hz) under 1 N m, FOC
+    with PWM and 2 us dead time, seed 2: the dead time's 6th harmonic (14 Hz) sits
+    inside the band of the fast law at its floor. Within 5 % over the last 2 s
+    (measured 3.5 %; 14.7 % before the comb), and the comb is what holds it: on the
+    float path without it the error is over twice as large."""
+    sc = foc_ramp_load(
+        duration=3.0,
+        speed_times=(0.0,),
+        speed_values=(5.0,),
+        load_times=(0.0,),
+        load_values=(1.0,),
+    )
+    drive = replace(TABLE_1_FOC, converter="pwm", dead_time=2e-6)
+    plant = replace(TABLE_1, tau_l=0.0)
+    s = simulate(sc, plant, drive, 4000.0, seed=2)
+    errs = []
+    for span in (tracking.COMB_MAX, 0.0):
+        monkeypatch.setattr(tracking, "COMB_MAX", span)
+        est = make_estimator(plant, EstimatorParams(method="frequency"))
+        est.kernel = False
+        b = est.update(s.t, s.i_ab, s.v_ab)
+        errs.append(window_errors(s.t, b.omega_hat, s.omega, (("w", 1.0, None),))["w"])
+    assert errs[0] < 0.05
+    assert errs[1] > 2.0 * errs[0]
+
+
+def _comb_run(z, dt, w_c, excited=None, auto=True):
+    hist = np.zeros(tracking.COMB_SAMPLES)
+    cb = tracking.fresh_comb()
+    out, lag = np.zeros(len(z)), np.zeros(len(z))
+    for k, x in enumerate(z):
+        exc = True if excited is None else bool(excited[k])
+        out[k], lag[k], cb = tracking.comb_step(hist, cb, float(x), dt, w_c, exc, auto)
+    return out, lag
+
+
+def test_comb_nulls_every_sixth_harmonic_and_keeps_a_line():
+    """Closed form: at omega_c = 2 pi / (6 * 20 ms) (the fast law at its floor, beta 1)
+    the comb is the mean of the last 80 rates at 4 kHz: the 6th and 12th harmonics
+    vanish, a line comes out as its value 39.5 samples ago, and that is the delay
+    reported."""
+    dt, w_c = 1 / 4000, 2 * np.pi / (6 * 0.02)
+    assert tracking.BW_TURNS * w_c < tracking.FAST_MIN  # fully blended in
+    k = np.arange(600)
+    line = 3.0 + 50.0 * k * dt
+    z = line + 2.0 * np.sin(6 * w_c * k * dt + 0.3) + 0.5 * np.sin(12 * w_c * k * dt)
+    out, lag = _comb_run(z, dt, w_c)
+    n = 80
+    full = k >= n
+    np.testing.assert_allclose(out[full], 3.0 + 50.0 * (k[full] - (n - 1) / 2) * dt, atol=1e-9)
+    np.testing.assert_allclose(lag[full], (n - 1) * dt / 2, rtol=1e-12)
+    # while the history fills, the mean of what there is (and its delay)
+    np.testing.assert_allclose(out[10], np.mean(z[:11]), rtol=1e-12)
+    assert lag[10] == pytest.approx(10 * dt / 2)
+
+
+def test_comb_blend_gap_gain_and_large_sums():
+    dt = 1 / 4000
+    z = np.full(400, 7.0) + np.sin(np.arange(400))
+    # above twice the floor speed: the rate as it is, no delay
+    fast = 2.5 * tracking.FAST_MIN / tracking.BW_TURNS
+    out, lag = _comb_run(z, dt, fast)
+    np.testing.assert_array_equal(out, z)
+    assert not lag.any()
+    # an explicit gain (not auto): as it is
+    out, lag = _comb_run(z, dt, 10.0, auto=False)
+    np.testing.assert_array_equal(out, z)
+    # a sample without a rate empties the history: the next is taken as it is
+    exc = np.ones(400, dtype=bool)
+    exc[200] = False
+    out, _ = _comb_run(z, dt, 10.0, excited=exc)
+    assert out[201] == z[201]
+    assert out[202] == pytest.approx(0.5 * (z[201] + z[202]), rel=1e-12)
+    # rates of 1e7 rad/s rebase the prefix sums (beyond 1e8) and stay exact
+    big = 1e7 + np.sin(np.arange(400))
+    out, _ = _comb_run(big, dt, 10.0)
+    n = int(np.floor(tracking.COMB_MAX / dt + 0.5))
+    assert out[-1] == pytest.approx(np.mean(big[-n:]), abs=1e-6)
 
 
 def test_flux_pll_with_sensor_offsets_not_tuned_on(robot_offsets, ipm_offsets):

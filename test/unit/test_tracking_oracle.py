@@ -83,6 +83,41 @@ def test_equals_the_c_loop_on_the_robot_motor(so, robot, method):
     assert np.max(np.abs(out[sel] - s.omega[sel]) / s.omega[sel]) < 0.01
 
 
+@pytest.fixture(scope="module")
+def through_zero():
+    """The IPM's 3-pu/s ramp through zero (the harmonic comb at work), cut at 1.7 s."""
+    sc, drive, motor, plant, fs, seed = foc_case(CONFIG / "foc_ramps_ipm.yaml", {})
+    from dataclasses import replace
+
+    s = simulate(replace(sc, duration=1.7), plant, drive, sample_rate=fs, seed=seed)
+    return s, motor
+
+
+@pytest.mark.parametrize("kernel", [False, True])
+@pytest.mark.parametrize("method", ("frequency", "frequency_rls"))
+def test_equals_the_c_loop_through_zero(so, through_zero, method, kernel):
+    s, motor = through_zero
+    p = EstimatorParams(method=method)
+    out, _ = _c(so, method, motor, p, s.t, s.i_ab, s.v_ab)
+    r = _python(method, motor, p, s.t, s.i_ab, s.v_ab, kernel)
+    np.testing.assert_allclose(r.omega_hat, out, rtol=1e-9, atol=1e-4)
+    # not vacuous: through zero (|omega| < 0.1 pu) within 1 % of that floor
+    sel = (s.t > 1.4) & (np.abs(s.omega) < 15.71)
+    assert sel.sum() > 200
+    assert np.max(np.abs(out[sel] - s.omega[sel])) < 0.01 * 15.71
+
+
+def test_an_edited_source_is_compiled_in_memory(monkeypatch):
+    """The kernel's disk cache is keyed on the sources as this process imported them:
+    edited since (another digest on disk), the cache is neither trusted nor stamped."""
+    from sensorless_speed import kernels
+
+    monkeypatch.setattr(kernels, "_IMPORTED_DIGEST", "0" * 64)
+    assert kernels._drop_stale_cache() is False
+    monkeypatch.setattr(kernels, "_IMPORTED_DIGEST", kernels._source_digest())
+    assert kernels._drop_stale_cache() is True
+
+
 @pytest.mark.parametrize("kernel", [False, True])
 def test_flux_pll_with_a_dead_time_voltage_equals_the_c_loop(so, robot, kernel):
     # the dead-time compensation (expected signs of the currents over their measured

@@ -1232,26 +1232,33 @@ def _identify_windows(
         free_ns[3] = False
         free_ns[4] &= options.dead_time
         p, _ = _fit(win, p, free_ns, False)
-    free = np.array([n not in hold for n in names])
-    free[3] &= salient
-    free[4] &= options.dead_time
-    p, jac = _fit(win, p, free, salient)
-    se = np.full(len(names), np.nan)
-    se[free] = _jackknife(win, p, free, salient, options.blocks)
-    if others:
-        moved = [p[:N_PAR][free]]
-        for other in others:
-            other = reduce(other)
-            if len(other.a) > free.sum() + 2:
-                moved.append(
-                    _fit(other, p, free, salient, max_nfev=JACKKNIFE_STEPS)[0][:N_PAR][free]
-                )
-        if len(moved) > 1:
-            se[free] = np.hypot(se[free], np.std(moved, axis=0, ddof=1))
-    refused: dict[str, str] = {}
-    for k in np.flatnonzero(free[:4]):  # u_dt and the offsets are nuisances, never judged
-        if not (p[k] > 0 and se[k] < options.max_relative_error * p[k]):
-            refused[names[k]] = _reason(names[k], p[k], se[k], _d_spread(p, win))
+    while True:
+        free = np.array([n not in hold for n in names])
+        free[3] &= salient
+        free[4] &= options.dead_time
+        p, jac = _fit(win, p, free, salient)
+        se = np.full(len(names), np.nan)
+        se[free] = _jackknife(win, p, free, salient, options.blocks)
+        if others:
+            moved = [p[:N_PAR][free]]
+            for other in others:
+                other = reduce(other)
+                if len(other.a) > free.sum() + 2:
+                    moved.append(
+                        _fit(other, p, free, salient, max_nfev=JACKKNIFE_STEPS)[0][:N_PAR][free]
+                    )
+            if len(moved) > 1:
+                se[free] = np.hypot(se[free], np.std(moved, axis=0, ddof=1))
+        refused: dict[str, str] = {}
+        for k in np.flatnonzero(free[:4]):  # u_dt and the offsets are nuisances, never judged
+            if not (p[k] > 0 and se[k] < options.max_relative_error * p[k]):
+                refused[names[k]] = _reason(names[k], p[k], se[k], _d_spread(p, win))
+        # a record that determines neither inductance does not tell a salient motor
+        # either: its i_d spread is then the fitted angle's error, not the motor's
+        if not (salient and free[2] and free[3] and "L_q" in refused and "L_d" in refused):
+            break
+        salient = False
+        p[3] = p[2]
     if not salient and "L_d" not in hold:
         refused["L_d"] = _reason("L_d", spread=_d_spread(p, win))
     if steady_only:

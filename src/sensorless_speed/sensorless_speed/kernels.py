@@ -41,7 +41,8 @@ NOISE_A, NOISE_B = 3, 11  # NoiseFloor: x1 (re, im), x2 (re, im), stored, acc (r
 INFO, LOG_S = 25, 27  # RLS Num + j Den (re, im); ln S (NaN: none yet)
 FLUX = 28  # flux_pll observer (tracking.FLUX)
 CH_I, CH_V, TRK = 50, 55, 60  # frequency: channels (tracking.CHANNEL) and tracker
-STATE = 76
+COMB, HIST = 76, 78  # frequency: comb state (tracking.COMB) and its history
+STATE = HIST + tracking.COMB_SAMPLES
 
 #: Parameter slots.
 (
@@ -234,6 +235,8 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     trk_a = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5], st[o + 6])
     trk_b = (st[o + 7], st[o + 8], st[o + 9], st[o + 10], st[o + 11], st[o + 12], st[o + 13])
     trk = trk_a + trk_b + (st[o + 14], st[o + 15])
+    cb = (st[COMB], st[COMB + 1])
+    hist = st[HIST:]  # a view: the comb writes its history in place
     off_tau, budget, bw_min, u_dt = p[P_OFF_TAU], p[P_BUDGET], p[P_BW_MIN], p[P_DEAD_TIME]
     info_r, info_i, log_s = st[INFO], st[INFO + 1], st[LOG_S]
     o = FLUX
@@ -259,12 +262,14 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
             dt = 0.0 if math.isnan(last) else tk - last
             h = min(dt, MAX_STEP)
             if method == FREQUENCY:  # regression and law in one step (tracking.py)
-                w, exc, ps, _, _, ch_i, ch_v, na, nb, trk = _frequency(
+                w, exc, ps, _, _, ch_i, ch_v, na, nb, trk, cb = _frequency(
                     ch_i,
                     ch_v,
                     na,
                     nb,
                     trk,
+                    hist,
+                    cb,
                     dt,
                     a,
                     b,
@@ -341,6 +346,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
         st[CH_V + j] = ch_v[j]
     for j in range(16):
         st[TRK + j] = trk[j]
+    st[COMB], st[COMB + 1] = cb
     st[INFO], st[INFO + 1], st[LOG_S] = info_r, info_i, log_s
     for j in range(22):
         st[FLUX + j] = fx[j]
@@ -356,9 +362,7 @@ def kernel():
     if _compiled is None:
         from numba import njit
 
-        _drop_stale_cache()
-
-        opts = {"cache": True, "error_model": "numpy", "nogil": True}
+        opts = {"cache": _drop_stale_cache(), "error_model": "numpy", "nogil": True}
         g = globals()
         # the tracking steps call each other by name: compile copies of them bound to
         # a namespace of their own, where each name is the compiled one (the module's
@@ -379,21 +383,41 @@ def kernel():
     return _compiled
 
 
-def _drop_stale_cache() -> None:
-    """Numba keys a cached function on its own file only: the kernel's cache would
-    outlive a change of :mod:`.tracking`, whose steps it inlines. Drop it then."""
+def _source_digest() -> str:
+    """SHA-256 of kernels.py and tracking.py as they are on disk now."""
     import hashlib
     from pathlib import Path
 
     here = Path(__file__).resolve().parent
-    digest = hashlib.sha256(
-        b"".join((here / f).read_bytes() for f in ("kernels.py", "tracking.py"))
-    ).hexdigest()
+    try:
+        text = b"".join((here / f).read_bytes() for f in ("kernels.py", "tracking.py"))
+    except OSError:  # sources not readable (an archive): nothing to compare
+        return ""
+    return hashlib.sha256(text).hexdigest()
+
+
+#: The sources as imported: taken at import, not at the first compilation, so that
+#: a file edited while a process runs cannot stamp that process's stale compilation
+#: as current (seen: a cache compiled from the old tracking.py under the new digest).
+_IMPORTED_DIGEST = _source_digest()
+
+
+def _drop_stale_cache() -> bool:
+    """Numba keys a cached function on its own file only: the kernel's cache would
+    outlive a change of :mod:`.tracking`, whose steps it inlines. Drop it then.
+    False: the sources changed since this process imported them, and the disk
+    cache must be neither read nor written (compile in memory)."""
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent
+    digest = _IMPORTED_DIGEST
+    if _source_digest() != digest:
+        return False
     cache = here / "__pycache__"
     stamp = cache / "kernels.source-digest"
     try:
         if stamp.is_file() and stamp.read_text() == digest:
-            return
+            return True
         for f in cache.glob("*.nb[ic]"):
             if f.name.startswith(("kernels.", "tracking.")):
                 f.unlink()
@@ -401,6 +425,7 @@ def _drop_stale_cache() -> None:
         stamp.write_text(digest)
     except OSError:  # a read-only install: numba then compiles in memory or elsewhere
         pass
+    return True
 
 
 def run(t, i_ab, v_ab, st, p):

@@ -50,6 +50,29 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
 
        R = (1 - a^2) / (2 (n_p dt)^2 (s_i + s_v))     [(rad/s)^2].
 
+4. Harmonic comb at low speed. Dead time and the back-EMF's shape put the
+   6k +- 1 harmonics on the currents and voltages; in the rate they sit at
+   6k omega_e. Above the fast law's floor (below) they are 4 / BW_TURNS = 24
+   bandwidths away, but as the speed falls towards zero they sweep down into
+   the law's band (at 10 rad/s electrical the 6th harmonic is at 60 rad/s,
+   three floor bandwidths), and the current controller's ripple there passes
+   as a speed error. The fused rate is therefore averaged over one period of
+   the 6th harmonic, L = 2 pi / (COMB_HARMONIC |omega_c|) (at most COMB_MAX =
+   1 / FAST_MIN, whose delay is half the floor law's time constant, and what
+   the history of COMB_SAMPLES rates holds),
+
+       z_L[k] = (1/n) sum_{j<n} z[k-j],   n = round(L / dt),
+
+   a comb whose zeros sit on every 6k omega_e. Its delay is exact and known,
+   (n - 1) dt / 2 (the mean of a straight line is its middle), and goes into
+   the speed law's delay term, so a ramp still leaves no lag. The average
+   is blended in by beta = clip(2 - BW_TURNS |omega_c| / FAST_MIN, 0, 1):
+   fully where the fast law sits at its floor, not at all above twice that
+   speed, where its delay would only cost phase in fast transients (and not
+   with an explicit ``estimator.gain``, which fixes the law as it is). Kept as
+   prefix sums in a ring (one subtraction a sample, rebased before they lose
+   precision); a sample without a rate empties it.
+
 Speed law (type 2): an alpha-beta tracker of speed and acceleration,
 
     predict  omega_p = omega_hat + alpha_hat dt
@@ -117,6 +140,13 @@ FILTER_TURNS = 2.0
 BW_TURNS = 0.25
 #: Lowest bandwidth of the fast law [1/s] (start-up and low speed).
 FAST_MIN = 20.0
+#: The rates are averaged over one period of this harmonic of omega_e [-] at low speed.
+COMB_HARMONIC = 6.0
+#: The average spans at most this long [s] (near zero speed): its delay, half of it,
+#: stays within half the time constant of the fast law at its floor (FAST_MIN below).
+COMB_MAX = 0.05
+#: The average's history holds this many rates (at most COMB_MAX at 20 kHz).
+COMB_SAMPLES = 1024
 #: Lowest automatic PLL natural frequency of flux_pll [rad/s].
 PLL_MIN = 50.0
 #: Smoothing of the bandwidth over this many of its time constants [-].
@@ -141,6 +171,7 @@ COMPILED = (
     "bandwidths",
     "rls_line",
     "tracker_step",
+    "comb_step",
     "frequency_step",
     "flux_pll_step",
 )
@@ -148,6 +179,8 @@ COMPILED = (
 CHANNEL = 5
 #: Mean / geometric mean of a chi-square variable of one degree: e^(ln 2 + gamma).
 EXP_LOG_CHI2 = 3.5622757
+#: Comb state: where the newest prefix sum sits in the history, how many rates it holds.
+COMB = 2
 #: Tracker state: omega, alpha, log w_s (NaN: none yet), RLS sums W, tbar, zbar, Stt,
 #: Stz, fast omega, fast alpha, measured R, bandwidth in use, the last two rates,
 #: log-mean of their second difference and its weight (-1, -0.5: no, one rate yet).
@@ -216,6 +249,12 @@ def fresh_noise() -> tuple:
 def fresh_channel() -> tuple:
     """Channel state before any sample."""
     return (0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def fresh_comb() -> tuple:
+    """Comb state (newest slot, rates held) before any rate; its history is
+    ``numpy.zeros(COMB_SAMPLES)``."""
+    return (0.0, 0.0)
 
 
 def fresh_tracker(omega0: float) -> tuple:
@@ -515,7 +554,7 @@ def hold_tracker(tr, dt, gain, bw_min):
 
 
 def tracker_step(
-    tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau, rls, forget, fast_min
+    tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau, rls, forget, fast_min, z_raw
 ):
     """The speed law of one sample: (omega_hat, bandwidth in use, new tracker state).
 
@@ -528,13 +567,17 @@ def tracker_step(
     follows the fast law as soon as the slow one falls behind by more than the
     fast one's noise could explain. The fast law's lowest bandwidth is
     ``fast_min`` [1/s] (FAST_MIN for the frequency methods, PLL_MIN for flux_pll).
+    The rates' noise R is measured on ``z_raw``, the rate before the harmonic comb
+    (``z`` itself where there is none): the comb's mean hides the white noise from
+    second differences but leaves its density at the law's frequencies as it was,
+    and that density is what the noise budget and the tube are about.
     """
     if not excited:
         return hold_tracker(tr, dt, gain, bw_min)
     ws, al, log_bw, big_w, tbar, zbar, stt, stz, wf, af, r_bar, used = tr[:12]
     z1, z2, lacc, lw = tr[12:16]
     h = min(dt, 1e6)
-    r_bar, z1, z2, lacc, lw = rate_noise(tr, h, z, var, ntau)
+    r_bar, z1, z2, lacc, lw = rate_noise(tr, h, z_raw, var, ntau)
     if gain > 0.0:
         w_s, w_f = gain, gain
         log_bw = math.log(gain)
@@ -606,12 +649,43 @@ def rls_line(big_w, tbar, zbar, stt, stz, slope, h, z, var, delay, tau):
     return zbar + slope * (delay - tbar), slope, big_w, tbar, zbar, stt, stz
 
 
+def comb_step(hist, cb, z, dt, w_c, excited, auto):
+    """One rate through the low-speed harmonic comb (module docstring, step 4):
+    (rate, its extra delay [s], new comb state). ``hist`` (COMB_SAMPLES prefix
+    sums) is updated in place. Not ``auto`` (an explicit gain): the rate as it is."""
+    head, count = cb
+    if not excited:
+        return z, 0.0, (head, 0.0)
+    n_hist = hist.shape[0]
+    k = int(head)
+    s_new = hist[k] + z
+    k = (k + 1) % n_hist
+    hist[k] = s_new
+    count = min(count + 1.0, n_hist - 1.0)
+    if abs(s_new) > 1e8:  # rebase: the differences stay, the sums stay small
+        for j in range(n_hist):
+            hist[j] -= s_new
+    beta = min(max(2.0 - BW_TURNS * abs(w_c) / FAST_MIN, 0.0), 1.0)
+    if beta == 0.0 or not dt > 0.0 or not auto:
+        return z, 0.0, (float(k), count)
+    span = COMB_MAX
+    if abs(w_c) * COMB_MAX * COMB_HARMONIC > 2.0 * math.pi:
+        span = 2.0 * math.pi / (COMB_HARMONIC * abs(w_c))
+    n = min(math.floor(span / dt + 0.5), count)
+    if n < 2.0:
+        return z, 0.0, (float(k), count)
+    mean = (hist[k] - hist[(k - int(n)) % n_hist]) / n
+    return z + beta * (mean - z), beta * (n - 1.0) * dt / 2.0, (float(k), count)
+
+
 def frequency_step(
     ch_i,
     ch_v,
     n_i,
     n_v,
     tr,
+    hist,
+    cb,
     dt,
     i1,
     i2,
@@ -633,7 +707,8 @@ def frequency_step(
     """One sample of ``frequency`` (rls False) or ``frequency_rls``.
 
     Returns (omega_hat, excited, rate z, variance R, bandwidth, channel i, channel v,
-    noise i, noise v, tracker) with the new states.
+    noise i, noise v, tracker, comb) with the new states (``hist``, the comb's
+    history, in place).
     """
     safe_dt = dt if dt > 0 else 1.0
     w_c = n_p * tr[8]  # the fast (alpha-beta) estimate
@@ -645,12 +720,13 @@ def frequency_step(
     )
     a = max(a_i, a_v)
     z, var, excited = fuse(r_i, s_i, r_v, s_v, a, n_p, safe_dt, thr)
+    zc, lag, cb = comb_step(hist, cb, z, min(dt, 1e6), w_c, excited, gain <= 0.0)
     # the phase increment over [t - dt, t] is the rate at t - dt/2
-    delay = 0.5 * min(dt, 1e6)
+    delay = 0.5 * min(dt, 1e6) + lag
     w, bw, tr = tracker_step(
-        tr, dt, z, var, excited, delay, gain, budget, bw_min, n_p, ntau, rls, forget, FAST_MIN
+        tr, dt, zc, var, excited, delay, gain, budget, bw_min, n_p, ntau, rls, forget, FAST_MIN, z
     )
-    return w, excited, z, var, bw, ch_i, ch_v, n_i, n_v, tr
+    return w, excited, z, var, bw, ch_i, ch_v, n_i, n_v, tr, cb
 
 
 def flux_pll_step(
@@ -688,6 +764,6 @@ def flux_pll_step(
     if not abs(z) < MAX_SPEED:  # degenerate (compiled, NaN where Python raises): restart
         z, ok, fx = 0.0, False, restart_flux(fx)
     w, bw, tr = tracker_step(
-        tr, dt, z, 0.0, ok, 0.0, gain, budget, bw_min, n_p, ntau, False, 0.0, PLL_MIN
+        tr, dt, z, 0.0, ok, 0.0, gain, budget, bw_min, n_p, ntau, False, 0.0, PLL_MIN, z
     )
     return w, z, ok, bw, fx, tr

@@ -26,6 +26,8 @@ variance and the residual mean what they mean for the other methods.
 
 from __future__ import annotations
 
+import numpy as np
+
 from .. import kernels, tracking
 from .tracked import TrackedEstimator
 
@@ -41,6 +43,8 @@ class FrequencyEstimator(TrackedEstimator):
     def _reset_regression(self) -> None:
         self._ch = [tracking.fresh_channel(), tracking.fresh_channel()]
         self._ns = [tracking.fresh_noise(), tracking.fresh_noise()]
+        self._cb = tracking.fresh_comb()
+        self._hist = np.zeros(tracking.COMB_SAMPLES)
         self._reset_tracker()
 
     # -- what the diagnostics show --------------------------------------------
@@ -68,6 +72,8 @@ class FrequencyEstimator(TrackedEstimator):
         st[kernels.CH_V : kernels.CH_V + tracking.CHANNEL] = self._ch[1]
         st[kernels.NOISE_A : kernels.NOISE_A + 8] = self._ns[0]
         st[kernels.NOISE_B : kernels.NOISE_B + 8] = self._ns[1]
+        st[kernels.COMB : kernels.COMB + tracking.COMB] = self._cb
+        st[kernels.HIST : kernels.HIST + tracking.COMB_SAMPLES] = self._hist
 
     def _unpack(self, st) -> None:
         super()._unpack(st)
@@ -77,16 +83,20 @@ class FrequencyEstimator(TrackedEstimator):
 
         self._ch = [grab(kernels.CH_I, tracking.CHANNEL), grab(kernels.CH_V, tracking.CHANNEL)]
         self._ns = [grab(kernels.NOISE_A, 8), grab(kernels.NOISE_B, 8)]
+        self._cb = grab(kernels.COMB, tracking.COMB)
+        self._hist = st[kernels.HIST : kernels.HIST + tracking.COMB_SAMPLES].copy()
 
     def _regress_step(self, t, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
         p = self.params
         thr = p.min_snr**2
-        w, exc, z, _, _, ci, cv, ni, nv, tr = tracking.frequency_step(
+        w, exc, z, _, _, ci, cv, ni, nv, tr, self._cb = tracking.frequency_step(
             self._ch[0],
             self._ch[1],
             self._ns[0],
             self._ns[1],
             self._tr,
+            self._hist,
+            self._cb,
             dt,
             i1,
             i2,
