@@ -373,7 +373,8 @@ static double frequency_core(long n, const double *t, const double *i_ab, const 
         } else {
             double z = (s_i * r_i + s_v * r_v) / total, q = n_p * safe_dt;
             double vmod = (1.0 - a * a) / (2.0 * q * q * total);
-            double lag, zc = comb(&cmb, z, h, w_c, !(gain > 0.0), &lag);
+            double w_b = fmax(fabs(w_c), n_p * fabs(z)); /* the comb's speed */
+            double lag, zc = comb(&cmb, z, h, w_b, !(gain > 0.0), &lag);
             double ws = tracker(&k, h, zc, z, vmod, 0.5 * h + lag, gain, rls, forget, budget,
                                 bw_min, FAST_MIN, n_p, 0.1);
             psi = z;

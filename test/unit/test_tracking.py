@@ -253,6 +253,29 @@ def test_low_speed_under_load_with_dead_time_not_tuned_on(monkeypatch):
     assert errs[1] > 2.0 * errs[0]
 
 
+def test_the_comb_does_not_slow_a_start_from_standstill(monkeypatch):
+    """Held out: the IPM drive's start from standstill (0 to 78.5 rad/s in about 0.1 s
+    under FOC with PWM and dead time), seed 3, float path with and without the comb.
+    The comb's length and blend follow the speed the rates show, not only the law's
+    estimate (which lags in the start): RMS error over the first 0.4 s within 1.3x
+    of the comb-less law's and within 1 % of the final speed no more than 3 ms later
+    (measured 1.18x, 1.5 ms; set by the law's estimate alone: 1.42x, 5.8 ms)."""
+    sc, drive, motor, plant, fs, _ = foc_case(CONFIG / "foc_idle_load_step_ipm.yaml", {})
+    s = simulate(sc, plant, drive, fs, seed=3)
+    n = int(0.4 * fs)
+    t, omega = s.t[:n], s.omega[:n]
+    rms, settled = [], []
+    for span in (tracking.COMB_MAX, 0.0):
+        monkeypatch.setattr(tracking, "COMB_MAX", span)
+        est = make_estimator(motor, EstimatorParams(method="frequency"))
+        est.kernel = False
+        e = est.update(t, s.i_ab[:n], s.v_ab[:n]).omega_hat - omega
+        rms.append(np.sqrt(np.mean(e * e)))
+        settled.append(t[np.nonzero(np.abs(e) > 0.01 * abs(omega[-1]))[0][-1]])
+    assert rms[0] < 1.3 * rms[1]
+    assert settled[0] < settled[1] + 0.003
+
+
 def _comb_run(z, dt, w_c, excited=None, auto=True):
     hist = np.zeros(tracking.COMB_SAMPLES)
     cb = tracking.fresh_comb()

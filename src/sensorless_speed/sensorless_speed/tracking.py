@@ -57,7 +57,7 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
    the law's band (at 10 rad/s electrical the 6th harmonic is at 60 rad/s,
    three floor bandwidths), and the current controller's ripple there passes
    as a speed error. The fused rate is therefore averaged over one period of
-   the 6th harmonic, L = 2 pi / (COMB_HARMONIC |omega_c|) (at most COMB_MAX =
+   the 6th harmonic, L = 2 pi / (COMB_HARMONIC omega_b) (at most COMB_MAX =
    1 / FAST_MIN, whose delay is half the floor law's time constant, and what
    the history of COMB_SAMPLES rates holds),
 
@@ -66,12 +66,17 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
    a comb whose zeros sit on every 6k omega_e. Its delay is exact and known,
    (n - 1) dt / 2 (the mean of a straight line is its middle), and goes into
    the speed law's delay term, so a ramp still leaves no lag. The average
-   is blended in by beta = clip(2 - BW_TURNS |omega_c| / FAST_MIN, 0, 1):
+   is blended in by beta = clip(2 - BW_TURNS omega_b / FAST_MIN, 0, 1):
    fully where the fast law sits at its floor, not at all above twice that
    speed, where its delay would only cost phase in fast transients (and not
    with an explicit ``estimator.gain``, which fixes the law as it is). Kept as
    prefix sums in a ring (one subtraction a sample, rebased before they lose
-   precision); a sample without a rate empties it.
+   precision); a sample without a rate empties it. The speed that sets L and
+   beta is omega_b = max(|omega_c|, n_p |z|): in a fast start from standstill
+   the rates show the speed before the law does, and a comb set by the
+   lagging law (full, 50 ms long) would add its delay to that lag (the IPM's
+   start-up: whole-run RMS error 3.7 rad/s with omega_c alone, 3.1 with
+   omega_b, 2.6 without a comb).
 
 Speed law (type 2): an alpha-beta tracker of speed and acceleration,
 
@@ -649,10 +654,11 @@ def rls_line(big_w, tbar, zbar, stt, stz, slope, h, z, var, delay, tau):
     return zbar + slope * (delay - tbar), slope, big_w, tbar, zbar, stt, stz
 
 
-def comb_step(hist, cb, z, dt, w_c, excited, auto):
+def comb_step(hist, cb, z, dt, w_b, excited, auto):
     """One rate through the low-speed harmonic comb (module docstring, step 4):
     (rate, its extra delay [s], new comb state). ``hist`` (COMB_SAMPLES prefix
-    sums) is updated in place. Not ``auto`` (an explicit gain): the rate as it is."""
+    sums) is updated in place; ``w_b`` [rad/s electrical] sets its length and blend.
+    Not ``auto`` (an explicit gain): the rate as it is."""
     head, count = cb
     if not excited:
         return z, 0.0, (head, 0.0)
@@ -665,12 +671,12 @@ def comb_step(hist, cb, z, dt, w_c, excited, auto):
     if abs(s_new) > 1e8:  # rebase: the differences stay, the sums stay small
         for j in range(n_hist):
             hist[j] -= s_new
-    beta = min(max(2.0 - BW_TURNS * abs(w_c) / FAST_MIN, 0.0), 1.0)
+    beta = min(max(2.0 - BW_TURNS * abs(w_b) / FAST_MIN, 0.0), 1.0)
     if beta == 0.0 or not dt > 0.0 or not auto:
         return z, 0.0, (float(k), count)
     span = COMB_MAX
-    if abs(w_c) * COMB_MAX * COMB_HARMONIC > 2.0 * math.pi:
-        span = 2.0 * math.pi / (COMB_HARMONIC * abs(w_c))
+    if abs(w_b) * COMB_MAX * COMB_HARMONIC > 2.0 * math.pi:
+        span = 2.0 * math.pi / (COMB_HARMONIC * abs(w_b))
     n = min(math.floor(span / dt + 0.5), count)
     if n < 2.0:
         return z, 0.0, (float(k), count)
@@ -720,7 +726,9 @@ def frequency_step(
     )
     a = max(a_i, a_v)
     z, var, excited = fuse(r_i, s_i, r_v, s_v, a, n_p, safe_dt, thr)
-    zc, lag, cb = comb_step(hist, cb, z, min(dt, 1e6), w_c, excited, gain <= 0.0)
+    # the comb's speed: in a fast start the rates show the speed before the law does
+    w_b = max(abs(w_c), n_p * abs(z))
+    zc, lag, cb = comb_step(hist, cb, z, min(dt, 1e6), w_b, excited, gain <= 0.0)
     # the phase increment over [t - dt, t] is the rate at t - dt/2
     delay = 0.5 * min(dt, 1e6) + lag
     w, bw, tr = tracker_step(
