@@ -180,7 +180,7 @@ def ramps_seed_5():
 def test_ipm_ramps_through_zero(method, ramps_seed_5):
     """The shipped ramp case at seed 5 (the windows table is seed 0): within 1 % from
     0.2 s after each ramp starts, through zero too (of the 0.1-pu floor; measured
-    0.58 % frequency, 0.83 % frequency_rls; 1.7 % before the harmonic comb)."""
+    0.60 % frequency, 0.85 % frequency_rls; 1.7 % before the harmonic comb)."""
     _, err = _window_errors(ramps_seed_5, method)
     assert err["ramp 2 pu/s"] < 0.01
     assert err["hold 0.9 pu"] < 0.01
@@ -209,7 +209,7 @@ def test_the_comb_is_what_holds_the_ramp_through_zero(ramps_seed_5, monkeypatch)
 def test_ramp_through_zero_not_tuned_on(method):
     """Held out: the IPM ramped at 1.5 pu/s from +0.6 to -0.6 pu under 0.5 pu load
     (7 N m, not the shipped 0.3 pu), seed 7. frequency within 1 % of the 0.1-pu floor
-    through zero (measured 0.80 %); frequency_rls 1.15 % there: the issue's 1 % is not
+    through zero (measured 0.76 %); frequency_rls 1.18 % there: the issue's 1 % is not
     met by the line fit on this record (it sits on the tube's leading edge)."""
     sc, drive, motor, plant, fs, _ = foc_case(CONFIG / "foc_ramps_ipm.yaml", {})
     sc = foc_ramp_load(
