@@ -269,13 +269,14 @@ static double tracker(tracker_t *k, double h, double z, double z_raw, double vmo
         double ftau = forget > 0.0 ? forget : RLS_TURNS / w_s, fa = exp(-h / ftau);
         double wt = 1.0 / r_bar, old = fa * k->W;
         k->W = old + wt;
-        double dtau = -(k->tbar - h), dz = z - k->zbar, f = wt / k->W, c = wt * old / k->W;
+        double dtau = -delay - (k->tbar - h), dz = z - k->zbar, f = wt / k->W,
+               c = wt * old / k->W;
         k->tbar = (k->tbar - h) + f * dtau;
         k->zbar += f * dz;
         k->stt = fa * k->stt + c * dtau * dtau;
         k->stz = fa * k->stz + c * dtau * dz;
         if (k->stt > 0.0) k->al = k->stz / k->stt;
-        om = k->zbar + k->al * (delay - k->tbar);
+        om = k->zbar - k->al * k->tbar;
         if (!isfinite(om)) {
             om = k->ws;
             k->al = k->W = k->tbar = k->zbar = k->stt = k->stz = 0.0;

@@ -180,7 +180,7 @@ def ramps_seed_5():
 def test_ipm_ramps_through_zero(method, ramps_seed_5):
     """The shipped ramp case at seed 5 (the windows table is seed 0): within 1 % from
     0.2 s after each ramp starts, through zero too (of the 0.1-pu floor; measured
-    0.60 % frequency, 0.85 % frequency_rls; 1.7 % before the harmonic comb)."""
+    0.60 % frequency, 0.73 % frequency_rls; 1.7 % before the harmonic comb)."""
     _, err = _window_errors(ramps_seed_5, method)
     assert err["ramp 2 pu/s"] < 0.01
     assert err["hold 0.9 pu"] < 0.01
@@ -208,9 +208,9 @@ def test_the_comb_is_what_holds_the_ramp_through_zero(ramps_seed_5, monkeypatch)
 @pytest.mark.parametrize("method", TRACKING)
 def test_ramp_through_zero_not_tuned_on(method):
     """Held out: the IPM ramped at 1.5 pu/s from +0.6 to -0.6 pu under 0.5 pu load
-    (7 N m, not the shipped 0.3 pu), seed 7. frequency within 1 % of the 0.1-pu floor
-    through zero (measured 0.76 %); frequency_rls 1.18 % there: the issue's 1 % is not
-    met by the line fit on this record (it sits on the tube's leading edge)."""
+    (7 N m, not the shipped 0.3 pu), seed 7. Within 1 % of the 0.1-pu floor through
+    zero (measured 0.76 % both; frequency_rls 1.18 % while its line placed every rate
+    at the newest rate's delay, which the comb makes grow as the speed falls)."""
     sc, drive, motor, plant, fs, _ = foc_case(CONFIG / "foc_ramps_ipm.yaml", {})
     sc = foc_ramp_load(
         duration=2.0,
@@ -222,7 +222,7 @@ def test_ramp_through_zero_not_tuned_on(method):
     s = simulate(sc, plant, drive, fs, seed=7)
     b = make_estimator(motor, EstimatorParams(method=method)).update(s.t, s.i_ab, s.v_ab)
     err = window_errors(s.t, b.omega_hat, s.omega, (("ramp", 0.5, 1.1), ("hold", 1.3, None)), 15.71)
-    assert err["ramp"] < (0.01 if method == "frequency" else 0.015)
+    assert err["ramp"] < 0.01
     assert err["hold"] < 0.002
 
 
@@ -284,6 +284,36 @@ def _comb_run(z, dt, w_c, excited=None, auto=True):
         exc = True if excited is None else bool(excited[k])
         out[k], lag[k], cb = tracking.comb_step(hist, cb, float(x), dt, w_c, exc, auto)
     return out, lag
+
+
+def test_rls_line_places_each_rate_at_its_own_delay():
+    """Closed form: rates of a line omega(t) = 3 + 40 t, each the speed d_j before its
+    sample (d_j growing from 1 to 20 ms, as the comb's delay does as the speed
+    falls), give the line's value now and its slope, at every step; one common
+    delay (the newest rate's) for all of them would not."""
+    h, n = 2.5e-4, 400
+    big_w = tbar = zbar = stt = stz = slope = 0.0
+    for k in range(n):
+        t_k = k * h
+        d = 1e-3 + 19e-3 * k / (n - 1)
+        z = 3.0 + 40.0 * (t_k - d)
+        w, slope, big_w, tbar, zbar, stt, stz = tracking.rls_line(
+            big_w, tbar, zbar, stt, stz, slope, h, z, 1.0, d, 0.02
+        )
+        if k >= 2:
+            assert w == pytest.approx(3.0 + 40.0 * t_k, abs=1e-9)
+            assert slope == pytest.approx(40.0, rel=1e-9)
+    # the same rates placed at the newest rate's delay (the line through them read at
+    # +d): tilted, slope 40 (1 - dd/dt) = 32.4, and 0.15 rad/s low at the end
+    big_w = tbar = zbar = stt = stz = slope = 0.0
+    for k in range(n):
+        d = 1e-3 + 19e-3 * k / (n - 1)
+        z = 3.0 + 40.0 * (k * h - d)
+        w, slope, big_w, tbar, zbar, stt, stz = tracking.rls_line(
+            big_w, tbar, zbar, stt, stz, slope, h, z, 1.0, 0.0, 0.02
+        )
+    assert slope == pytest.approx(40.0 * (1.0 - 19e-3 / ((n - 1) * h)), rel=1e-6)
+    assert (3.0 + 40.0 * (n - 1) * h) - (w + slope * d) > 0.1
 
 
 def test_comb_nulls_every_sixth_harmonic_and_keeps_a_line():

@@ -631,17 +631,21 @@ def rls_line(big_w, tbar, zbar, stt, stz, slope, h, z, var, delay, tau):
 
     Weights w = 1/R, forgetting exp(-dt/tau). The fit is kept as weighted means
     and centred moments (Welford's form, which does not cancel): W = sum w,
-    tbar and zbar the weighted means of tau_j = t_j - t_k (<= 0) and z_j,
-    Stt = sum w (tau - tbar)^2, Stz = sum w (tau - tbar)(z - zbar). A new step
-    shifts tbar by -dt and scales everything old by the forgetting factor;
-    the slope is Stz / Stt and the speed now the line at tau = +delay (the
-    rates are ``delay`` old). Returns (omega, slope, W, tbar, zbar, Stt, Stz).
+    tbar and zbar the weighted means of tau_j = t_j - d_j - t_k (< 0) and z_j,
+    where d_j is the ``delay`` of rate j (half a step, plus the comb's delay at
+    low speed), Stt = sum w (tau - tbar)^2, Stz = sum w (tau - tbar)(z - zbar).
+    A new step shifts tbar by -dt and scales everything old by the forgetting
+    factor; the slope is Stz / Stt and the speed now the line at tau = 0. Each
+    rate sits at the time it describes: with the comb, whose delay grows as the
+    speed falls, a line through rates placed at one common delay is tilted (on
+    a held-out 1.5-pu/s ramp through zero 1.18 % of the floor, 0.76 % placed
+    each at its own). Returns (omega, slope, W, tbar, zbar, Stt, Stz).
     """
     a = math.exp(-h / tau)
     w = 1.0 / var
     old = a * big_w
     big_w = old + w
-    dtau = -(tbar - h)  # the new sample's tau (0) minus the shifted mean
+    dtau = -delay - (tbar - h)  # the new rate's time (-delay) minus the shifted mean
     dz = z - zbar
     f = w / big_w
     tbar = (tbar - h) + f * dtau
@@ -651,7 +655,7 @@ def rls_line(big_w, tbar, zbar, stt, stz, slope, h, z, var, delay, tau):
     stz = a * stz + c * dtau * dz
     if stt > 0.0:
         slope = stz / stt
-    return zbar + slope * (delay - tbar), slope, big_w, tbar, zbar, stt, stz
+    return zbar - slope * tbar, slope, big_w, tbar, zbar, stt, stz
 
 
 def comb_step(hist, cb, z, dt, w_b, excited, auto):
