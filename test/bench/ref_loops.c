@@ -139,6 +139,7 @@ static double paper_core(long n, const double *t, const double *i_ab, const doub
 #define COMB_HARMONIC 6.0
 #define COMB_MAX 0.05
 #define COMB_SAMPLES 1024
+#define COMB_SETTLE 4.0
 
 static double noise_rot(noise_t *n, double dt, double complex x, double rot) {
     double out = INFINITY;
@@ -318,15 +319,16 @@ static double comb(comb_t *c, double z, double h, double w_c, int autom, double 
     double s_new = c->hist[c->head] + z;
     c->head = (c->head + 1) % COMB_SAMPLES;
     c->hist[c->head] = s_new;
-    c->count = c->count + 1 < COMB_SAMPLES - 1 ? c->count + 1 : COMB_SAMPLES - 1;
+    c->count += 1; /* rates since the signals appeared */
     if (fabs(s_new) > 1e8)
         for (long j = 0; j < COMB_SAMPLES; ++j) c->hist[j] -= s_new;
     double beta = fmin(fmax(2.0 - BW_TURNS * fabs(w_c) / FAST_MIN, 0.0), 1.0);
+    beta *= fmin((double)c->count * h * FAST_MIN / COMB_SETTLE, 1.0);
     if (beta == 0.0 || !(h > 0.0) || !autom) return z;
     double span = COMB_MAX;
     if (fabs(w_c) * COMB_MAX * COMB_HARMONIC > 2.0 * M_PI)
         span = 2.0 * M_PI / (COMB_HARMONIC * fabs(w_c));
-    double n = fmin(floor(span / h + 0.5), (double)c->count);
+    double n = fmin(fmin(floor(span / h + 0.5), (double)c->count), COMB_SAMPLES - 1.0);
     if (n < 2.0) return z;
     double mean = (c->hist[c->head] - c->hist[(c->head - (long)n + COMB_SAMPLES) % COMB_SAMPLES]) / n;
     *lag = beta * (n - 1.0) * h / 2.0;

@@ -256,10 +256,12 @@ def test_low_speed_under_load_with_dead_time_not_tuned_on(monkeypatch):
 def test_the_comb_does_not_slow_a_start_from_standstill(monkeypatch):
     """Held out: the IPM drive's start from standstill (0 to 78.5 rad/s in about 0.1 s
     under FOC with PWM and dead time), seed 3, float path with and without the comb.
-    The comb's length and blend follow the speed the rates show, not only the law's
-    estimate (which lags in the start): RMS error over the first 0.4 s within 1.3x
-    of the comb-less law's and within 1 % of the final speed no more than 3 ms later
-    (measured 1.18x, 1.5 ms; set by the law's estimate alone: 1.42x, 5.8 ms)."""
+    The comb fades in over 0.2 s after the signals appear, and its length and blend
+    follow the speed the rates show, not only the law's estimate (which lags in the
+    start): RMS error over the first 0.4 s within 1.1x of the comb-less law's and
+    within 1 % of the final speed no more than 1 ms later (measured 1.02x, 0.25 ms;
+    without the fade-in 1.18x, 1.5 ms; set by the law's estimate alone as well 1.42x,
+    5.8 ms)."""
     sc, drive, motor, plant, fs, _ = foc_case(CONFIG / "foc_idle_load_step_ipm.yaml", {})
     s = simulate(sc, plant, drive, fs, seed=3)
     n = int(0.4 * fs)
@@ -272,8 +274,8 @@ def test_the_comb_does_not_slow_a_start_from_standstill(monkeypatch):
         e = est.update(t, s.i_ab[:n], s.v_ab[:n]).omega_hat - omega
         rms.append(np.sqrt(np.mean(e * e)))
         settled.append(t[np.nonzero(np.abs(e) > 0.01 * abs(omega[-1]))[0][-1]])
-    assert rms[0] < 1.3 * rms[1]
-    assert settled[0] < settled[1] + 0.003
+    assert rms[0] < 1.1 * rms[1]
+    assert settled[0] < settled[1] + 0.001
 
 
 def _comb_run(z, dt, w_c, excited=None, auto=True):
@@ -320,20 +322,30 @@ def test_comb_nulls_every_sixth_harmonic_and_keeps_a_line():
     """Closed form: at omega_c = 2 pi / (6 * 20 ms) (the fast law at its floor, beta 1)
     the comb is the mean of the last 80 rates at 4 kHz: the 6th and 12th harmonics
     vanish, a line comes out as its value 39.5 samples ago, and that is the delay
-    reported."""
+    reported. In the first COMB_SETTLE / FAST_MIN = 0.2 s of rates it fades in:
+    z + beta (mean - z) with beta = (k + 1) dt FAST_MIN / COMB_SETTLE."""
     dt, w_c = 1 / 4000, 2 * np.pi / (6 * 0.02)
     assert tracking.BW_TURNS * w_c < tracking.FAST_MIN  # fully blended in
-    k = np.arange(600)
+    k = np.arange(1200)
     line = 3.0 + 50.0 * k * dt
     z = line + 2.0 * np.sin(6 * w_c * k * dt + 0.3) + 0.5 * np.sin(12 * w_c * k * dt)
     out, lag = _comb_run(z, dt, w_c)
     n = 80
-    full = k >= n
+    settled = int(tracking.COMB_SETTLE / (tracking.FAST_MIN * dt))  # 800 rates
+    full = k >= settled
     np.testing.assert_allclose(out[full], 3.0 + 50.0 * (k[full] - (n - 1) / 2) * dt, atol=1e-9)
     np.testing.assert_allclose(lag[full], (n - 1) * dt / 2, rtol=1e-12)
+    # fading in: beta 0.5 at the 400th rate, the mean there the line 39.5 samples ago
+    j = 399
+    beta = (j + 1) * dt * tracking.FAST_MIN / tracking.COMB_SETTLE
+    assert beta == pytest.approx(0.5)
+    mean = 3.0 + 50.0 * (j - (n - 1) / 2) * dt
+    assert out[j] == pytest.approx(z[j] + beta * (mean - z[j]), abs=1e-9)
+    assert lag[j] == pytest.approx(beta * (n - 1) * dt / 2, rel=1e-12)
     # while the history fills, the mean of what there is (and its delay)
-    np.testing.assert_allclose(out[10], np.mean(z[:11]), rtol=1e-12)
-    assert lag[10] == pytest.approx(10 * dt / 2)
+    beta = 11 * dt * tracking.FAST_MIN / tracking.COMB_SETTLE
+    assert out[10] == pytest.approx(z[10] + beta * (np.mean(z[:11]) - z[10]), rel=1e-12)
+    assert lag[10] == pytest.approx(beta * 10 * dt / 2)
 
 
 def test_comb_blend_gap_gain_and_large_sums():
@@ -347,14 +359,17 @@ def test_comb_blend_gap_gain_and_large_sums():
     # an explicit gain (not auto): as it is
     out, lag = _comb_run(z, dt, 10.0, auto=False)
     np.testing.assert_array_equal(out, z)
-    # a sample without a rate empties the history: the next is taken as it is
+    # a sample without a rate empties the history: the next is taken as it is, and
+    # the comb fades in again from there
     exc = np.ones(400, dtype=bool)
     exc[200] = False
     out, _ = _comb_run(z, dt, 10.0, excited=exc)
     assert out[201] == z[201]
-    assert out[202] == pytest.approx(0.5 * (z[201] + z[202]), rel=1e-12)
-    # rates of 1e7 rad/s rebase the prefix sums (beyond 1e8) and stay exact
-    big = 1e7 + np.sin(np.arange(400))
+    beta = 2 * dt * tracking.FAST_MIN / tracking.COMB_SETTLE
+    assert out[202] == pytest.approx(z[202] + beta * 0.5 * (z[201] - z[202]), rel=1e-12)
+    # rates of 1e7 rad/s rebase the prefix sums (beyond 1e8) and stay exact; more
+    # rates than the history holds (1200 > 1024) wrap the ring
+    big = 1e7 + np.sin(np.arange(1200))
     out, _ = _comb_run(big, dt, 10.0)
     n = int(np.floor(tracking.COMB_MAX / dt + 0.5))
     assert out[-1] == pytest.approx(np.mean(big[-n:]), abs=1e-6)

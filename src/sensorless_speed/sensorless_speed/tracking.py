@@ -74,9 +74,12 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
    precision); a sample without a rate empties it. The speed that sets L and
    beta is omega_b = max(|omega_c|, n_p |z|): in a fast start from standstill
    the rates show the speed before the law does, and a comb set by the
-   lagging law (full, 50 ms long) would add its delay to that lag (the IPM's
-   start-up: whole-run RMS error 3.7 rad/s with omega_c alone, 3.1 with
-   omega_b, 2.6 without a comb).
+   lagging law (full, 50 ms long) would add its delay to that lag. For the
+   same reason the comb fades in, beta scaled by min(1, t_s FAST_MIN /
+   COMB_SETTLE), over the first 0.2 s (t_s) of rates after the signals appear:
+   while the law converges from omega0 (the IPM's start-up: whole-run RMS
+   error 3.7 rad/s with omega_c alone, 3.1 with omega_b, 2.7 with the
+   fade-in as well, 2.6 without a comb).
 
 Speed law (type 2): an alpha-beta tracker of speed and acceleration,
 
@@ -152,6 +155,9 @@ COMB_HARMONIC = 6.0
 COMB_MAX = 0.05
 #: The average's history holds this many rates (at most COMB_MAX at 20 kHz).
 COMB_SAMPLES = 1024
+#: After the signals appear the comb fades in over this many time constants of the
+#: fast law at its floor (1 / FAST_MIN) [-]: while the law converges from omega0.
+COMB_SETTLE = 4.0
 #: Lowest automatic PLL natural frequency of flux_pll [rad/s].
 PLL_MIN = 50.0
 #: Smoothing of the bandwidth over this many of its time constants [-].
@@ -671,17 +677,18 @@ def comb_step(hist, cb, z, dt, w_b, excited, auto):
     s_new = hist[k] + z
     k = (k + 1) % n_hist
     hist[k] = s_new
-    count = min(count + 1.0, n_hist - 1.0)
+    count += 1.0  # rates since the signals appeared
     if abs(s_new) > 1e8:  # rebase: the differences stay, the sums stay small
         for j in range(n_hist):
             hist[j] -= s_new
     beta = min(max(2.0 - BW_TURNS * abs(w_b) / FAST_MIN, 0.0), 1.0)
+    beta *= min(count * dt * FAST_MIN / COMB_SETTLE, 1.0)
     if beta == 0.0 or not dt > 0.0 or not auto:
         return z, 0.0, (float(k), count)
     span = COMB_MAX
     if abs(w_b) * COMB_MAX * COMB_HARMONIC > 2.0 * math.pi:
         span = 2.0 * math.pi / (COMB_HARMONIC * abs(w_b))
-    n = min(math.floor(span / dt + 0.5), count)
+    n = min(math.floor(span / dt + 0.5), count, n_hist - 1.0)
     if n < 2.0:
         return z, 0.0, (float(k), count)
     mean = (hist[k] - hist[(k - int(n)) % n_hist]) / n
