@@ -160,16 +160,16 @@ def foc_run(request):
 
 @pytest.mark.parametrize("method", ["frequency", "frequency_rls"])
 def test_frequency_methods_hold_through_idle_load_and_speed_steps(foc_run, method):
-    """The README's claims, default configuration: within 0.6 % at every sample of the
+    """The README's claims, default configuration: within 0.5 % at every sample of the
     idle period and from 0.5 s after the load and speed steps on the Table 1 motor
-    with PWM and dead time (the worst case; measured 0.17-0.57 %), 0.2 % on the others
+    with PWM and dead time (the worst case; measured 0.17-0.45 %), 0.2 % on the others
     (measured 0.01-0.17 %); over the last second within 1.8e-4 (measured up to 1.66e-4,
     the PWM case; frequency_rls there 3.8-4.2e-4 before the low-speed comb)."""
     name, s, motor = foc_run
     r = estimate(s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method=method))
     rel = np.abs(r.omega_hat - s.omega) / np.maximum(np.abs(s.omega), 1e-9)
     pwm = name.startswith("table1_pwm")
-    bound = 0.006 if pwm else 0.002
+    bound = 0.005 if pwm else 0.002
     # idle (after start-up), from 0.5 s after the load step and after the speed step
     for lo, hi in ((0.5, 1.0), (1.5, 2.0), (2.5, 3.5)):
         sel = (s.t >= lo) & (s.t <= hi)
