@@ -16,7 +16,7 @@ import subprocess
 import sys
 
 import pytest
-from helpers import DiagProbe, Proc, RosContext, params
+from helpers import DiagProbe, Proc, RosContext, params, ros_env
 from sensorless_speed_ros.cli import bag_reindex, speed_validate
 
 from sensorless_speed_ros import bag as bg
@@ -25,6 +25,16 @@ from sensorless_speed_ros import recovery as rc
 RATE = 1000.0  # pairs a second (motor_sim's default, real time)
 PERIOD = 1.0  # checkpoint_period [s], the recorder's default
 PAIRS = ["-p", "topics:=[motor/current_ab, motor/voltage_ab, motor/joint_state]"]
+
+
+@pytest.fixture
+def env(domain):
+    """The processes of this file talk over UDP on loopback only (no shared memory):
+    a participant killed by SIGKILL leaves Fast DDS's shared-memory port of its
+    participant id behind, and a recorder started next that reuses the id can stay
+    unmatched with the running simulator (seen once in CI: 0 messages in 120 s after
+    three killed recorders; eProsima/Fast-DDS issues 2811, 5053)."""
+    return {**ros_env(domain), "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
 
 
 def _recorder(procs, bag, storage, name):
