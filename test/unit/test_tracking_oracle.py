@@ -50,13 +50,17 @@ def _python(method, motor, p, t, i, v, kernel):
     return e.update(t, i, v)
 
 
-@pytest.fixture(scope="module")
-def robot():
-    sc, drive, motor, plant, fs, seed = foc_case(CONFIG / "foc_robot_joint.yaml", {})
+def _foc(name: str, duration: float):
+    """A shipped FOC case cut at ``duration`` [s]: (simulation, estimator motor)."""
     from dataclasses import replace
 
-    s = simulate(replace(sc, duration=0.6), plant, drive, sample_rate=fs, seed=seed)
-    return s, motor
+    sc, drive, motor, plant, fs, seed = foc_case(CONFIG / f"{name}.yaml", {})
+    return simulate(replace(sc, duration=duration), plant, drive, sample_rate=fs, seed=seed), motor
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return _foc("foc_robot_joint", 0.6)
 
 
 @pytest.mark.parametrize("kernel", [False, True])
@@ -86,11 +90,7 @@ def test_equals_the_c_loop_on_the_robot_motor(so, robot, method):
 @pytest.fixture(scope="module")
 def through_zero():
     """The IPM's 3-pu/s ramp through zero (the harmonic comb at work), cut at 1.7 s."""
-    sc, drive, motor, plant, fs, seed = foc_case(CONFIG / "foc_ramps_ipm.yaml", {})
-    from dataclasses import replace
-
-    s = simulate(replace(sc, duration=1.7), plant, drive, sample_rate=fs, seed=seed)
-    return s, motor
+    return _foc("foc_ramps_ipm", 1.7)
 
 
 @pytest.mark.parametrize("kernel", [False, True])
