@@ -314,7 +314,7 @@ typedef struct {
     long head, count;
 } comb_t;
 
-static double comb(comb_t *c, double z, double h, double w_c, int autom, double *lag) {
+static double comb(comb_t *c, double z, double h, double w_b, int autom, double *lag) {
     *lag = 0.0;
     double s_new = c->hist[c->head] + z;
     c->head = (c->head + 1) % COMB_SAMPLES;
@@ -322,12 +322,12 @@ static double comb(comb_t *c, double z, double h, double w_c, int autom, double 
     c->count += 1; /* rates since the signals appeared */
     if (fabs(s_new) > 1e8)
         for (long j = 0; j < COMB_SAMPLES; ++j) c->hist[j] -= s_new;
-    double beta = fmin(fmax(2.0 - BW_TURNS * fabs(w_c) / FAST_MIN, 0.0), 1.0);
+    double beta = fmin(fmax(2.0 - BW_TURNS * fabs(w_b) / FAST_MIN, 0.0), 1.0);
     beta *= fmin((double)c->count * h * FAST_MIN / COMB_SETTLE, 1.0);
     if (beta == 0.0 || !(h > 0.0) || !autom) return z;
     double span = COMB_MAX;
-    if (fabs(w_c) * COMB_MAX * COMB_HARMONIC > 2.0 * M_PI)
-        span = 2.0 * M_PI / (COMB_HARMONIC * fabs(w_c));
+    if (fabs(w_b) * COMB_MAX * COMB_HARMONIC > 2.0 * M_PI)
+        span = 2.0 * M_PI / (COMB_HARMONIC * fabs(w_b));
     double n = fmin(fmin(floor(span / h + 0.5), (double)c->count), COMB_SAMPLES - 1.0);
     if (n < 2.0) return z;
     double mean = (c->hist[c->head] - c->hist[(c->head - (long)n + COMB_SAMPLES) % COMB_SAMPLES]) / n;

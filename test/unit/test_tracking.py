@@ -189,17 +189,26 @@ def test_ipm_ramps_through_zero(method, ramps_seed_5):
         assert err["ramp 3 pu/s through 0"] < 0.01
 
 
+def _with_and_without_comb(monkeypatch, motor, t, i, v):
+    """``frequency``'s estimates on the float path (where the module's constants are
+    read at run time) with the comb and without it (its span set to 0)."""
+    out = []
+    for span in (tracking.COMB_MAX, 0.0):
+        monkeypatch.setattr(tracking, "COMB_MAX", span)
+        est = make_estimator(motor, EstimatorParams(method="frequency"))
+        est.kernel = False
+        out.append(est.update(t, i, v).omega_hat)
+    return out
+
+
 def test_the_comb_is_what_holds_the_ramp_through_zero(ramps_seed_5, monkeypatch):
     """The same record on the float path without the comb (its span set to 0): the
     dead time's ripple comes back (1.7 % of the floor measured at seed 0)."""
     s, motor, windows, floor = ramps_seed_5
-    errs = []
-    for span in (tracking.COMB_MAX, 0.0):
-        monkeypatch.setattr(tracking, "COMB_MAX", span)
-        est = make_estimator(motor, EstimatorParams(method="frequency"))
-        est.kernel = False  # the module's constant is read at run time there
-        b = est.update(s.t, s.i_ab, s.v_ab)
-        errs.append(window_errors(s.t, b.omega_hat, s.omega, windows, floor))
+    errs = [
+        window_errors(s.t, w, s.omega, windows, floor)
+        for w in _with_and_without_comb(monkeypatch, motor, s.t, s.i_ab, s.v_ab)
+    ]
     with_comb, without = (e["ramp 3 pu/s through 0"] for e in errs)
     assert with_comb < 0.01 < without
     assert with_comb < 0.6 * without
@@ -242,13 +251,10 @@ def test_low_speed_under_load_with_dead_time_not_tuned_on(monkeypatch):
     drive = replace(TABLE_1_FOC, converter="pwm", dead_time=2e-6)
     plant = replace(TABLE_1, tau_l=0.0)
     s = simulate(sc, plant, drive, 4000.0, seed=2)
-    errs = []
-    for span in (tracking.COMB_MAX, 0.0):
-        monkeypatch.setattr(tracking, "COMB_MAX", span)
-        est = make_estimator(plant, EstimatorParams(method="frequency"))
-        est.kernel = False
-        b = est.update(s.t, s.i_ab, s.v_ab)
-        errs.append(window_errors(s.t, b.omega_hat, s.omega, (("w", 1.0, None),))["w"])
+    errs = [
+        window_errors(s.t, w, s.omega, (("w", 1.0, None),))["w"]
+        for w in _with_and_without_comb(monkeypatch, plant, s.t, s.i_ab, s.v_ab)
+    ]
     assert errs[0] < 0.05
     assert errs[1] > 2.0 * errs[0]
 
@@ -267,24 +273,21 @@ def test_the_comb_does_not_slow_a_start_from_standstill(monkeypatch):
     n = int(0.4 * fs)
     t, omega = s.t[:n], s.omega[:n]
     rms, settled = [], []
-    for span in (tracking.COMB_MAX, 0.0):
-        monkeypatch.setattr(tracking, "COMB_MAX", span)
-        est = make_estimator(motor, EstimatorParams(method="frequency"))
-        est.kernel = False
-        e = est.update(t, s.i_ab[:n], s.v_ab[:n]).omega_hat - omega
+    for w in _with_and_without_comb(monkeypatch, motor, t, s.i_ab[:n], s.v_ab[:n]):
+        e = w - omega
         rms.append(np.sqrt(np.mean(e * e)))
         settled.append(t[np.nonzero(np.abs(e) > 0.01 * abs(omega[-1]))[0][-1]])
     assert rms[0] < 1.1 * rms[1]
     assert settled[0] < settled[1] + 0.001
 
 
-def _comb_run(z, dt, w_c, excited=None, auto=True):
+def _comb_run(z, dt, w_b, excited=None, auto=True):
     hist = np.zeros(tracking.COMB_SAMPLES)
     cb = tracking.fresh_comb()
     out, lag = np.zeros(len(z)), np.zeros(len(z))
     for k, x in enumerate(z):
         exc = True if excited is None else bool(excited[k])
-        out[k], lag[k], cb = tracking.comb_step(hist, cb, float(x), dt, w_c, exc, auto)
+        out[k], lag[k], cb = tracking.comb_step(hist, cb, float(x), dt, w_b, exc, auto)
     return out, lag
 
 
@@ -294,28 +297,28 @@ def test_rls_line_places_each_rate_at_its_own_delay():
     falls), give the line's value now and its slope, at every step; one common
     delay (the newest rate's) for all of them would not."""
     h, n = 2.5e-4, 400
-    big_w = tbar = zbar = stt = stz = slope = 0.0
-    for k in range(n):
-        t_k = k * h
-        d = 1e-3 + 19e-3 * k / (n - 1)
-        z = 3.0 + 40.0 * (t_k - d)
-        w, slope, big_w, tbar, zbar, stt, stz = tracking.rls_line(
-            big_w, tbar, zbar, stt, stz, slope, h, z, 1.0, d, 0.02
-        )
-        if k >= 2:
-            assert w == pytest.approx(3.0 + 40.0 * t_k, abs=1e-9)
-            assert slope == pytest.approx(40.0, rel=1e-9)
+    t = np.arange(n) * h
+    d = 1e-3 + 19e-3 * np.arange(n) / (n - 1)
+
+    def fit(told_delays):
+        big_w = tbar = zbar = stt = stz = slope = 0.0
+        out = []
+        for k in range(n):
+            z = 3.0 + 40.0 * (t[k] - d[k])
+            w, slope, big_w, tbar, zbar, stt, stz = tracking.rls_line(
+                big_w, tbar, zbar, stt, stz, slope, h, z, 1.0, told_delays[k], 0.02
+            )
+            out.append((w, slope))
+        return np.array(out)
+
+    exact = fit(d)[2:]
+    np.testing.assert_allclose(exact[:, 0], 3.0 + 40.0 * t[2:], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(exact[:, 1], 40.0, rtol=1e-9)
     # the same rates placed at the newest rate's delay (the line through them read at
     # +d): tilted, slope 40 (1 - dd/dt) = 32.4, and 0.15 rad/s low at the end
-    big_w = tbar = zbar = stt = stz = slope = 0.0
-    for k in range(n):
-        d = 1e-3 + 19e-3 * k / (n - 1)
-        z = 3.0 + 40.0 * (k * h - d)
-        w, slope, big_w, tbar, zbar, stt, stz = tracking.rls_line(
-            big_w, tbar, zbar, stt, stz, slope, h, z, 1.0, 0.0, 0.02
-        )
+    w, slope = fit(np.zeros(n))[-1]
     assert slope == pytest.approx(40.0 * (1.0 - 19e-3 / ((n - 1) * h)), rel=1e-6)
-    assert (3.0 + 40.0 * (n - 1) * h) - (w + slope * d) > 0.1
+    assert (3.0 + 40.0 * t[-1]) - (w + slope * d[-1]) > 0.1
 
 
 def test_comb_nulls_every_sixth_harmonic_and_keeps_a_line():

@@ -682,7 +682,7 @@ def comb_step(hist, cb, z, dt, w_b, excited, auto):
         for j in range(n_hist):
             hist[j] -= s_new
     beta = min(max(2.0 - BW_TURNS * abs(w_b) / FAST_MIN, 0.0), 1.0)
-    beta *= min(count * dt * FAST_MIN / COMB_SETTLE, 1.0)
+    beta *= min(count * dt * FAST_MIN / COMB_SETTLE, 1.0)  # count dt: the time t_s
     if beta == 0.0 or not dt > 0.0 or not auto:
         return z, 0.0, (float(k), count)
     span = COMB_MAX
