@@ -177,7 +177,7 @@ static double channel(channel_t *c, double dt, double safe_dt, double complex z,
                       double *a_out) {
     double h = fmin(dt, 1e6);
     if (c->have && fabs(w_c) * off_tau > OFFSET_TURNS) {
-        double g = -expm1(-h / off_tau);
+        double g = -expm1(-h * fmax(1.0 / off_tau, fabs(w_c) / OFFSET_TURNS));
         c->m += g * (z - c->m - (cos(w_c * h) + I * sin(w_c * h)) * c->y);
     }
     double complex x = z - c->m;
@@ -475,8 +475,8 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
                     double complex turned = cexp(I * w_pll * dt) * y;
                     double a = exp(-dt * fabs(w_pll) / FILTER_TURNS);
                     if (learn) { /* the DC of eta beside y, out of x */
-                        double tau_m = fmax(off_tau, OFFSET_TURNS / fabs(w_pll));
-                        double complex m_dc = -expm1(-dt / tau_m) * (eta - turned);
+                        double rate_m = fmax(1.0 / off_tau, fabs(w_pll) / OFFSET_TURNS);
+                        double complex m_dc = -expm1(-dt * rate_m) * (eta - turned);
                         x -= m_dc;
                         eta -= m_dc;
                         r2 = creal(eta) * creal(eta) + cimag(eta) * cimag(eta);

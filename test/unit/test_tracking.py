@@ -70,6 +70,31 @@ def test_offset_estimate_and_no_offset_in_the_speed(method):
 
 
 @pytest.mark.parametrize("method", TRACKING)
+@pytest.mark.parametrize("omega_e", [2000.0, -1500.0])
+def test_offset_relearnt_over_twenty_electrical_radians(method, omega_e):
+    """An offset that appears at 0.5 s under a current turning fast (20 kHz): the
+    estimate follows the closed form of the module docstring, the error decaying as
+    exp(-(0.8 -+ 0.4j) t / tau) with tau = OFFSET_TURNS / |omega_e| (10 and 13 ms,
+    not offset_tau = 0.1 s); measured within 1.9 % of the offset."""
+    fs, delta, k0, step = 20000.0, 0.2 - 0.1j, 10000, 20
+    n = k0 + int(0.1 * fs)
+    t, i, v = _rotating(n, fs, omega_e, noise=0.001, seed=8)
+    i[k0:] += (delta.real, delta.imag)
+    est = make_estimator(TABLE_1, EstimatorParams(method=method))
+    est.update(t[:k0], i[:k0], v[:k0])
+    assert abs(complex(*est.offsets[:2])) < 0.01
+    tau = tracking.OFFSET_TURNS / abs(omega_e)
+    rate = (0.8 - 0.4j * np.sign(omega_e)) / tau
+    dev = []
+    for k in range(k0, n, step):
+        b = est.update(t[k : k + step], i[k : k + step], v[k : k + step])
+        expected = delta * (1.0 - np.exp(-rate * (t[k + step - 1] - t[k0])))
+        dev.append(abs(complex(*est.offsets[:2]) - expected))
+    assert max(dev) < 0.04 * abs(delta)
+    assert abs(b.omega_hat[-1] - omega_e / TABLE_1.n_p) < 1e-3 * abs(omega_e) / TABLE_1.n_p
+
+
+@pytest.mark.parametrize("method", TRACKING)
 def test_start_up_within_one_percent_in_a_time_set_by_the_bandwidth(method):
     """From omega0 = 0 to a 100 rad/s signal: within 1 % after 8 / (BW_TURNS omega_e)
     (measured: 6.2 / (BW_TURNS omega_e))."""
@@ -123,11 +148,12 @@ def test_robot_joint_motor_default_configuration(method, robot):
 
 @pytest.mark.parametrize("method", TRACKING)
 def test_robot_joint_motor_with_sensor_offsets(method, robot_offsets):
-    """Measured: 0.28 % idle, 0.99 % in the load recovery, 0.15 % steady (the issue's
-    target there is 0.1 %: not met); asserted at 1 %, 1.2 % and 0.3 %."""
+    """Measured: 0.28 % idle, 0.64 % in the load recovery (0.92 % with a 0.1-s offset
+    mean instead of 20 electrical radians), 0.15 % steady (the issue's target there is
+    0.1 %: not met; the truth ripples by +-0.12 %); asserted at 1 %, 0.8 % and 0.3 %."""
     _, err = _window_errors(robot_offsets, method)
     assert err["idle"] < 0.01
-    assert err["load recovery"] < 0.012
+    assert err["load recovery"] < 0.008
     assert err["steady"] < 0.003
 
 
@@ -380,14 +406,14 @@ def test_comb_blend_gap_gain_and_large_sums():
 
 def test_flux_pll_with_sensor_offsets_not_tuned_on(robot_offsets, ipm_offsets):
     """flux_pll's offset rejection on the held-out offsets and seeds above (the windows
-    table's cases, seed 0, were its development cases). Measured here: robot 0.83 %
-    idle, 1.18 % load recovery, 0.31 % steady; IPM 0.22 % idle, 0.19/0.21 % after the
-    steps (22 % and 5 % before the rejection, on the seed-0 cases; with the PLL's
-    frequency as the output, before the speed law: robot 1.70/0.88/0.58 %, IPM
-    0.85/0.67/0.72 %)."""
+    table's cases, seed 0, were its development cases). Measured here: robot 0.72 %
+    idle, 0.92 % load recovery, 0.25 % steady (0.83, 1.18 and 0.31 % with a 0.1-s
+    mean of the flux's DC instead of 20 electrical radians); IPM 0.22 % idle,
+    0.19/0.21 % after the steps (22 % and 5 % before the rejection, on the seed-0
+    cases)."""
     _, err = _window_errors(robot_offsets, "flux_pll")
     assert err["idle"] < 0.01
-    assert err["load recovery"] < 0.015  # the issue's 1 %: not met
+    assert err["load recovery"] < 0.01  # the issue's 1 %
     assert err["steady"] < 0.005
     _, err = _window_errors(ipm_offsets, "flux_pll")
     assert err["idle"] < 0.005

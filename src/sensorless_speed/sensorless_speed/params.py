@@ -339,8 +339,10 @@ class EstimatorParams:
         0 (the default): 1/gain for ``paper_rls`` (the gradient law's bandwidth),
         2/bandwidth for ``frequency_rls`` (the bandwidth chosen from the signals).
     offset_tau : float
-        Time constant of the sensor-offset estimates of the frequency methods
-        [s] (learnt while the signals turn, frozen at low speed).
+        Longest memory of the sensor-offset estimates of the frequency methods
+        and of flux_pll's flux DC [s]: they average over OFFSET_TURNS = 20
+        electrical radians, at most offset_tau, learning only where those
+        fit (above 20 / offset_tau rad/s electrical; frozen below).
     noise_budget : float
         Relative noise of the estimate that the automatic bandwidth allows
         [-] (1e-4: 0.01 % of the speed, RMS); the frequency methods and

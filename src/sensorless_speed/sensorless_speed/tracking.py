@@ -12,13 +12,22 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
    the fundamental leaves,
 
        m[k] = m[k-1] + (1 - exp(-dt/tau)) (x[k] - m[k-1] - e^{j omega_c dt} y[k-1]),
-       tau = offset_tau,
+       tau = min(offset_tau, OFFSET_TURNS / |omega_c|),
 
-   (y the filtered fundamental of step 2), and x - m goes on. It learns only
-   while |omega_c| tau > OFFSET_TURNS (200 rad/s electrical at the default
-   0.1 s); below, m is frozen: offsets are constants of the sensors, learnt
-   while the signals turn fast enough to tell them from the fundamental
-   (a shorter mean at low speed couples with the speed estimate).
+   (y the filtered fundamental of step 2), and x - m goes on: a mean over
+   OFFSET_TURNS electrical radians (about three turns), at most offset_tau.
+   The DC a drive's measured current carries is not the sensor's offset
+   alone: the current controller regulates part of it out, more under load
+   than at idle (the robot-joint motor with a 0.5-A offset: |m| 0.41 A at
+   idle, 0.10 A under load), so the mean must relearn within a few turns
+   after a load step (at 2100 rad/s electrical a 0.1-s mean leaves 0.80 % in
+   the load recovery, 20 radians 0.67 %). The fundamental keeps part of a DC error d = delta - m
+   in y (at omega T = FILTER_TURNS = 2, 1 / (1 - 2j)), so d decays as
+   exp(-(0.8 - 0.4j sign omega_c) t / tau). m learns only while |omega_c| tau
+   > OFFSET_TURNS (200 rad/s electrical at the default 0.1 s), where the two
+   memories meet; below, m is frozen: offsets are constants of the sensors,
+   learnt while the signals turn fast enough to tell them from the
+   fundamental (a shorter mean at low speed couples with the speed estimate).
 2. Positive-sequence filter. A complex first-order band-pass centred at the
    electrical speed of the fast law below, omega_c = n_p omega_f,
 
@@ -130,7 +139,8 @@ from __future__ import annotations
 
 import math
 
-#: The offset estimate learns while omega_e offset_tau exceeds this [rad].
+#: The offset estimates average over this many electrical radians (at most
+#: offset_tau), and learn while omega_e offset_tau exceeds it [rad].
 OFFSET_TURNS = 20.0
 #: The channels' noise estimates rise this much faster than they fall [-].
 NOISE_UP = 10.0
@@ -280,7 +290,7 @@ def channel_step(ch, ns, dt, safe_dt, zr, zi, w_c, filter_t, off_tau, n_p, thr, 
     h = min(dt, 1e6)
     if have != 0.0 and abs(w_c) * off_tau > OFFSET_TURNS:
         # the mean of what the fundamental (y, turned by one step) leaves
-        g = -math.expm1(-h / off_tau)
+        g = -math.expm1(-h * max(1.0 / off_tau, abs(w_c) / OFFSET_TURNS))
         c, s = math.cos(w_c * h), math.sin(w_c * h)
         mr += g * (zr - mr - (c * yr - s * yi))
         mi += g * (zi - mi - (s * yr + c * yi))
@@ -420,7 +430,7 @@ def flux_step(
     - the DC of eta, what its positive sequence y (a complex first-order filter
       centred at the PLL's frequency, memory FILTER_TURNS electrical radians, the
       filter of :func:`channel_step`) leaves, m = g (eta - e^{j omega_e dt} y[k-1]),
-      g = 1 - exp(-dt/tau), tau = max(offset_tau, OFFSET_TURNS / |omega_e|), is taken
+      g = 1 - exp(-dt/tau), tau = min(offset_tau, OFFSET_TURNS / |omega_e|), is taken
       out of x each step (x -= m: x stays bounded);
     - the bias b follows, over BIAS_TURNS electrical radians, what all corrections
       (the DC's and the radial one) take out of x per second,
@@ -461,7 +471,7 @@ def flux_step(
         pr = c * yr - s * yi
         pi = s * yr + c * yi
         if learn:  # the DC beside it, out of x
-            g = -math.expm1(-dt / max(off_tau, OFFSET_TURNS / abs(wp)))
+            g = -math.expm1(-dt * max(1.0 / off_tau, abs(wp) / OFFSET_TURNS))
             mr = g * (er - pr)
             mi = g * (ei - pi)
             xr -= mr
