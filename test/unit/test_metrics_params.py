@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from sensorless_speed.config import flatten, load_params_file, unflatten
-from sensorless_speed.metrics import final_mean, settling_times, summarize
+from sensorless_speed.metrics import final_mean, period_mean, settling_times, summarize
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams, ParameterError
 from sensorless_speed.scenarios import make_scenario, paper_sine, paper_step, scenario_from_mapping
 
@@ -116,3 +116,26 @@ def test_bad_params_files_give_one_line(tmp_path, text, fragment):
     assert fragment in str(exc.value) and "\n" not in str(exc.value)
     with pytest.raises(ParameterError, match="cannot read"):
         load_params_file(tmp_path / "missing.yaml", "speed_estimator")
+
+
+def test_period_mean_nulls_the_electrical_ripple_and_keeps_a_line():
+    """A speed of 50 rad/s (3 pole pairs) with ripples at the electrical frequency and at
+    six times it: the period mean is 50 within the ripple's second order (a^2 / W); a
+    ramp's period mean is the ramp itself; the ends, where the period leaves the record,
+    and a standstill are NaN."""
+    n_p, w0, a = 3, 50.0, 0.5
+    t = np.arange(0.0, 1.0, 1e-5)
+    th = n_p * w0 * t
+    omega = w0 + a * np.sin(th + 0.3) + 0.2 * np.sin(6 * th)
+    pm = period_mean(t, omega, n_p)
+    inside = np.isfinite(pm)
+    half = np.pi / (n_p * (w0 - a - 0.2))
+    assert np.all(inside[(t > half) & (t < 1.0 - half)])
+    assert not inside[0] and not inside[-1]
+    assert np.max(np.abs(pm[inside] - w0)) < 2 * a * a / w0
+    assert np.max(np.abs(omega[inside] - w0)) > 0.5  # the ripple itself
+    ramp = 20.0 + 30.0 * t
+    pm = period_mean(t, ramp, n_p)
+    ok = np.isfinite(pm)
+    assert np.max(np.abs(pm[ok] - ramp[ok])) < 1e-9 * 50.0
+    assert np.all(np.isnan(period_mean(t, np.zeros_like(t), n_p)))

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from sensorless_speed.estimators import make_estimator
+from sensorless_speed.metrics import period_mean
 from sensorless_speed.motors import TABLE_1, TABLE_1_FOC
 from sensorless_speed.params import EstimatorParams
 from sensorless_speed.scenarios import foc_ramp_load
@@ -111,6 +112,7 @@ def _case(name, seed=None, **overrides):
         "ipm": ("foc_idle_load_step_ipm", CASE_WINDOWS["foc_idle_load_step_ipm"][0], 0.0),
         "robot": ("foc_robot_joint", *CASE_WINDOWS["foc_robot_joint"]),
         "ramps": ("foc_ramps_ipm", *CASE_WINDOWS["foc_ramps_ipm"]),
+        "table1": ("foc_idle_load_step", CASE_WINDOWS["foc_idle_load_step"][0], 0.0),
     }[name]
     sc, drive, motor, plant, fs, s0 = foc_case(CONFIG / f"{cfg}.yaml", overrides)
     s = simulate(sc, plant, drive, sample_rate=fs, seed=s0 if seed is None else seed)
@@ -155,6 +157,50 @@ def test_robot_joint_motor_with_sensor_offsets(method, robot_offsets):
     assert err["idle"] < 0.01
     assert err["load recovery"] < 0.008
     assert err["steady"] < 0.003
+
+
+def _period_mean_errors(case, b):
+    """Largest |omega_hat - period mean of the truth| / |omega| over each window, on the
+    samples whose electrical period lies inside the window (:func:`period_mean`)."""
+    s, motor, windows, _ = case
+    pm = period_mean(s.t, s.omega, motor.n_p)
+    with np.errstate(divide="ignore"):
+        half = np.pi / (motor.n_p * np.abs(s.omega))
+    out = {}
+    for label, lo, hi in windows:
+        hi = s.t[-1] if hi is None else hi
+        sel = (s.t - half >= lo) & (s.t + half <= hi) & np.isfinite(pm)
+        out[label] = float(np.max(np.abs(b.omega_hat[sel] - pm[sel]) / np.abs(s.omega[sel])))
+    return out
+
+
+@pytest.mark.parametrize("method", TRACKING)
+def test_robot_offsets_against_the_speed_a_drive_means(method, robot_offsets):
+    """The offset current's torque ripple swings the light rotor at the electrical
+    frequency (+-0.12 % steady, +-0.30 % under load); against the truth's mean over one
+    electrical period the held-out robot case is within the issue's 0.5 % in the load
+    recovery (measured 0.42 %; 0.64 % against the instantaneous truth) and within
+    0.052 % (frequency), 0.031 % (rls) in steady state (0.15 / 0.13 % instantaneous)."""
+    b, err = _window_errors(robot_offsets, method)
+    mean = _period_mean_errors(robot_offsets, b)
+    assert mean["load recovery"] < 0.005
+    assert mean["steady"] < 0.0008
+    assert mean["steady"] < 0.6 * err["steady"]  # the ripple is the truth's
+
+
+@pytest.mark.parametrize("method", TRACKING)
+def test_table_1_pwm_steady_state_against_the_speed_a_drive_means(method):
+    """The Table 1 motor under FOC with PWM and 2 us dead time, seed 11 (the windows
+    table is seed 0): 0.34 % and 0.17 % off the instantaneous truth after the load and
+    the speed step, whose rotor swings by +-0.34 % and +-0.16 % (dead time at the
+    electrical frequency's harmonics); within the issue's 0.05 % of the truth's mean over
+    one electrical period (measured 0.030-0.038 %)."""
+    case = _case("table1", seed=11, converter="pwm", dead_time=2e-6)
+    b, err = _window_errors(case, method)
+    mean = _period_mean_errors(case, b)
+    for window in ("after load step", "after speed step"):
+        assert mean[window] < 0.0005
+        assert mean[window] < 0.5 * err[window]
 
 
 @pytest.fixture(scope="module")

@@ -50,6 +50,27 @@ def final_mean(t: np.ndarray, x: np.ndarray, window: float = 1.0) -> float:
     return float(np.mean(np.asarray(x)[sel]))
 
 
+def period_mean(t: np.ndarray, omega: np.ndarray, n_p: int) -> np.ndarray:
+    """The truth's mean over one electrical period centred on each sample [rad/s].
+
+    (I(t + P/2) - I(t - P/2)) / P with P = 2 pi / (n_p |omega(t)|) and I the
+    trapezoidal integral of omega: the speed a drive means, without the ripple
+    that a sensor offset (at the electrical frequency) or dead time (at six
+    times it) puts on a light rotor, which no estimator of a bandwidth below
+    the electrical frequency follows. Exact for a straight line; NaN where the
+    period leaves the record or the speed is zero.
+    """
+    t = np.asarray(t, dtype=float)
+    w = np.asarray(omega, dtype=float)
+    integral = np.concatenate(([0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t))))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        half = np.pi / (n_p * np.abs(w))
+        lo, hi = t - half, t + half
+        out = (np.interp(hi, t, integral) - np.interp(lo, t, integral)) / (hi - lo)
+    out[~((lo >= t[0]) & (hi <= t[-1]) & np.isfinite(half))] = np.nan
+    return out
+
+
 def settling_times(
     t: np.ndarray,
     omega_hat: np.ndarray,
