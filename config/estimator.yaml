@@ -7,7 +7,7 @@ speed_estimator:
       method: paper          # paper | frequency | paper_rls | frequency_rls | flux_pll
       gain: 0.0              # k of (34) (0: 20); frequency methods, flux_pll: bandwidth [1/s], 0 = from the signals
       filter_T: 0.01         # longest T of the positive-sequence filter [s] (frequency)
-      offset_tau: 0.1        # memory of the sensor-offset estimates [s] (frequency, flux_pll)
+      offset_tau: 0.1        # longest memory of the sensor-offset estimates [s] (20 el. rad below it)
       noise_budget: 1.0e-4   # relative RMS noise the automatic bandwidth allows
       min_bandwidth: 2.0     # lowest automatic bandwidth [1/s]
       omega0: 0.0            # initial estimate [rad/s]

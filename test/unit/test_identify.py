@@ -285,7 +285,7 @@ def test_current_sensor_offsets_are_found_and_do_not_bias_r():
     voltage shows as R times it and that moves the dead-time voltage's zero crossings.
     Fitted as nuisances, they come out as the simulated sensors' alpha-beta offsets, and
     lambda_m, R and the inductances hold (no encoder; the transients' torque taken from
-    the current less the fitted offsets; measured L_q -3.8 %, L_d -2.1 %)."""
+    the current less the fitted offsets; measured L_q -4.8 %, L_d -3.2 %)."""
     s, motor, _ = _case(
         "foc_idle_load_step_ipm", current_offset_a=0.2, current_offset_b=-0.12, current_gain_b=1.02
     )
