@@ -21,13 +21,17 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
    than at idle (the robot-joint motor with a 0.5-A offset: |m| 0.41 A at
    idle, 0.10 A under load), so the mean must relearn within a few turns
    after a load step (at 2100 rad/s electrical a 0.1-s mean leaves 0.80 % in
-   the load recovery, 20 radians 0.67 %). The fundamental keeps part of a DC error d = delta - m
-   in y (at omega T = FILTER_TURNS = 2, 1 / (1 - 2j)), so d decays as
-   exp(-(0.8 - 0.4j sign omega_c) t / tau). m learns only while |omega_c| tau
-   > OFFSET_TURNS (200 rad/s electrical at the default 0.1 s), where the two
-   memories meet; below, m is frozen: offsets are constants of the sensors,
-   learnt while the signals turn fast enough to tell them from the
-   fundamental (a shorter mean at low speed couples with the speed estimate).
+   the load recovery, 20 radians 0.67 %). The fundamental keeps part of a DC
+   error d = delta - m in y (at omega T = FILTER_TURNS = 2, 1 / (1 - 2j)), so
+   d decays as exp(-(0.8 - 0.4j sign omega_c) t / tau). m learns only while
+   |omega_c| offset_tau > OFFSET_TURNS (200 rad/s electrical at the default
+   0.1 s), where the two memories meet; below, m is frozen: offsets are
+   constants of the sensors, learnt while the signals turn fast enough to
+   tell them from the fundamental (learning at low speed couples with the
+   speed estimate: offset_tau = 1 s, the same 20 radians down to 20 rad/s
+   electrical, left the Table 1 motor with offsets at 15.8 % for 14.9 %, cost
+   it 0.45 -> 0.63 % at idle without offsets, and flux_pll lost the IPM's
+   3-pu/s zero crossing).
 2. Positive-sequence filter. A complex first-order band-pass centred at the
    electrical speed of the fast law below, omega_c = n_p omega_f,
 
