@@ -139,3 +139,11 @@ def test_period_mean_nulls_the_electrical_ripple_and_keeps_a_line():
     ok = np.isfinite(pm)
     assert np.max(np.abs(pm[ok] - ramp[ok])) < 1e-9 * 50.0
     assert np.all(np.isnan(period_mean(t, np.zeros_like(t), n_p)))
+    # a NaN sample costs the periods that span it, not the rest of the record
+    gap = omega.copy()
+    gap[50000] = np.nan
+    pm_gap = period_mean(t, gap, n_p)
+    near = np.abs(t - t[50000]) < np.pi / (n_p * (w0 + a + 0.2))  # the shortest half period
+    assert np.all(np.isnan(pm_gap[near]))
+    far = np.isfinite(pm) & (np.abs(t - t[50000]) > 1.2 * half)
+    np.testing.assert_allclose(pm_gap[far], period_mean(t, omega, n_p)[far], rtol=1e-12)

@@ -58,16 +58,22 @@ def period_mean(t: np.ndarray, omega: np.ndarray, n_p: int) -> np.ndarray:
     that a sensor offset (at the electrical frequency) or dead time (at six
     times it) puts on a light rotor, which no estimator of a bandwidth below
     the electrical frequency follows. Exact for a straight line; NaN where the
-    period leaves the record or the speed is zero.
+    period leaves the record, the speed is zero, or the period spans a sample
+    that is not finite (the others keep their means). ``t`` increasing [s].
     """
     t = np.asarray(t, dtype=float)
     w = np.asarray(omega, dtype=float)
-    integral = np.concatenate(([0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t))))
+    bad = ~np.isfinite(w)
+    w0 = np.where(bad, 0.0, w)
+    steps = 0.5 * (w0[1:] + w0[:-1]) * np.diff(t)
+    integral = np.concatenate(([0.0], np.cumsum(steps)))
+    n_bad = np.concatenate(([0.0], np.cumsum(bad[1:] | bad[:-1])))  # steps touching one
     with np.errstate(divide="ignore", invalid="ignore"):
         half = np.pi / (n_p * np.abs(w))
         lo, hi = t - half, t + half
         out = (np.interp(hi, t, integral) - np.interp(lo, t, integral)) / (hi - lo)
-    out[~((lo >= t[0]) & (hi <= t[-1]) & np.isfinite(half))] = np.nan
+        spans_bad = np.interp(hi, t, n_bad) - np.interp(lo, t, n_bad) > 0.0
+    out[~((lo >= t[0]) & (hi <= t[-1]) & np.isfinite(half)) | spans_bad] = np.nan
     return out
 
 
