@@ -147,3 +147,21 @@ def test_period_mean_nulls_the_electrical_ripple_and_keeps_a_line():
     assert np.all(np.isnan(pm_gap[near]))
     far = np.isfinite(pm) & (np.abs(t - t[50000]) > 1.2 * half)
     np.testing.assert_allclose(pm_gap[far], period_mean(t, omega, n_p)[far], rtol=1e-12)
+
+
+def test_window_errors_against_the_period_mean():
+    """compare's window table: an estimate at the rotor's mean speed is off by the
+    ripple's amplitude against the instantaneous truth and by (almost) nothing against
+    its period mean; a window shorter than one period has no such sample (NaN)."""
+    from sensorless_speed_ros.cli.compare import window_errors
+
+    n_p, w0, a = 3, 50.0, 0.25
+    t = np.arange(0.0, 1.0, 1e-5)
+    omega = w0 + a * np.sin(n_p * w0 * t)
+    w_hat = np.full_like(t, w0)
+    windows = (("steady", 0.2, 0.8), ("short", 0.5, 0.51))
+    plain = window_errors(t, w_hat, omega, windows)
+    mean = window_errors(t, w_hat, omega, windows, n_p=n_p)
+    assert plain["steady"] == pytest.approx(a / (w0 - a), rel=1e-3)
+    assert mean["steady"] < 2 * a * a / w0 / (w0 - a)
+    assert np.isnan(mean["short"]) and plain["short"] > 0.0

@@ -15,7 +15,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from sensorless_speed.estimators import make_estimator
-from sensorless_speed.metrics import period_mean
 from sensorless_speed.motors import TABLE_1, TABLE_1_FOC
 from sensorless_speed.params import EstimatorParams
 from sensorless_speed.scenarios import foc_ramp_load
@@ -160,18 +159,9 @@ def test_robot_joint_motor_with_sensor_offsets(method, robot_offsets):
 
 
 def _period_mean_errors(case, b):
-    """Largest |omega_hat - period mean of the truth| / |omega| over each window, on the
-    samples whose electrical period lies inside the window (:func:`period_mean`)."""
-    s, motor, windows, _ = case
-    pm = period_mean(s.t, s.omega, motor.n_p)
-    with np.errstate(divide="ignore"):
-        half = np.pi / (motor.n_p * np.abs(s.omega))
-    out = {}
-    for label, lo, hi in windows:
-        hi = s.t[-1] if hi is None else hi
-        sel = (s.t - half >= lo) & (s.t + half <= hi) & np.isfinite(pm)
-        out[label] = float(np.max(np.abs(b.omega_hat[sel] - pm[sel]) / np.abs(s.omega[sel])))
-    return out
+    """The windows' errors against the truth's mean over one electrical period."""
+    s, motor, windows, floor = case
+    return window_errors(s.t, b.omega_hat, s.omega, windows, floor, motor.n_p)
 
 
 @pytest.mark.parametrize("method", TRACKING)

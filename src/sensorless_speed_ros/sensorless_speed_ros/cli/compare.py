@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 from sensorless_speed.config import load_params_file
 from sensorless_speed.estimators import ESTIMATORS, estimate
-from sensorless_speed.metrics import format_table, summarize
+from sensorless_speed.metrics import format_table, period_mean, summarize
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams
 from sensorless_speed.plots import plot_drive, plot_estimates
 from sensorless_speed.regression import paper_steady_state_estimate
@@ -173,13 +173,30 @@ CASE_WINDOWS = {
 CASE_WINDOWS["foc_robot_joint_offsets"] = CASE_WINDOWS["foc_robot_joint"]
 
 
-def window_errors(t, w_hat, omega, windows=FOC_WINDOWS, floor: float = 0.0) -> dict:
-    """Largest |omega_hat - omega| / max(|omega|, floor) over each window."""
+def window_errors(
+    t, w_hat, omega, windows=FOC_WINDOWS, floor: float = 0.0, n_p: int | None = None
+) -> dict:
+    """Largest |omega_hat - omega| / max(|omega|, floor) over each window.
+
+    With ``n_p``: against the truth's mean over one electrical period
+    (:func:`sensorless_speed.metrics.period_mean`, without the ripple the rotor
+    itself makes), on the samples whose period lies inside the window (NaN for a
+    window without one: near zero speed the period is longer than the window).
+    """
+    ref = omega
+    if n_p is not None:
+        ref = period_mean(t, omega, n_p)
+        with np.errstate(divide="ignore"):
+            half = np.pi / (n_p * np.abs(omega))
     out = {}
     for label, lo, hi in windows:
-        sel = (t >= lo) & (t <= (t[-1] if hi is None else hi))
+        hi = t[-1] if hi is None else hi
+        sel = (t >= lo) & (t <= hi)
+        if n_p is not None:
+            sel &= (t - half >= lo) & (t + half <= hi) & np.isfinite(ref)
         den = np.maximum(np.abs(omega[sel]), floor)
-        out[label] = float(np.max(np.abs(w_hat[sel] - omega[sel]) / den))
+        err = np.abs(w_hat[sel] - ref[sel]) / den
+        out[label] = float(np.max(err)) if err.size else float("nan")
     return out
 
 
@@ -238,6 +255,9 @@ def run_case(task: tuple[str, list[str], str, str | None]) -> list[dict]:
         if name in CASE_WINDOWS:
             win, floor = CASE_WINDOWS[name]
             rows[-1]["windows"] = window_errors(s.t, r.omega_hat, s.omega, win, floor)
+            rows[-1]["windows_mean"] = window_errors(
+                s.t, r.omega_hat, s.omega, win, floor, est_motor.n_p
+            )
             if label in ("frequency", "frequency_rls", "flux_pll"):
                 tracked[label] = r.omega_hat
     if out_dir is not None and tracked:
@@ -330,12 +350,13 @@ def table(rows: list[dict]) -> str:
     return format_table(rows, first="case,method", columns=COLUMNS)
 
 
-def windows_table(rows: list[dict]) -> str:
-    """Largest relative error per window of each FOC case (CASE_WINDOWS)."""
+def windows_table(rows: list[dict], key: str = "windows") -> str:
+    """Largest relative error per window of each FOC case (CASE_WINDOWS); ``key``
+    "windows_mean": against the truth's mean over one electrical period."""
     out = ["| case | method | largest relative error per window |", "|---|---|---|"]
     for r in rows:
-        if "windows" in r:
-            vals = ", ".join(f"{k} {v:.1e}" for k, v in r["windows"].items())
+        if key in r:
+            vals = ", ".join(f"{k} {v:.1e}" for k, v in r[key].items())
             out.append(f"| {r['case']} | {r['method']} | {vals} |")
     return "\n".join(out)
 
@@ -515,6 +536,12 @@ def main(argv: list[str] | None = None) -> int:
         " last 0.2 s. Rows `flux_pll, u_dt ... V`: flux_pll given the inverter's dead-time"
         " voltage (estimator.dead_time_voltage, here u_dc t_dead f_s; motor_identify"
         " estimates it), on the FOC cases with dead time:\n\n" + windows_table(rows)
+    )
+    md += (
+        "\n\nThe same windows against the truth's mean over one electrical period"
+        " (metrics.period_mean: the speed a drive means, without the ripple that sensor"
+        " offsets and dead time put on a light rotor), on the samples whose period lies"
+        " inside the window (nan: none, near zero speed):\n\n" + windows_table(rows, "windows_mean")
     )
     (args.out / "compare.md").write_text(md + "\n")
     bar_chart(rows, args.out / "final_error.png")
