@@ -242,7 +242,7 @@ def ramps_seed_5():
 def test_ipm_ramps_through_zero(method, ramps_seed_5):
     """The shipped ramp case at seed 5 (the windows table is seed 0): within 1 % from
     0.2 s after each ramp starts, through zero too (of the 0.1-pu floor; measured
-    0.60 % frequency, 0.73 % frequency_rls; 1.7 % before the harmonic comb)."""
+    0.53 % frequency, 0.62 % frequency_rls; 1.7 % before the harmonic comb)."""
     _, err = _window_errors(ramps_seed_5, method)
     assert err["ramp 2 pu/s"] < 0.01
     assert err["hold 0.9 pu"] < 0.01
@@ -280,8 +280,9 @@ def test_the_comb_is_what_holds_the_ramp_through_zero(ramps_seed_5, monkeypatch)
 def test_ramp_through_zero_not_tuned_on(method):
     """Held out: the IPM ramped at 1.5 pu/s from +0.6 to -0.6 pu under 0.5 pu load
     (7 N m, not the shipped 0.3 pu), seed 7. Within 1 % of the 0.1-pu floor through
-    zero (measured 0.76 % both; frequency_rls 1.18 % while its line placed every rate
-    at the newest rate's delay, which the comb makes grow as the speed falls)."""
+    zero (measured 0.71 %, frequency_rls 0.59 %; frequency_rls 1.18 % while its line
+    placed every rate at the newest rate's delay, which the comb makes grow as the
+    speed falls)."""
     sc, drive, motor, plant, fs, _ = foc_case(CONFIG / "foc_ramps_ipm.yaml", {})
     sc = foc_ramp_load(
         duration=2.0,
@@ -466,10 +467,10 @@ def _pll_frequency(b):
 
 def test_flux_pll_steady_state_through_the_speed_law(robot):
     """flux_pll's PLL frequency tracked by the frequency methods' speed law, on held-out
-    seeds (the windows table is seed 0). Measured: robot (seed 7) 0.08 % idle, 0.59 %
-    load recovery, 0.105 % steady; IPM (seed 5) 0.027 % after the load step, 0.060 %
+    seeds (the windows table is seed 0). Measured: robot (seed 7) 0.07 % idle, 0.54 %
+    load recovery, 0.091 % steady; IPM (seed 5) 0.027 % after the load step, 0.059 %
     after the speed step. The PLL's frequency as it is (the output before the law):
-    0.42 %, 0.64 %, 0.28 % and 0.26 %, 0.24 %. Asserted: the targets' 1 % where they
+    0.43 %, 0.54 %, 0.24 % and 0.26 %, 0.23 %. Asserted: the targets' 1 % where they
     are 1 %, 0.2 % / 0.1 % in steady state, and at most half the PLL's own error there."""
     s, _, windows, floor = robot
     b, err = _window_errors(robot, "flux_pll")
