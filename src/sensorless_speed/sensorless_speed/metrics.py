@@ -50,6 +50,12 @@ def final_mean(t: np.ndarray, x: np.ndarray, window: float = 1.0) -> float:
     return float(np.mean(np.asarray(x)[sel]))
 
 
+def half_period(omega: np.ndarray, n_p: int) -> np.ndarray:
+    """Half an electrical period at each speed, pi / (n_p |omega|) [s] (inf at zero)."""
+    with np.errstate(divide="ignore"):
+        return np.pi / (n_p * np.abs(np.asarray(omega, dtype=float)))
+
+
 def period_mean(t: np.ndarray, omega: np.ndarray, n_p: int) -> np.ndarray:
     """The truth's mean over one electrical period centred on each sample [rad/s].
 
@@ -68,8 +74,8 @@ def period_mean(t: np.ndarray, omega: np.ndarray, n_p: int) -> np.ndarray:
     steps = 0.5 * (w0[1:] + w0[:-1]) * np.diff(t)
     integral = np.concatenate(([0.0], np.cumsum(steps)))
     n_bad = np.concatenate(([0.0], np.cumsum(bad[1:] | bad[:-1])))  # steps touching one
+    half = half_period(w, n_p)
     with np.errstate(divide="ignore", invalid="ignore"):
-        half = np.pi / (n_p * np.abs(w))
         lo, hi = t - half, t + half
         out = (np.interp(hi, t, integral) - np.interp(lo, t, integral)) / (hi - lo)
         spans_bad = np.interp(hi, t, n_bad) - np.interp(lo, t, n_bad) > 0.0

@@ -183,6 +183,7 @@ TUBE = 3.0
 #: The functions the kernel compiles (in this module, where they call each other).
 COMPILED = (
     "noise_step",
+    "offset_gain",
     "channel_step",
     "fuse",
     "pll_bandwidth",
@@ -288,13 +289,20 @@ def fresh_tracker(omega0: float) -> tuple:
     return (omega0, 0.0, math.nan, *rls_sums, omega0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0)
 
 
+def offset_gain(h, w, off_tau):
+    """Gain of the offset means for a step of h [s] at w [rad/s electrical]:
+    1 - exp(-h / tau), tau = min(off_tau, OFFSET_TURNS / |w|) (module docstring,
+    step 1; the frequency methods' channels and flux_pll's flux DC)."""
+    return -math.expm1(-h * max(1.0 / off_tau, abs(w) / OFFSET_TURNS))
+
+
 def channel_step(ch, ns, dt, safe_dt, zr, zi, w_c, filter_t, off_tau, n_p, thr, ntau, floor2):
     """One sample of one signal: (rate, SNR, a, channel state, noise state)."""
     mr, mi, yr, yi, have = ch
     h = min(dt, 1e6)
     if have != 0.0 and abs(w_c) * off_tau > OFFSET_TURNS:
         # the mean of what the fundamental (y, turned by one step) leaves
-        g = -math.expm1(-h * max(1.0 / off_tau, abs(w_c) / OFFSET_TURNS))
+        g = offset_gain(h, w_c, off_tau)
         c, s = math.cos(w_c * h), math.sin(w_c * h)
         mr += g * (zr - mr - (c * yr - s * yi))
         mi += g * (zi - mi - (s * yr + c * yi))
@@ -475,7 +483,7 @@ def flux_step(
         pr = c * yr - s * yi
         pi = s * yr + c * yi
         if learn:  # the DC beside it, out of x
-            g = -math.expm1(-dt * max(1.0 / off_tau, abs(wp) / OFFSET_TURNS))
+            g = offset_gain(dt, wp, off_tau)
             mr = g * (er - pr)
             mi = g * (ei - pi)
             xr -= mr
