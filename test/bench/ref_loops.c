@@ -140,6 +140,7 @@ static double paper_core(long n, const double *t, const double *i_ab, const doub
 #define COMB_MAX 0.05
 #define COMB_SAMPLES 1024
 #define COMB_SETTLE 4.0
+#define RIPPLE_WIDTH (1.0 / 3.0)
 
 static double noise_rot(noise_t *n, double dt, double complex x, double rot) {
     double out = INFINITY;
@@ -312,6 +313,7 @@ static double tracker(tracker_t *k, double h, double z, double z_raw, double vmo
 typedef struct {
     double hist[COMB_SAMPLES];
     long head, count;
+    double th, cr, ci; /* the ripple canceller's angle and phasor */
 } comb_t;
 
 static double comb(comb_t *c, double z, double h, double w_b, int autom, double *lag) {
@@ -335,6 +337,29 @@ static double comb(comb_t *c, double z, double h, double w_b, int autom, double 
     return z + beta * (mean - z);
 }
 
+/* The canceller of the rate's ripple at omega_e (tracking.ripple_step). */
+static double ripple(comb_t *c, double z, double h, double w_c, double pred, int autom) {
+    double th = c->th;
+    c->th = fmod(th + w_c * h, 2.0 * M_PI);
+    if (c->th < 0.0) c->th += 2.0 * M_PI;
+    if (!autom) return z;
+    if ((double)c->count * h * FAST_MIN < COMB_SETTLE) {
+        c->cr = c->ci = 0.0;
+        return z;
+    }
+    double co = cos(th), si = sin(th), ref = c->cr * co - c->ci * si;
+    double w = fabs(w_c) / FAST_MIN;
+    double gamma = fmin(fmax(w - 2.0, 0.0), 1.0) * fmin(fmax(2.0 - BW_TURNS * w, 0.0), 1.0);
+    if (gamma == 0.0) {
+        c->cr = c->ci = 0.0;
+        return z;
+    }
+    double g = gamma * fmin(RIPPLE_WIDTH * fabs(w_c) * h, 1.0) * (z - ref - pred);
+    c->cr += g * co;
+    c->ci -= g * si;
+    return z - gamma * ref;
+}
+
 static double frequency_core(long n, const double *t, const double *i_ab, const double *v_ab,
                              double n_p, double gain, int rls, double forget, double T0,
                              double off_tau, double budget, double bw_min, double omega0,
@@ -347,6 +372,7 @@ static double frequency_core(long n, const double *t, const double *i_ab, const 
     static comb_t cmb;
     cmb.head = 0;
     cmb.count = 0;
+    cmb.th = cmb.cr = cmb.ci = 0.0;
     for (long j = 0; j < COMB_SAMPLES; ++j) cmb.hist[j] = 0.0;
     noise_init(&ch[0].nz, 0.1, 1e-6);
     noise_init(&ch[1].nz, 0.1, 1e-6);
@@ -372,13 +398,17 @@ static double frequency_core(long n, const double *t, const double *i_ab, const 
         double total = s_i + s_v, psi = 0.0, phi = 0.0;
         if (!(total > 0.0)) {
             cmb.count = 0;
+            cmb.th = fmod(cmb.th + w_c * h, 2.0 * M_PI);
+            if (cmb.th < 0.0) cmb.th += 2.0 * M_PI;
             tracker_hold(&k, h, gain, bw_min);
         } else {
             double z = (s_i * r_i + s_v * r_v) / total, q = n_p * safe_dt;
             double vmod = (1.0 - a * a) / (2.0 * q * q * total);
             double w_b = fmax(fabs(w_c), n_p * fabs(z)); /* the comb's speed */
             double lag, zc = comb(&cmb, z, h, w_b, !(gain > 0.0), &lag);
-            double ws = tracker(&k, h, zc, z, vmod, 0.5 * h + lag, gain, rls, forget, budget,
+            double delay = 0.5 * h + lag;
+            zc = ripple(&cmb, zc, h, w_c, k.wf + k.af * (h - delay), !(gain > 0.0));
+            double ws = tracker(&k, h, zc, z, vmod, delay, gain, rls, forget, budget,
                                 bw_min, FAST_MIN, n_p, 0.1);
             psi = z;
             phi = 1.0;

@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 from sensorless_speed.config import flatten, load_params_file, unflatten
-from sensorless_speed.metrics import final_mean, period_mean, settling_times, summarize
+from sensorless_speed.metrics import (
+    electrical_period,
+    final_mean,
+    period_mean,
+    settling_times,
+    summarize,
+)
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams, ParameterError
 from sensorless_speed.scenarios import make_scenario, paper_sine, paper_step, scenario_from_mapping
 
@@ -119,21 +125,32 @@ def test_bad_params_files_give_one_line(tmp_path, text, fragment):
 
 
 def test_period_mean_nulls_the_electrical_ripple_and_keeps_a_line():
-    """A speed of 50 rad/s (3 pole pairs) with ripples at the electrical frequency and at
-    six times it: the period mean is 50 within the ripple's second order (a^2 / W); a
-    ramp's period mean is the ramp itself; the ends, where the period leaves the record,
-    and a standstill are NaN."""
-    n_p, w0, a = 3, 50.0, 0.5
+    """A rotor (3 pole pairs) at angle W t + b sin(n_p W t) + c sin(6 n_p W t): it turns
+    one electrical revolution in every 2 pi / (n_p W) whatever its ripple (+-12 % at the
+    electrical frequency, as an offset's torque makes a light rotor swing, and 1 % at six
+    times it), so its mean over any revolution is W, which the period mean returns to
+    the integration's rounding, and the revolution's time is that period. A period
+    from the instantaneous speed would be off by the ripple's second order (here more
+    than 0.3 %). A ramp's period mean is the ramp itself; the ends, where the period
+    leaves the record, and a standstill are NaN."""
+    n_p, w0 = 3, 50.0
+    p0 = 2 * np.pi / (n_p * w0)
     t = np.arange(0.0, 1.0, 1e-5)
-    th = n_p * w0 * t
-    omega = w0 + a * np.sin(th + 0.3) + 0.2 * np.sin(6 * th)
+    x = n_p * w0 * t + 0.3
+    b, c = 0.12 / n_p, 0.01 / (6 * n_p)
+    omega = w0 * (1.0 + n_p * b * np.cos(x) + 6 * n_p * c * np.cos(6 * x))
     pm = period_mean(t, omega, n_p)
     inside = np.isfinite(pm)
-    half = np.pi / (n_p * (w0 - a - 0.2))
-    assert np.all(inside[(t > half) & (t < 1.0 - half)])
+    assert np.all(inside[(t > 0.6 * p0) & (t < 1.0 - 0.6 * p0)])
     assert not inside[0] and not inside[-1]
-    assert np.max(np.abs(pm[inside] - w0)) < 2 * a * a / w0
-    assert np.max(np.abs(omega[inside] - w0)) > 0.5  # the ripple itself
+    assert np.max(np.abs(pm[inside] - w0)) < 1e-6 * w0
+    np.testing.assert_allclose(electrical_period(t, omega, n_p)[inside], p0, rtol=1e-6)
+    assert np.max(np.abs(omega[inside] - w0)) > 0.12 * w0  # the ripple itself
+    half = np.pi / (n_p * np.abs(omega))  # the instantaneous period's mean, for contrast
+    integral = np.concatenate(([0.0], np.cumsum(0.5 * (omega[1:] + omega[:-1]) * 1e-5)))
+    sel = (t > 2 * p0) & (t < 1.0 - 2 * p0)
+    naive = (np.interp(t + half, t, integral) - np.interp(t - half, t, integral)) / (2 * half)
+    assert np.max(np.abs(naive[sel] - w0)) > 0.003 * w0
     ramp = 20.0 + 30.0 * t
     pm = period_mean(t, ramp, n_p)
     ok = np.isfinite(pm)
@@ -143,9 +160,9 @@ def test_period_mean_nulls_the_electrical_ripple_and_keeps_a_line():
     gap = omega.copy()
     gap[50000] = np.nan
     pm_gap = period_mean(t, gap, n_p)
-    near = np.abs(t - t[50000]) < np.pi / (n_p * (w0 + a + 0.2))  # the shortest half period
+    near = np.abs(t - t[50000]) < 0.5 * p0
     assert np.all(np.isnan(pm_gap[near]))
-    far = np.isfinite(pm) & (np.abs(t - t[50000]) > 1.2 * half)
+    far = np.isfinite(pm) & (np.abs(t - t[50000]) > 0.6 * p0)
     np.testing.assert_allclose(pm_gap[far], period_mean(t, omega, n_p)[far], rtol=1e-12)
 
 

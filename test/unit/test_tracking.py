@@ -194,6 +194,101 @@ def test_table_1_pwm_steady_state_against_the_speed_a_drive_means(method):
 
 
 @pytest.fixture(scope="module")
+def table1_offsets():
+    """The Table 1 motor under FOC with PWM and 2 us dead time, seed 5, phase offsets
+    -0.15/+0.08 A and a 2 % high phase b (the windows table has +0.1/+0.15 A, 2 % low,
+    seed 0). At idle (20 rad/s, 60 rad/s electrical) the offset current's torque swings
+    the rotor by about +-10 % at the electrical frequency."""
+    return _case(
+        "table1",
+        seed=5,
+        converter="pwm",
+        dead_time=2e-6,
+        current_offset_a=-0.15,
+        current_offset_b=0.08,
+        current_gain_b=1.02,
+    )
+
+
+@pytest.mark.parametrize("method", TRACKING)
+def test_table_1_offsets_at_low_speed_against_the_speed_a_drive_means(
+    method, table1_offsets, monkeypatch
+):
+    """Against the rotor's mean over one electrical period, within the issue's 1 % at
+    idle and 0.5 % after the load and the speed step (measured 0.11 / 0.04 / 0.10 %,
+    frequency_rls 0.19 / 0.05 / 0.10 %); the canceller of the rates' ripple at omega_e
+    is what holds it: on the float path without it (RIPPLE_WIDTH 0) 2.8 / 2.3 / 0.9 %.
+    The reported rate_ripple at the end of the idle is the ripple at omega_e of the
+    measured voltage vector's own rotation rate (its unwrapped angle differentiated,
+    over the idle's last 0.25 s): within 15 % (measured 0.78 for 0.79 rad/s; the rotor's
+    own swing is 1.58 rad/s)."""
+    s, motor, windows, floor = table1_offsets
+    est = make_estimator(motor, EstimatorParams(method=method))
+    n = int(np.searchsorted(s.t, 1.0))  # the idle, then the rest: one stream
+    first = est.update(s.t[:n], s.i_ab[:n], s.v_ab[:n]).omega_hat
+    sel = slice(int(np.searchsorted(s.t, 0.75)), n)
+    dt = s.t[1] - s.t[0]
+    th = np.cumsum(s.omega) * dt * motor.n_p
+    rate = np.gradient(np.unwrap(np.angle(s.v_ab[:, 0] + 1j * s.v_ab[:, 1])), dt) / motor.n_p
+    rate = np.convolve(rate, np.ones(40) / 40, mode="same")  # 10 ms: the PWM's noise out
+    amp = 2 * abs(np.mean((rate[sel] - np.mean(rate[sel])) * np.exp(-1j * th[sel])))
+    assert amp > 0.02 * np.mean(s.omega[sel])  # the signals do swing
+    assert est.diagnostics()["rate_ripple"] == pytest.approx(amp, rel=0.15)
+    w_hat = np.concatenate((first, est.update(s.t[n:], s.i_ab[n:], s.v_ab[n:]).omega_hat))
+    mean = window_errors(s.t, w_hat, s.omega, windows, floor, motor.n_p)
+    assert mean["idle"] < 0.01
+    assert mean["after load step"] < 0.005
+    assert mean["after speed step"] < 0.005
+    monkeypatch.setattr(tracking, "RIPPLE_WIDTH", 0.0)
+    off = make_estimator(motor, EstimatorParams(method=method))
+    off.kernel = False
+    w = off.update(s.t, s.i_ab, s.v_ab).omega_hat
+    without = window_errors(s.t, w, s.omega, windows, floor, motor.n_p)
+    assert without["idle"] > 2.0 * mean["idle"] and without["idle"] > 0.01
+
+
+def test_ripple_canceller_closed_form():
+    """tracking.ripple_step on a ramp 20 + 5 t rad/s carrying 2 cos(omega_e t + 0.7)
+    [rad/s], the fast law's prediction the ramp itself, 4 kHz:
+
+    - at 70 rad/s electrical (blend 1) the phasor c converges to 2 e^{0.7j} as
+      exp(-g k / 2), g = RIPPLE_WIDTH omega_e dt (within 30 % of that envelope), and the
+      rate comes out as the ramp (to 1e-6 after 2 s);
+    - at 50 rad/s electrical (blend 0.5) c still converges, and half the ripple stays;
+    - at 30 and at 200 rad/s electrical (outside 40-160) the rate passes as it is and
+      c stays 0; a ramp without ripple leaves c exactly 0 (no gain at DC, no lag)."""
+    h, phi, amp = 1 / 4000, 0.7, 2.0
+
+    def run(w_e, a, n=8000):
+        cb = (0.0, 1e6, 0.0, 0.0, 0.0)  # the comb long settled
+        t = np.arange(n) * h
+        line = 20.0 + 5.0 * t
+        z = line + a * np.cos(w_e * t + phi)
+        out, c = np.zeros(n), np.zeros(n, complex)
+        for k in range(n):
+            out[k], cb = tracking.ripple_step(cb, z[k], h, w_e, line[k], True, True)
+            c[k] = complex(cb[3], cb[4])
+        return z, line, out, c
+
+    target = amp * np.exp(1j * phi)
+    z, line, out, c = run(70.0, amp)
+    g = tracking.RIPPLE_WIDTH * 70.0 * h
+    for k in (500, 1000, 2000):
+        assert abs(c[k - 1] - target) / amp == pytest.approx(np.exp(-0.5 * g * k), rel=0.3)
+    assert np.max(np.abs(out[-1000:] - line[-1000:])) < 1e-6
+    z, line, out, c = run(50.0, amp)
+    assert abs(c[-1] - target) < 1e-3
+    assert np.max(np.abs(out[-1000:] - line[-1000:])) == pytest.approx(0.5 * amp, rel=1e-3)
+    for w_e in (30.0, 200.0):
+        z, line, out, c = run(w_e, amp)
+        np.testing.assert_array_equal(out, z)
+        assert not np.any(c)
+    z, line, out, c = run(70.0, 0.0)
+    np.testing.assert_array_equal(out, z)
+    assert not np.any(c)
+
+
+@pytest.fixture(scope="module")
 def ipm_offsets():
     """The salient IPM, seed 3, offsets -0.15/+0.2 A and a 2 % low phase b (not tuned on)."""
     return _case("ipm", seed=3, current_offset_a=-0.15, current_offset_b=0.2, current_gain_b=0.98)

@@ -19,6 +19,8 @@ from sensorless_speed.params import EstimatorParams
 from sensorless_speed.simulate import simulate
 from sensorless_speed_ros.cli.compare import foc_case
 
+from sensorless_speed import tracking
+
 BENCH = Path(__file__).resolve().parents[1] / "bench"
 sys.path.insert(0, str(BENCH))
 import bench_core  # noqa: E402
@@ -105,6 +107,28 @@ def test_equals_the_c_loop_through_zero(so, through_zero, method, kernel):
     sel = (s.t > 1.4) & (np.abs(s.omega) < 15.71)
     assert sel.sum() > 200
     assert np.max(np.abs(out[sel] - s.omega[sel])) < 0.01 * 15.71
+
+
+@pytest.mark.parametrize("kernel", [False, True])
+@pytest.mark.parametrize("method", ("frequency", "frequency_rls"))
+def test_equals_the_c_loop_with_the_ripple_canceller(so, method, kernel, monkeypatch):
+    """The Table 1 motor at idle (60 rad/s electrical) with 0.1/0.15-A offsets under
+    PWM, 1.2 s: the canceller of the rates' ripple at omega_e at work (not vacuous: the
+    float path without it, RIPPLE_WIDTH 0, is more than 0.5 rad/s away)."""
+    from dataclasses import replace
+
+    sc, drive, motor, plant, fs, seed = foc_case(
+        CONFIG / "foc_idle_load_step.yaml",
+        {"converter": "pwm", "dead_time": 2e-6, "current_offset_a": 0.1, "current_offset_b": 0.15},
+    )
+    s = simulate(replace(sc, duration=1.2), plant, drive, sample_rate=fs, seed=seed)
+    p = EstimatorParams(method=method)
+    out, _ = _c(so, method, motor, p, s.t, s.i_ab, s.v_ab)
+    r = _python(method, motor, p, s.t, s.i_ab, s.v_ab, kernel)
+    np.testing.assert_allclose(r.omega_hat, out, rtol=1e-9, atol=1e-4)
+    monkeypatch.setattr(tracking, "RIPPLE_WIDTH", 0.0)
+    off = _python(method, motor, p, s.t, s.i_ab, s.v_ab, False)
+    assert np.max(np.abs(off.omega_hat - out)[s.t > 0.5]) > 0.5
 
 
 def test_an_edited_source_is_compiled_in_memory(monkeypatch):

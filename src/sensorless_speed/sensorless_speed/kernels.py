@@ -41,7 +41,7 @@ NOISE_A, NOISE_B = 3, 11  # NoiseFloor: x1 (re, im), x2 (re, im), stored, acc (r
 INFO, LOG_S = 25, 27  # RLS Num + j Den (re, im); ln S (NaN: none yet)
 FLUX = 28  # flux_pll observer (tracking.FLUX)
 CH_I, CH_V, TRK = 50, 55, 60  # frequency: channels (tracking.CHANNEL) and tracker
-COMB, HIST = 76, 78  # frequency: comb state (tracking.COMB) and its history
+COMB, HIST = 76, 81  # frequency: comb and canceller state (tracking.COMB), comb history
 STATE = HIST + tracking.COMB_SAMPLES
 
 #: Parameter slots.
@@ -235,7 +235,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     trk_a = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5], st[o + 6])
     trk_b = (st[o + 7], st[o + 8], st[o + 9], st[o + 10], st[o + 11], st[o + 12], st[o + 13])
     trk = trk_a + trk_b + (st[o + 14], st[o + 15])
-    cb = (st[COMB], st[COMB + 1])
+    cb = (st[COMB], st[COMB + 1], st[COMB + 2], st[COMB + 3], st[COMB + 4])
     hist = st[HIST:]  # a view: the comb writes its history in place
     off_tau, budget, bw_min, u_dt = p[P_OFF_TAU], p[P_BUDGET], p[P_BW_MIN], p[P_DEAD_TIME]
     info_r, info_i, log_s = st[INFO], st[INFO + 1], st[LOG_S]
@@ -346,7 +346,8 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
         st[CH_V + j] = ch_v[j]
     for j in range(16):
         st[TRK + j] = trk[j]
-    st[COMB], st[COMB + 1] = cb
+    for j in range(5):
+        st[COMB + j] = cb[j]
     st[INFO], st[INFO + 1], st[LOG_S] = info_r, info_i, log_s
     for j in range(22):
         st[FLUX + j] = fx[j]

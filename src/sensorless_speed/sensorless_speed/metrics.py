@@ -50,22 +50,43 @@ def final_mean(t: np.ndarray, x: np.ndarray, window: float = 1.0) -> float:
     return float(np.mean(np.asarray(x)[sel]))
 
 
-def half_period(omega: np.ndarray, n_p: int) -> np.ndarray:
-    """Half an electrical period at each speed, pi / (n_p |omega|) [s] (inf at zero)."""
-    with np.errstate(divide="ignore"):
-        return np.pi / (n_p * np.abs(np.asarray(omega, dtype=float)))
+def electrical_period(t: np.ndarray, omega: np.ndarray, n_p: int) -> np.ndarray:
+    """The time the rotor takes to turn one electrical revolution around each sample [s].
+
+    t+ - t- where the rotor's angle (the trapezoidal integral of |omega|) is half
+    an electrical revolution, pi / n_p, past and before its angle at the sample:
+    the period of every ripple locked to the rotor's angle (an offset's torque at
+    the electrical frequency, dead time at six times it) even where the ripple
+    makes the instantaneous 2 pi / (n_p |omega|) swing. inf where the revolution
+    leaves the record or the rotor stands still. ``t`` increasing [s].
+    """
+    t = np.asarray(t, dtype=float)
+    w = np.asarray(omega, dtype=float)
+    w_abs = np.where(np.isfinite(w), np.abs(w), 0.0)
+    angle = np.concatenate(([0.0], np.cumsum(0.5 * (w_abs[1:] + w_abs[:-1]) * np.diff(t))))
+    half = np.pi / n_p
+    with np.errstate(invalid="ignore"):
+        period = np.interp(angle + half, angle, t) - np.interp(angle - half, angle, t)
+    period[(angle + half > angle[-1]) | (angle - half < 0.0) | ~(period > 0.0)] = np.inf
+    return period
 
 
 def period_mean(t: np.ndarray, omega: np.ndarray, n_p: int) -> np.ndarray:
     """The truth's mean over one electrical period centred on each sample [rad/s].
 
-    (I(t + P/2) - I(t - P/2)) / P with P = 2 pi / (n_p |omega(t)|) and I the
-    trapezoidal integral of omega: the speed a drive means, without the ripple
+    (I(t + P/2) - I(t - P/2)) / P with I the trapezoidal integral of omega and P
+    the time of one electrical revolution around the sample
+    (:func:`electrical_period`): the speed a drive means, without the ripple
     that a sensor offset (at the electrical frequency) or dead time (at six
     times it) puts on a light rotor, which no estimator of a bandwidth below
-    the electrical frequency follows. Exact for a straight line; NaN where the
-    period leaves the record, the speed is zero, or the period spans a sample
-    that is not finite (the others keep their means). ``t`` increasing [s].
+    the electrical frequency follows. The interval is centred in time, so a
+    straight line comes out exact; its length is one period of the ripple, so
+    a ripple locked to the angle comes out nulled, also where it is large (a
+    period from the instantaneous speed, 2 pi / (n_p |omega(t)|), is off by the
+    ripple itself and leaves W a^2 sin^2 of a rotor turning at
+    W (1 + a sin): a bias and a second harmonic, 0.7 % at a = 12 %). NaN
+    where the period leaves the record, the rotor stands still, or the period
+    spans a sample that is not finite (the others keep their means).
     """
     t = np.asarray(t, dtype=float)
     w = np.asarray(omega, dtype=float)
@@ -74,7 +95,7 @@ def period_mean(t: np.ndarray, omega: np.ndarray, n_p: int) -> np.ndarray:
     steps = 0.5 * (w0[1:] + w0[:-1]) * np.diff(t)
     integral = np.concatenate(([0.0], np.cumsum(steps)))
     n_bad = np.concatenate(([0.0], np.cumsum(bad[1:] | bad[:-1])))  # steps touching one
-    half = half_period(w, n_p)
+    half = 0.5 * electrical_period(t, w, n_p)
     with np.errstate(divide="ignore", invalid="ignore"):
         lo, hi = t - half, t + half
         out = (np.interp(hi, t, integral) - np.interp(lo, t, integral)) / (hi - lo)

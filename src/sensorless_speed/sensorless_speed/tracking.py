@@ -94,6 +94,38 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
    error 3.7 rad/s with omega_c alone, 3.1 with omega_b, 2.7 with the
    fade-in as well, 2.6 without a comb).
 
+5. Ripple at the electrical frequency, at low speed. A sensor offset is a
+   DC current that the current controller turns into a real one: the torque
+   ripples at omega_e and so does a light rotor (the Table 1 motor at idle,
+   60 rad/s electrical, 0.1 / 0.15-A offsets: +-12 % of its speed), and the
+   rates with it. At the fast law's floor omega_e is within three of its
+   bandwidths, so the law followed the ripple (4.6 % off the rotor's period
+   mean; the comb's 6th-harmonic mean passes it). A canceller takes the
+   component at omega_e out of the rate: the phasor c of the ripple, adapted on
+   the fast law's residual (the rate minus what the law predicts for it, so
+   that the speed itself, constant or a ramp, leaves c at zero),
+
+       r[k] = z_L[k] - Re(c e^{j theta}) - (omega_f + alpha_f (dt - delay)),
+       c += gamma min(1, W |omega_c| dt) r[k] e^{-j theta},   theta += omega_c dt,
+
+   and the rate goes on as z_L - gamma Re(c e^{j theta}). From rate to residual
+   this is the notch (s^2 + omega_c^2) / (s^2 + W |omega_c| s + omega_c^2) of
+   width W = RIPPLE_WIDTH (a third of omega_e), with no gain at DC and no delay.
+   The blend gamma = clip(|omega_c| / FAST_MIN - 2, 0, 1) times the comb's
+   (clip(2 - BW_TURNS |omega_c| / FAST_MIN, 0, 1)) is 1 from 60 to 80 rad/s
+   electrical and 0 below 40 and above 160: below two fast bandwidths the
+   drive's own transients (a ramp's onset, a load step) have their energy at
+   omega_e, and a notch there learns them and rings them out afterwards (the
+   Table 1 motor's ramp from 30 rad/s electrical: 0.46 -> 1.04 % with the notch
+   from 20 rad/s); above, omega_e is four fast bandwidths away. Where gamma is 0
+   c is zero (forgotten in a sweep through zero); it stays zero until the comb
+   has faded in (a start from omega0 is no ripple), and with an explicit gain.
+   The width trades the ripple's removal against how long a transient rings:
+   a quarter of omega_e left 0.06 % after the load step of the Table 1 PWM case
+   (frequency_rls, 0.03 % with a third), a half 0.63 % on that ramp (0.43 %).
+   Its amplitude is reported (``rate_ripple`` [rad/s]: |c| times |1 + j omega_e T|,
+   the ripple of the signals' rotation rate before the channels' filter).
+
 Speed law (type 2): an alpha-beta tracker of speed and acceleration,
 
     predict  omega_p = omega_hat + alpha_hat dt
@@ -172,6 +204,8 @@ COMB_SAMPLES = 1024
 #: After the signals appear the comb fades in over this many time constants of the
 #: fast law at its floor (1 / FAST_MIN) [-]: while the law converges from omega0.
 COMB_SETTLE = 4.0
+#: Width of the canceller's notch at omega_e, a fraction of |omega_e| [-].
+RIPPLE_WIDTH = 1.0 / 3.0
 #: Lowest automatic PLL natural frequency of flux_pll [rad/s].
 PLL_MIN = 50.0
 #: Smoothing of the bandwidth over this many of its time constants [-].
@@ -198,6 +232,7 @@ COMPILED = (
     "rls_line",
     "tracker_step",
     "comb_step",
+    "ripple_step",
     "frequency_step",
     "flux_pll_step",
 )
@@ -205,8 +240,9 @@ COMPILED = (
 CHANNEL = 5
 #: Mean / geometric mean of a chi-square variable of one degree: e^(ln 2 + gamma).
 EXP_LOG_CHI2 = 3.5622757
-#: Comb state: where the newest prefix sum sits in the history, how many rates it holds.
-COMB = 2
+#: Comb state: where the newest prefix sum sits in the history, how many rates it holds;
+#: the ripple canceller's angle and phasor (re, im).
+COMB = 5
 #: Tracker state: omega, alpha, log w_s (NaN: none yet), RLS sums W, tbar, zbar, Stt,
 #: Stz, fast omega, fast alpha, measured R, bandwidth in use, the last two rates,
 #: log-mean of their second difference and its weight (-1, -0.5: no, one rate yet).
@@ -280,7 +316,7 @@ def fresh_channel() -> tuple:
 def fresh_comb() -> tuple:
     """Comb state (newest slot, rates held) before any rate; its history is
     ``numpy.zeros(COMB_SAMPLES)``."""
-    return (0.0, 0.0)
+    return (0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def fresh_tracker(omega0: float) -> tuple:
@@ -691,9 +727,10 @@ def comb_step(hist, cb, z, dt, w_b, excited, auto):
     (rate, its extra delay [s], new comb state). ``hist`` (COMB_SAMPLES prefix
     sums) is updated in place; ``w_b`` [rad/s electrical] sets its length and blend.
     Not ``auto`` (an explicit gain): the rate as it is."""
-    head, count = cb
+    head, count = cb[0], cb[1]
+    rest = cb[2:]
     if not excited:
-        return z, 0.0, (head, 0.0)
+        return z, 0.0, (head, 0.0) + rest
     n_hist = hist.shape[0]
     k = int(head)
     s_new = hist[k] + z
@@ -706,15 +743,39 @@ def comb_step(hist, cb, z, dt, w_b, excited, auto):
     beta = min(max(2.0 - BW_TURNS * abs(w_b) / FAST_MIN, 0.0), 1.0)
     beta *= min(count * dt * FAST_MIN / COMB_SETTLE, 1.0)  # count dt: the time t_s
     if beta == 0.0 or not dt > 0.0 or not auto:
-        return z, 0.0, (float(k), count)
+        return z, 0.0, (float(k), count) + rest
     span = COMB_MAX
     if abs(w_b) * COMB_MAX * COMB_HARMONIC > 2.0 * math.pi:
         span = 2.0 * math.pi / (COMB_HARMONIC * abs(w_b))
     n = min(math.floor(span / dt + 0.5), count, n_hist - 1.0)
     if n < 2.0:
-        return z, 0.0, (float(k), count)
+        return z, 0.0, (float(k), count) + rest
     mean = (hist[k] - hist[(k - int(n)) % n_hist]) / n
-    return z + beta * (mean - z), beta * (n - 1.0) * dt / 2.0, (float(k), count)
+    return z + beta * (mean - z), beta * (n - 1.0) * dt / 2.0, (float(k), count) + rest
+
+
+def ripple_step(cb, z, h, w_c, pred, excited, auto):
+    """The rate ``z`` [rad/s] through the canceller of its ripple at the electrical
+    frequency ``w_c`` [rad/s electrical] (module docstring, step 5): (rate, new comb
+    state). ``pred`` is the fast law's prediction of this rate; ``h`` the step [s].
+    Not ``excited``: the angle turns on, the rate is z. Not ``auto`` (an explicit
+    gain): z as it is."""
+    head, count, th, cr, ci = cb
+    th_next = (th + w_c * h) % (2.0 * math.pi)
+    if not excited or not auto:
+        return z, (head, count, th_next, cr, ci)
+    if count * h * FAST_MIN < COMB_SETTLE:  # the comb still fades in: no ripple yet
+        return z, (head, count, th_next, 0.0, 0.0)
+    c, s = math.cos(th), math.sin(th)
+    ref = cr * c - ci * s  # Re(c e^{j theta})
+    w = abs(w_c) / FAST_MIN
+    gamma = min(max(w - 2.0, 0.0), 1.0) * min(max(2.0 - BW_TURNS * w, 0.0), 1.0)
+    if gamma == 0.0:  # off: forgotten (a sweep through zero, a fast motor)
+        return z, (head, count, th_next, 0.0, 0.0)
+    g = gamma * min(RIPPLE_WIDTH * abs(w_c) * h, 1.0) * (z - ref - pred)
+    cr += g * c
+    ci -= g * s
+    return z - gamma * ref, (head, count, th_next, cr, ci)
 
 
 def frequency_step(
@@ -761,9 +822,12 @@ def frequency_step(
     z, var, excited = fuse(r_i, s_i, r_v, s_v, a, n_p, safe_dt, thr)
     # the comb's speed: in a fast start the rates show the speed before the law does
     w_b = max(abs(w_c), n_p * abs(z))
-    zc, lag, cb = comb_step(hist, cb, z, min(dt, 1e6), w_b, excited, gain <= 0.0)
+    h = min(dt, 1e6)
+    zc, lag, cb = comb_step(hist, cb, z, h, w_b, excited, gain <= 0.0)
     # the phase increment over [t - dt, t] is the rate at t - dt/2
-    delay = 0.5 * min(dt, 1e6) + lag
+    delay = 0.5 * h + lag
+    # the fast law's prediction of this rate (its residual is what the canceller sees)
+    zc, cb = ripple_step(cb, zc, h, w_c, tr[8] + tr[9] * (h - delay), excited, gain <= 0.0)
     w, bw, tr = tracker_step(
         tr, dt, zc, var, excited, delay, gain, budget, bw_min, n_p, ntau, rls, forget, FAST_MIN, z
     )

@@ -54,8 +54,22 @@ class FrequencyEstimator(TrackedEstimator):
         ci, cv = self._ch
         return ci[0], ci[1], cv[0], cv[1]
 
+    @property
+    def rate_ripple(self) -> float:
+        """Amplitude of the signals' rotation-rate ripple at the electrical frequency
+        [rad/s mechanical] that the canceller takes out (:func:`tracking.ripple_step`):
+        its phasor |c| times |1 + j omega_e T|, what the channels' filter (memory T)
+        takes off a ripple at omega_e before the rates show it. 0 where it is off."""
+        w_c = self.motor.n_p * self._tr[8]
+        T = self.params.filter_T
+        if abs(w_c) * T > tracking.FILTER_TURNS:
+            T = tracking.FILTER_TURNS / abs(w_c)
+        return float(np.hypot(self._cb[3], self._cb[4]) * np.hypot(1.0, w_c * T))
+
     def diagnostics(self) -> dict[str, float]:
-        """The bandwidth in use [1/s] and the estimated offsets [A, V]."""
+        """The bandwidth in use [1/s], the estimated offsets [A, V] and the
+        amplitude of the rates' ripple at the electrical frequency that the
+        canceller takes out [rad/s] (0 where it is off; :attr:`rate_ripple`)."""
         ia, ib, va, vb = self.offsets
         return {
             "bandwidth": self.bandwidth,
@@ -63,6 +77,7 @@ class FrequencyEstimator(TrackedEstimator):
             "offset_i_beta": ib,
             "offset_v_alpha": va,
             "offset_v_beta": vb,
+            "rate_ripple": self.rate_ripple,
         }
 
     # -- kernel state -----------------------------------------------------------

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 from sensorless_speed.config import load_params_file
 from sensorless_speed.estimators import ESTIMATORS, estimate
-from sensorless_speed.metrics import format_table, half_period, period_mean, summarize
+from sensorless_speed.metrics import electrical_period, format_table, period_mean, summarize
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams
 from sensorless_speed.plots import plot_drive, plot_estimates
 from sensorless_speed.regression import paper_steady_state_estimate
@@ -186,7 +186,7 @@ def window_errors(
     ref = omega
     if n_p is not None:
         ref = period_mean(t, omega, n_p)
-        half = half_period(omega, n_p)
+        half = 0.5 * electrical_period(t, omega, n_p)
     out = {}
     for label, lo, hi in windows:
         hi = t[-1] if hi is None else hi
