@@ -184,7 +184,7 @@ def test_table_1_pwm_steady_state_against_the_speed_a_drive_means(method):
     table is seed 0): 0.34 % and 0.17 % off the instantaneous truth after the load and
     the speed step, whose rotor swings by +-0.34 % and +-0.16 % (dead time at the
     electrical frequency's harmonics); within the issue's 0.05 % of the truth's mean over
-    one electrical period (measured 0.030-0.038 %)."""
+    one electrical period (measured 0.028-0.035 %)."""
     case = _case("table1", seed=11, converter="pwm", dead_time=2e-6)
     b, err = _window_errors(case, method)
     mean = _period_mean_errors(case, b)

@@ -97,7 +97,7 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
 5. Ripple at the electrical frequency, at low speed. A sensor offset is a
    DC current that the current controller turns into a real one: the torque
    ripples at omega_e and so does a light rotor (the Table 1 motor at idle,
-   60 rad/s electrical, 0.1 / 0.15-A offsets: +-12 % of its speed), and the
+   60 rad/s electrical, 0.1 / 0.15-A offsets: +-11 % of its speed), and the
    rates with it. At the fast law's floor omega_e is within three of its
    bandwidths, so the law followed the ripple (4.6 % off the rotor's period
    mean; the comb's 6th-harmonic mean passes it). A canceller takes the

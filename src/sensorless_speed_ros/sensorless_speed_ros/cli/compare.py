@@ -538,8 +538,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     md += (
         "\n\nThe same windows against the truth's mean over one electrical period"
-        " (metrics.period_mean: the speed a drive means, without the ripple that sensor"
-        " offsets and dead time put on a light rotor), on the samples whose period lies"
+        " (metrics.period_mean, over the time the rotor takes to turn one electrical"
+        " revolution: the speed a drive means, without the ripple that sensor offsets and"
+        " dead time put on a light rotor), on the samples whose period lies"
         " inside the window (nan: none, near zero speed):\n\n" + windows_table(rows, "windows_mean")
     )
     (args.out / "compare.md").write_text(md + "\n")
