@@ -347,13 +347,14 @@ static double ripple(comb_t *c, double z, double h, double w_c, double pred, int
         c->cr = c->ci = 0.0;
         return z;
     }
-    double co = cos(th), si = sin(th), ref = c->cr * co - c->ci * si;
-    double w = fabs(w_c) / FAST_MIN;
-    double gamma = fmin(fmax(w - 2.0, 0.0), 1.0) * fmin(fmax(2.0 - BW_TURNS * w, 0.0), 1.0);
+    double w = fabs(w_c) / FAST_MIN; /* the band (tracking.RIPPLE_BAND): 2, 3, 8, 12 */
+    double gamma = fmin(fmax((w - 2.0) / (3.0 - 2.0), 0.0), 1.0) *
+                   fmin(fmax((12.0 - w) / (12.0 - 8.0), 0.0), 1.0);
     if (gamma == 0.0) {
         c->cr = c->ci = 0.0;
         return z;
     }
+    double co = cos(th), si = sin(th), ref = c->cr * co - c->ci * si;
     double g = gamma * fmin(RIPPLE_WIDTH * fabs(w_c) * h, 1.0) * (z - ref - pred);
     c->cr += g * co;
     c->ci -= g * si;

@@ -254,8 +254,9 @@ def test_ripple_canceller_closed_form():
     - at 70 rad/s electrical (blend 1) the phasor c converges to 2 e^{0.7j} as
       exp(-g k / 2), g = RIPPLE_WIDTH omega_e dt (within 30 % of that envelope), and the
       rate comes out as the ramp (to 1e-6 after 2 s);
-    - at 50 rad/s electrical (blend 0.5) c still converges, and half the ripple stays;
-    - at 30 and at 200 rad/s electrical (outside 40-160) the rate passes as it is and
+    - at 50 and at 200 rad/s electrical (blend 0.5, the band's edges) c still
+      converges, and half the ripple stays;
+    - at 30 and at 300 rad/s electrical (outside 40-240) the rate passes as it is and
       c stays 0; a ramp without ripple leaves c exactly 0 (no gain at DC, no lag)."""
     h, phi, amp = 1 / 4000, 0.7, 2.0
 
@@ -276,10 +277,11 @@ def test_ripple_canceller_closed_form():
     for k in (500, 1000, 2000):
         assert abs(c[k - 1] - target) / amp == pytest.approx(np.exp(-0.5 * g * k), rel=0.3)
     assert np.max(np.abs(out[-1000:] - line[-1000:])) < 1e-6
-    z, line, out, c = run(50.0, amp)
-    assert abs(c[-1] - target) < 1e-3
-    assert np.max(np.abs(out[-1000:] - line[-1000:])) == pytest.approx(0.5 * amp, rel=1e-3)
-    for w_e in (30.0, 200.0):
+    for w_e in (50.0, 200.0):
+        z, line, out, c = run(w_e, amp)
+        assert abs(c[-1] - target) < 1e-3
+        assert np.max(np.abs(out[-1000:] - line[-1000:])) == pytest.approx(0.5 * amp, rel=1e-3)
+    for w_e in (30.0, 300.0):
         z, line, out, c = run(w_e, amp)
         np.testing.assert_array_equal(out, z)
         assert not np.any(c)

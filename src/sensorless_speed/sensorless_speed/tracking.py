@@ -111,13 +111,15 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
    and the rate goes on as z_L - gamma Re(c e^{j theta}). From rate to residual
    this is the notch (s^2 + omega_c^2) / (s^2 + W |omega_c| s + omega_c^2) of
    width W = RIPPLE_WIDTH (a third of omega_e), with no gain at DC and no delay.
-   The blend gamma = clip(|omega_c| / FAST_MIN - 2, 0, 1) times the comb's
-   (clip(2 - BW_TURNS |omega_c| / FAST_MIN, 0, 1)) is 1 from 60 to 80 rad/s
-   electrical and 0 below 40 and above 160: below two fast bandwidths the
-   drive's own transients (a ramp's onset, a load step) have their energy at
-   omega_e, and a notch there learns them and rings them out afterwards (the
-   Table 1 motor's ramp from 30 rad/s electrical: 0.46 -> 1.04 % with the notch
-   from 20 rad/s); above, omega_e is four fast bandwidths away. Where gamma is 0
+   The blend gamma rises from 0 at 40 rad/s electrical to 1 at 60, stays 1 to
+   160 and falls to 0 at 240 (RIPPLE_BAND, in units of FAST_MIN). Below two fast
+   bandwidths the drive's own transients (a ramp's onset, a load step) have their
+   energy at omega_e, and a notch there learns them and rings them out afterwards
+   (the Table 1 motor's ramp from 30 rad/s electrical: 0.46 -> 1.04 % with the notch
+   from 20 rad/s, 1.15 % from 30); above 240 the swing of a rotor is small (the
+   Table 1 motor with offsets at 270 rad/s electrical: 0.06 % under load without the
+   notch), and a wider band costs the ramps from 0.1 pu (0.13 % with the band up to
+   8 FAST_MIN, 0.17 % to 12, 0.30 % to 16) and the IPM with offsets at idle. Where gamma is 0
    c is zero (forgotten in a sweep through zero); it stays zero until the comb
    has faded in (a start from omega0 is no ripple), and with an explicit gain.
    The width trades the ripple's removal against how long a transient rings:
@@ -206,6 +208,9 @@ COMB_SAMPLES = 1024
 COMB_SETTLE = 4.0
 #: Width of the canceller's notch at omega_e, a fraction of |omega_e| [-].
 RIPPLE_WIDTH = 1.0 / 3.0
+#: The canceller's band in units of FAST_MIN [rad/s electrical]: on from the first to
+#: the second, fully to the third, off at the fourth (40, 60, 160, 240 rad/s).
+RIPPLE_BAND = (2.0, 3.0, 8.0, 12.0)
 #: Lowest automatic PLL natural frequency of flux_pll [rad/s].
 PLL_MIN = 50.0
 #: Smoothing of the bandwidth over this many of its time constants [-].
@@ -766,12 +771,13 @@ def ripple_step(cb, z, h, w_c, pred, excited, auto):
         return z, (head, count, th_next, cr, ci)
     if count * h * FAST_MIN < COMB_SETTLE:  # the comb still fades in: no ripple yet
         return z, (head, count, th_next, 0.0, 0.0)
-    c, s = math.cos(th), math.sin(th)
-    ref = cr * c - ci * s  # Re(c e^{j theta})
     w = abs(w_c) / FAST_MIN
-    gamma = min(max(w - 2.0, 0.0), 1.0) * min(max(2.0 - BW_TURNS * w, 0.0), 1.0)
+    lo, on, off, hi = RIPPLE_BAND
+    gamma = min(max((w - lo) / (on - lo), 0.0), 1.0) * min(max((hi - w) / (hi - off), 0.0), 1.0)
     if gamma == 0.0:  # off: forgotten (a sweep through zero, a fast motor)
         return z, (head, count, th_next, 0.0, 0.0)
+    c, s = math.cos(th), math.sin(th)
+    ref = cr * c - ci * s  # Re(c e^{j theta})
     g = gamma * min(RIPPLE_WIDTH * abs(w_c) * h, 1.0) * (z - ref - pred)
     cr += g * c
     ci -= g * s
