@@ -141,6 +141,7 @@ static double paper_core(long n, const double *t, const double *i_ab, const doub
 #define COMB_SAMPLES 1024
 #define COMB_SETTLE 4.0
 #define RIPPLE_WIDTH (1.0 / 3.0)
+#define RIPPLE_SETTLE 6.0
 
 static double noise_rot(noise_t *n, double dt, double complex x, double rot) {
     double out = INFINITY;
@@ -343,7 +344,7 @@ static double ripple(comb_t *c, double z, double h, double w_c, double pred, int
     c->th = fmod(th + w_c * h, 2.0 * M_PI);
     if (c->th < 0.0) c->th += 2.0 * M_PI;
     if (!autom) return z;
-    if ((double)c->count * h * FAST_MIN < COMB_SETTLE) {
+    if ((double)c->count * h * FAST_MIN < RIPPLE_SETTLE) {
         c->cr = c->ci = 0.0;
         return z;
     }

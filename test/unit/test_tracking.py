@@ -215,8 +215,8 @@ def test_table_1_offsets_at_low_speed_against_the_speed_a_drive_means(
     method, table1_offsets, monkeypatch
 ):
     """Against the rotor's mean over one electrical period, within the issue's 1 % at
-    idle and 0.5 % after the load and the speed step (measured 0.11 / 0.04 / 0.10 %,
-    frequency_rls 0.19 / 0.05 / 0.10 %); the canceller of the rates' ripple at omega_e
+    idle and 0.5 % after the load and the speed step (measured 0.11 / 0.04 / 0.04 %,
+    frequency_rls 0.19 / 0.05 / 0.04 %); the canceller of the rates' ripple at omega_e
     is what holds it: on the float path without it (RIPPLE_WIDTH 0) 2.8 / 2.3 / 0.9 %.
     The reported rate_ripple at the end of the idle is the ripple at omega_e of the
     measured voltage vector's own rotation rate (its unwrapped angle differentiated,
@@ -339,7 +339,7 @@ def ramps_seed_5():
 def test_ipm_ramps_through_zero(method, ramps_seed_5):
     """The shipped ramp case at seed 5 (the windows table is seed 0): within 1 % from
     0.2 s after each ramp starts, through zero too (of the 0.1-pu floor; measured
-    0.53 % frequency, 0.62 % frequency_rls; 1.7 % before the harmonic comb)."""
+    0.49 % frequency, 0.56 % frequency_rls; 1.7 % before the harmonic comb)."""
     _, err = _window_errors(ramps_seed_5, method)
     assert err["ramp 2 pu/s"] < 0.01
     assert err["hold 0.9 pu"] < 0.01
@@ -377,7 +377,7 @@ def test_the_comb_is_what_holds_the_ramp_through_zero(ramps_seed_5, monkeypatch)
 def test_ramp_through_zero_not_tuned_on(method):
     """Held out: the IPM ramped at 1.5 pu/s from +0.6 to -0.6 pu under 0.5 pu load
     (7 N m, not the shipped 0.3 pu), seed 7. Within 1 % of the 0.1-pu floor through
-    zero (measured 0.71 %, frequency_rls 0.59 %; frequency_rls 1.18 % while its line
+    zero (measured 0.67 %, frequency_rls 0.43 %; frequency_rls 1.18 % while its line
     placed every rate at the newest rate's delay, which the comb makes grow as the
     speed falls)."""
     sc, drive, motor, plant, fs, _ = foc_case(CONFIG / "foc_ramps_ipm.yaml", {})

@@ -120,8 +120,11 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
    Table 1 motor with offsets at 270 rad/s electrical: 0.06 % under load without the
    notch), and a wider band costs the ramps from 0.1 pu (0.13 % with the band up to
    8 FAST_MIN, 0.17 % to 12, 0.30 % to 16) and the IPM with offsets at idle. Where gamma is 0
-   c is zero (forgotten in a sweep through zero); it stays zero until the comb
-   has faded in (a start from omega0 is no ripple), and with an explicit gain.
+   c is zero (forgotten in a sweep through zero); it stays zero over the first
+   RIPPLE_SETTLE / FAST_MIN = 0.3 s of rates (the law's convergence from omega0 is
+   no ripple: started after 0.2 s, with the comb, it learnt that convergence's tail
+   and motor_identify's transient fit on a start-up moved lambda_m by 4.2 %), and
+   with an explicit gain.
    The width trades the ripple's removal against how long a transient rings:
    a quarter of omega_e left 0.06 % after the load step of the Table 1 PWM case
    (frequency_rls, 0.03 % with a third), a half 0.63 % on that ramp (0.43 %).
@@ -211,6 +214,9 @@ RIPPLE_WIDTH = 1.0 / 3.0
 #: The canceller's band in units of FAST_MIN [rad/s electrical]: on from the first to
 #: the second, fully to the third, off at the fourth (40, 60, 160, 240 rad/s).
 RIPPLE_BAND = (2.0, 3.0, 8.0, 12.0)
+#: The canceller starts this many time constants of the fast law at its floor after the
+#: signals appear (0.3 s), when the law has converged from omega0 [-].
+RIPPLE_SETTLE = 6.0
 #: Lowest automatic PLL natural frequency of flux_pll [rad/s].
 PLL_MIN = 50.0
 #: Smoothing of the bandwidth over this many of its time constants [-].
@@ -769,7 +775,7 @@ def ripple_step(cb, z, h, w_c, pred, excited, auto):
     th_next = (th + w_c * h) % (2.0 * math.pi)
     if not excited or not auto:
         return z, (head, count, th_next, cr, ci)
-    if count * h * FAST_MIN < COMB_SETTLE:  # the comb still fades in: no ripple yet
+    if count * h * FAST_MIN < RIPPLE_SETTLE:  # the law still converges: no ripple yet
         return z, (head, count, th_next, 0.0, 0.0)
     w = abs(w_c) / FAST_MIN
     lo, on, off, hi = RIPPLE_BAND
