@@ -216,7 +216,7 @@ def test_table_1_offsets_at_low_speed_against_the_speed_a_drive_means(
 ):
     """Against the rotor's mean over one electrical period, within the issue's 1 % at
     idle and 0.5 % after the load and the speed step (measured 0.11 / 0.04 / 0.04 %,
-    frequency_rls 0.19 / 0.05 / 0.04 %); the canceller of the rates' ripple at omega_e
+    frequency_rls 0.21 / 0.05 / 0.04 %); the canceller of the rates' ripple at omega_e
     is what holds it: on the float path without it (RIPPLE_WIDTH 0) 2.8 / 2.3 / 0.9 %.
     The reported rate_ripple at the end of the idle is the ripple at omega_e of the
     measured voltage vector's own rotation rate (its unwrapped angle differentiated,
