@@ -50,6 +50,12 @@ def final_mean(t: np.ndarray, x: np.ndarray, window: float = 1.0) -> float:
     return float(np.mean(np.asarray(x)[sel]))
 
 
+def _integral(t: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Trapezoidal running integral of w over t, 0 at t[0] (non-finite w taken as 0)."""
+    w = np.where(np.isfinite(w), w, 0.0)
+    return np.concatenate(([0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t))))
+
+
 def electrical_period(t: np.ndarray, omega: np.ndarray, n_p: int) -> np.ndarray:
     """The time the rotor takes to turn one electrical revolution around each sample [s].
 
@@ -61,9 +67,7 @@ def electrical_period(t: np.ndarray, omega: np.ndarray, n_p: int) -> np.ndarray:
     leaves the record or the rotor stands still. ``t`` increasing [s].
     """
     t = np.asarray(t, dtype=float)
-    w = np.asarray(omega, dtype=float)
-    w_abs = np.where(np.isfinite(w), np.abs(w), 0.0)
-    angle = np.concatenate(([0.0], np.cumsum(0.5 * (w_abs[1:] + w_abs[:-1]) * np.diff(t))))
+    angle = _integral(t, np.abs(np.asarray(omega, dtype=float)))
     half = np.pi / n_p
     with np.errstate(invalid="ignore"):
         period = np.interp(angle + half, angle, t) - np.interp(angle - half, angle, t)
@@ -91,9 +95,7 @@ def period_mean(t: np.ndarray, omega: np.ndarray, n_p: int) -> np.ndarray:
     t = np.asarray(t, dtype=float)
     w = np.asarray(omega, dtype=float)
     bad = ~np.isfinite(w)
-    w0 = np.where(bad, 0.0, w)
-    steps = 0.5 * (w0[1:] + w0[:-1]) * np.diff(t)
-    integral = np.concatenate(([0.0], np.cumsum(steps)))
+    integral = _integral(t, w)
     n_bad = np.concatenate(([0.0], np.cumsum(bad[1:] | bad[:-1])))  # steps touching one
     half = 0.5 * electrical_period(t, w, n_p)
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -229,6 +229,7 @@ TUBE = 3.0
 COMPILED = (
     "noise_step",
     "offset_gain",
+    "filter_memory",
     "channel_step",
     "fuse",
     "pll_bandwidth",
@@ -343,6 +344,14 @@ def offset_gain(h, w, off_tau):
     return -math.expm1(-h * max(1.0 / off_tau, abs(w) / OFFSET_TURNS))
 
 
+def filter_memory(filter_t, w_c):
+    """The positive-sequence filter's time constant T [s] at w_c [rad/s electrical]:
+    ``filter_t``, at most FILTER_TURNS electrical radians (module docstring, step 2)."""
+    if abs(w_c) * filter_t > FILTER_TURNS:
+        return FILTER_TURNS / abs(w_c)
+    return filter_t
+
+
 def channel_step(ch, ns, dt, safe_dt, zr, zi, w_c, filter_t, off_tau, n_p, thr, ntau, floor2):
     """One sample of one signal: (rate, SNR, a, channel state, noise state)."""
     mr, mi, yr, yi, have = ch
@@ -358,10 +367,7 @@ def channel_step(ch, ns, dt, safe_dt, zr, zi, w_c, filter_t, off_tau, n_p, thr, 
     noise, ns = noise_step(ns, dt, zr, zi, ntau, floor2, w_c * h, NOISE_UP)
     if have == 0.0:
         return 0.0, 0.0, 0.0, (mr, mi, xr, xi, 1.0), ns
-    T = filter_t
-    if abs(w_c) * T > FILTER_TURNS:
-        T = FILTER_TURNS / abs(w_c)
-    a = math.exp(-h / T)
+    a = math.exp(-h / filter_memory(filter_t, w_c))
     c = a * math.cos(w_c * h)
     s = a * math.sin(w_c * h)
     nr = c * yr - s * yi + (1.0 - a) * xr

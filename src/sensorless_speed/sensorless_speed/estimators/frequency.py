@@ -61,9 +61,7 @@ class FrequencyEstimator(TrackedEstimator):
         its phasor |c| times |1 + j omega_e T|, what the channels' filter (memory T)
         takes off a ripple at omega_e before the rates show it. 0 where it is off."""
         w_c = self.motor.n_p * self._tr[8]
-        T = self.params.filter_T
-        if abs(w_c) * T > tracking.FILTER_TURNS:
-            T = tracking.FILTER_TURNS / abs(w_c)
+        T = tracking.filter_memory(self.params.filter_T, w_c)
         return float(np.hypot(self._cb[3], self._cb[4]) * np.hypot(1.0, w_c * T))
 
     def diagnostics(self) -> dict[str, float]:
