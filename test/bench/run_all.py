@@ -21,6 +21,7 @@ MODULES = [
     "bench_recorder",
     "bench_identify",
     "bench_fleet",
+    "bench_held_out",
 ]
 
 
