@@ -10,7 +10,10 @@
    the electrical frequency) and against the instantaneous truth, with the canceller
    of the rates' ripple (the default) and without it (the float path with
    ``tracking.RIPPLE_WIDTH = 0``).
-2. ``config/foc_reversal.yaml`` (the Table 1 motor reversing from 20 to -20 rad/s over
+2. Where the error at 13 rad/s (39 rad/s electrical, below the canceller's band) comes
+   from: the same record with the voltage channel alone (the current replaced by
+   1e-6-A noise), and simulated without dead time.
+3. ``config/foc_reversal.yaml`` (the Table 1 motor reversing from 20 to -20 rad/s over
    1 s under 0.2 N m), errors of a 2-rad/s floor in windows around the ramp, with and
    without the canceller.
 
@@ -57,16 +60,34 @@ def _omega_hat(motor, t, i_ab, v_ab, canceller: bool) -> np.ndarray:
         tracking.RIPPLE_WIDTH = width
 
 
-def speed_sweep(speeds=SPEEDS) -> list[str]:
+def _sweep_case(speed: float, dead_time: float = 2e-6):
     plant = replace(TABLE_1, tau_l=0.0)
     drive = replace(
         TABLE_1_FOC,
         converter="pwm",
-        dead_time=2e-6,
+        dead_time=dead_time,
         current_offset_a=0.12,
         current_offset_b=-0.1,
         current_gain_b=1.02,
     )
+    sc = foc_ramp_load(
+        duration=2.0,
+        speed_times=(0.0,),
+        speed_values=(speed,),
+        load_times=(0.0, 1.0, 1.0),
+        load_values=(0.0, 0.0, 1.0),
+    )
+    return plant, simulate(sc, plant, drive, 4000.0, seed=4)
+
+
+def _scores(plant, s, w) -> list[str]:
+    """'period mean % (instantaneous %)' per window of the sweep."""
+    inst = window_errors(s.t, w, s.omega, SWEEP_WINDOWS, 0.0)
+    mean = window_errors(s.t, w, s.omega, SWEEP_WINDOWS, 0.0, plant.n_p)
+    return [f"{100 * mean[k]:.2f} % ({100 * inst[k]:.2f} %)" for k, _, _ in SWEEP_WINDOWS]
+
+
+def speed_sweep(speeds=SPEEDS) -> list[str]:
     lines = [
         "### Table 1 motor with sensor offsets over idle speeds (frequency, seed 4)",
         "",
@@ -79,21 +100,36 @@ def speed_sweep(speeds=SPEEDS) -> list[str]:
     ]
     for speed in speeds:
         print(f"  sweep: {speed:g} rad/s", file=sys.stderr, flush=True)
-        sc = foc_ramp_load(
-            duration=2.0,
-            speed_times=(0.0,),
-            speed_values=(speed,),
-            load_times=(0.0, 1.0, 1.0),
-            load_values=(0.0, 0.0, 1.0),
-        )
-        s = simulate(sc, plant, drive, 4000.0, seed=4)
+        plant, s = _sweep_case(speed)
         cells = []
         for canceller in (True, False):
-            w = _omega_hat(plant, s.t, s.i_ab, s.v_ab, canceller)
-            inst = window_errors(s.t, w, s.omega, SWEEP_WINDOWS, 0.0)
-            mean = window_errors(s.t, w, s.omega, SWEEP_WINDOWS, 0.0, plant.n_p)
-            cells += [f"{100 * mean[k]:.2f} % ({100 * inst[k]:.2f} %)" for k, _, _ in SWEEP_WINDOWS]
+            cells += _scores(plant, s, _omega_hat(plant, s.t, s.i_ab, s.v_ab, canceller))
         lines.append(f"| {speed:g} ({plant.n_p * speed:g}) | " + " | ".join(cells) + " |")
+    return lines
+
+
+def low_speed_sources(speed: float = 13.0) -> list[str]:
+    plant, s = _sweep_case(speed)
+    _, s0 = _sweep_case(speed, dead_time=0.0)
+    quiet = 1e-6 * np.random.default_rng(1).standard_normal(s.i_ab.shape)
+    rows = (
+        ("both channels (the default)", s, s.i_ab, s.v_ab),
+        ("voltage channel alone", s, quiet, s.v_ab),
+        ("both channels, no dead time", s0, s0.i_ab, s0.v_ab),
+    )
+    lines = [
+        f"### Where the error at {speed:g} rad/s comes from (frequency, seed 4)",
+        "",
+        "| record | idle | loaded |",
+        "|---|---|---|",
+    ]
+    for label, rec, i_ab, v_ab in rows:
+        w = _omega_hat(plant, rec.t, i_ab, v_ab, True)
+        lines.append(f"| {label} | " + " | ".join(_scores(plant, rec, w)) + " |")
+    for label, rec in (("dead time", s), ("no dead time", s0)):
+        swing = window_errors(rec.t, rec.omega, rec.omega, SWEEP_WINDOWS, 0.0, plant.n_p)
+        cells = [f"{100 * swing[k]:.2f} %" for k, _, _ in SWEEP_WINDOWS]
+        lines.append(f"| the rotor's own swing ({label}) | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -118,7 +154,7 @@ def reversal() -> list[str]:
 
 
 def main() -> list[str]:
-    return speed_sweep() + [""] + reversal()
+    return speed_sweep() + [""] + low_speed_sources() + [""] + reversal()
 
 
 if __name__ == "__main__":
