@@ -128,6 +128,7 @@ static double paper_core(long n, const double *t, const double *i_ab, const doub
 #define FILTER_TURNS 2.0
 #define BW_TURNS 0.25
 #define BIAS_TURNS 10.0
+#define OBSERVER_TURNS (1.0 / 3.0)
 #define FAST_MIN 20.0
 #define PLL_MIN 50.0
 #define BW_SMOOTH 5.0
@@ -515,7 +516,8 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
                     }
                     y = a * turned + (1.0 - a) * eta;
                 }
-                double r2n = lam2 * r2 / (r2 + (lam2 - r2) * exp(-rate * dt));
+                double rate_r = fmin(rate, fabs(w_pll) / OBSERVER_TURNS);
+                double r2n = lam2 * r2 / (r2 + (lam2 - r2) * exp(-rate_r * dt));
                 eta *= sqrt(r2n / r2);
                 x = L * i + eta;
                 if (learn) /* the bias: what the corrections take out of x per second */

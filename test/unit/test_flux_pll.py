@@ -33,11 +33,15 @@ def test_flux_pll_is_sensitive_to_r(motor, steady_60):
     # but the rotor angle estimate degrades with a wrong resistance.
     _, _, err_true = _run(motor, steady_60)
     assert err_true < 0.005  # rad
-    # the README quotes 0.10 and 1.35 rad for R x0.5 and x1.5
-    for factor, quoted in ((0.5, 0.10), (1.5, 1.35)):
-        r, _, err = _run(MotorParams(R=motor.R * factor), steady_60)
-        assert err == pytest.approx(quoted, abs=0.006), factor
+    # the README quotes 0.22 and 1.23 rad for R x0.5 and x1.5 (a regression guard of
+    # the claim); either error moves the angle by far more than the true R's
+    errs = {}
+    for factor, quoted in ((0.5, 0.22), (1.5, 1.23)):
+        r, _, errs[factor] = _run(MotorParams(R=motor.R * factor), steady_60)
+        assert errs[factor] == pytest.approx(quoted, abs=0.006), factor
+        assert errs[factor] > 20 * err_true
         assert abs(r.omega_hat[-1] / steady_60.omega[-1] - 1) < 1e-3
+    assert errs[1.5] > 2 * errs[0.5]
 
 
 def test_flux_pll_streaming_equals_array(motor, short_step):
@@ -55,24 +59,27 @@ def test_flux_pll_streaming_equals_array(motor, short_step):
 
 
 def test_flux_pll_loses_lock_with_l_or_lambda_too_high(motor, steady_60):
-    """The README's claim: with L x1.2 or lambda_m x1.1 flux_pll loses lock (its speed
-    more than 30 % off), with L x0.8, lambda_m x0.9 or R x1.5 it keeps it (1e-4)."""
+    """The README's claim: with L x1.4 or lambda_m x1.4 flux_pll loses lock (its speed
+    more than 30 % off); with L x1.3 or lambda_m x1.3 it keeps it within 1 % (0.6 % and
+    0.3 %), with L x0.8, lambda_m x0.9 or R x1.5 within 1e-4."""
     from dataclasses import replace
 
     s = steady_60
     tail = s.t > 8.0
     omega = float(np.mean(s.omega[tail]))
-    for name, factor, lost in (
-        ("L", 1.2, True),
-        ("lambda_m", 1.1, True),
-        ("L", 0.8, False),
-        ("lambda_m", 0.9, False),
-        ("R", 1.5, False),
+    for name, factor, bound in (
+        ("L", 1.4, None),
+        ("lambda_m", 1.4, None),
+        ("L", 1.3, 1e-2),
+        ("lambda_m", 1.3, 1e-2),
+        ("L", 0.8, 1e-4),
+        ("lambda_m", 0.9, 1e-4),
+        ("R", 1.5, 1e-4),
     ):
         m = replace(motor, **{name: getattr(motor, name) * factor})
         r = make_estimator(m, EstimatorParams(method="flux_pll")).update(s.t, s.i_ab, s.v_ab)
         rel = abs(float(np.mean(r.omega_hat[tail])) - omega) / omega
-        assert (rel > 0.3) if lost else (rel < 1e-4), (name, factor, rel)
+        assert (rel > 0.3) if bound is None else (rel < bound), (name, factor, rel)
 
 
 @pytest.mark.parametrize(
@@ -114,9 +121,10 @@ def test_flux_pll_holds_a_reversal_given_the_dead_time_voltage():
     FOC with PWM and 2 us dead time: a case the compensation was not developed on (that
     was the IPM's 3-pu/s ramp). The inverter's voltage error, u_dc t_dead f_s = 1.2 V,
     drives the flux integrator while the back-EMF is near zero: without it flux_pll
-    loses the rotor (over 100 %), given it (``estimator.dead_time_voltage``, which
-    motor_identify estimates) it holds the crossing within 8.7 % of the 2-rad/s floor
-    and ends within 0.7 % (seed 3; bounds with margin)."""
+    loses the rotor in the crossing (over 100 %) and finds it again after (0.39 %),
+    given it (``estimator.dead_time_voltage``, which motor_identify estimates) it holds
+    the crossing within 5.7 % of the 2-rad/s floor and ends within 0.45 % (seed 3;
+    bounds with margin)."""
     from sensorless_speed.simulate import simulate
     from sensorless_speed_ros.cli.compare import foc_case, window_errors
 
@@ -133,14 +141,14 @@ def test_flux_pll_holds_a_reversal_given_the_dead_time_voltage():
         return window_errors(s.t, r.omega_hat, s.omega, windows, 2.0)
 
     without, given = errors(0.0), errors(u_dt)
-    assert without["ramp"] > 0.5 and without["after"] > 0.5
-    assert given["ramp"] < 0.15
-    assert given["after"] < 0.015
+    assert without["ramp"] > 0.5 and without["after"] < 0.01
+    assert given["ramp"] < 0.08
+    assert given["after"] < 0.01
 
 
 def test_flux_pll_through_zero_on_the_ipm_ramps_given_the_dead_time_voltage():
     """The README's numbers for foc_ramps_ipm (3 pu/s through zero, PWM, 2 us dead
-    time at 4 kHz on 540 V): 51 % without the dead-time voltage, 1.63 % given
+    time at 4 kHz on 540 V): 32 % without the dead-time voltage, 1.77 % given
     u_dc t_dead f_s = 4.32 V (the case it was developed on: a regression guard of the
     claim, the reversal above is the held-out one)."""
     from sensorless_speed.simulate import simulate
@@ -158,8 +166,8 @@ def test_flux_pll_through_zero_on_the_ipm_ramps_given_the_dead_time_voltage():
         r = make_estimator(m, p).update(s.t, s.i_ab, s.v_ab)
         return window_errors(s.t, r.omega_hat, s.omega, windows, floor)["ramp 3 pu/s through 0"]
 
-    assert crossing(0.0) == pytest.approx(0.51, abs=0.02)
-    assert crossing(u_dt) == pytest.approx(0.0163, abs=0.001)
+    assert crossing(0.0) == pytest.approx(0.316, abs=0.02)
+    assert crossing(u_dt) == pytest.approx(0.0177, abs=0.001)
 
 
 def test_flux_pll_speed_law_bandwidth_from_the_noise_and_gain_fixes_it(motor, short_step):

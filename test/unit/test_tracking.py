@@ -326,7 +326,7 @@ def test_table_1_ramp_not_tuned_on(method):
     s = simulate(sc, plant, drive, 4000.0, seed=3)
     b = make_estimator(plant, EstimatorParams(method=method)).update(s.t, s.i_ab, s.v_ab)
     err = window_errors(s.t, b.omega_hat, s.omega, (("ramp", 0.5, 0.8), ("hold", 1.0, None)))
-    assert err["ramp"] < (0.012 if method == "flux_pll" else 0.01)
+    assert err["ramp"] < 0.01
     assert err["hold"] < 0.002
 
 

@@ -190,6 +190,9 @@ DROP2 = 0.25
 #: flux_pll's integrator bias follows the observer's corrections over this many
 #: electrical radians [rad].
 BIAS_TURNS = 10.0
+#: flux_pll's radial correction spans at least this many electrical radians [rad]: its
+#: rate at most |omega_e| / OBSERVER_TURNS (and at most ``observer_rate``).
+OBSERVER_TURNS = 1.0 / 3.0
 #: A rate or instantaneous speed beyond this [rad/s] carries no information
 #: (degenerate: every estimator and the kernel reject it).
 MAX_SPEED = 1e9
@@ -482,6 +485,19 @@ def flux_step(
     (L_d - L_q) i_d (a logistic law in r^2, stable for any step); the PLL
     (:func:`pll_step`) on eta. A degenerate flux restarts the observer.
 
+    Rate of the radial correction: gamma = min(observer_rate, |omega_e| /
+    OBSERVER_TURNS), so that it spans at least a third of an electrical radian. A
+    voltage error du along the current (dead time, a wrong R; in the rotor frame
+    along q) leaves, in steady state, the flux error e_d = du / omega_e along the
+    flux, which the correction acts on, and e_q = gamma du / omega_e^2 across it,
+    an angle error gamma / |omega_e| times the error's own ratio du / (lambda_m
+    omega_e) to the back-EMF; at low speed a fixed gamma makes that ratio large,
+    and its change with the speed in a ramp is a rate error (the IPM's 3-pu/s
+    zero crossing with 2 us dead time: 49 % with gamma = observer_rate, 32 % with
+    the limit; the Table 1 motor's ramp from 30 rad/s electrical 1.05 -> 0.46 %;
+    the paper's motor at 60 rad/s electrical keeps its speed with L x1.3 or
+    lambda_m x1.3, where it lost it at L x1.2 and lambda_m x1.1).
+
     DC rejection. A current sensor offset delta puts -L delta into eta and feeds the
     integrator -R delta; a voltage offset, or the dead-time voltage of a standing
     current (a drive at idle regulating out the offset), feeds it a constant too. The
@@ -549,7 +565,8 @@ def flux_step(
         yr = a * pr + (1.0 - a) * er
         yi = a * pi + (1.0 - a) * ei
     lam2 = lam_a * lam_a
-    den = r2 + (lam2 - r2) * math.exp(-rate_obs * dt)
+    rate_r = min(rate_obs, abs(wp) / OBSERVER_TURNS)
+    den = r2 + (lam2 - r2) * math.exp(-rate_r * dt)
     if den == 0.0:
         return 0.0, 0.0, False, dead
     r2_new = lam2 * r2 / den
