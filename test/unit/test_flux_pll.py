@@ -116,6 +116,40 @@ def test_flux_pll_takes_out_sensor_offsets(delta, eps):
     assert complex(d["flux_bias_alpha"], d["flux_bias_beta"]) == est.flux_offset_drift
 
 
+@pytest.mark.parametrize(("omega_e", "du"), [(60.0, 0.3), (120.0, 0.5), (180.0, 0.5)])
+def test_angle_error_of_a_voltage_error_along_the_current_closed_form(omega_e, du):
+    """A motor turning at a constant speed with a q-axis current, in closed form (no
+    simulator), whose recorded voltage carries an error du along the current (as dead
+    time or a wrong R make it). In the rotor frame the observer's flux error obeys
+    e_d' = omega_e e_q - gamma e_d, e_q' = du - omega_e e_d, so in steady state
+    e_d = du / omega_e and e_q = gamma du / omega_e^2 (tracking.flux_step's docstring):
+    |eta| is lambda_m (1 + du / (lambda_m omega_e)) and its angle is off by
+    atan(gamma du / (lambda_m omega_e^2)), gamma = min(observer_rate, omega_e /
+    OBSERVER_TURNS): limited at 60 and 120 rad/s electrical (with gamma =
+    observer_rate the angle at 60 would be 0.10 rad, here 0.037), not at 180. Below
+    200 rad/s electrical, where the DC rejection does not learn. Within 6 % (the
+    linearisation's, second order in du); the speed stays exact."""
+    from sensorless_speed import tracking
+
+    m = MotorParams()  # Table 1: R 0.47 ohm, L 3.4 mH, lambda_m 0.4 Wb, n_p 3
+    fs = 10_000.0
+    t = np.arange(0.0, 4.0, 1.0 / fs)
+    th = omega_e * t
+    i = 3.0 * np.exp(1j * (th + np.pi / 2))
+    v = (m.R + 1j * omega_e * m.L) * i + 1j * omega_e * m.lambda_m * np.exp(1j * th)
+    v = v + du * np.exp(1j * (th + np.pi / 2))
+    ab = np.column_stack
+    p = EstimatorParams(method="flux_pll")
+    est = make_estimator(m, p)
+    r = est.update(t, ab([i.real, i.imag]), ab([v.real, v.imag]))
+    eta = est._x - m.L * i[-1]
+    gamma = min(p.observer_rate, omega_e / tracking.OBSERVER_TURNS)
+    angle = cmath.phase(eta * cmath.exp(-1j * th[-1]))
+    assert angle == pytest.approx(np.arctan(gamma * du / (m.lambda_m * omega_e**2)), rel=0.06)
+    assert abs(eta) / m.lambda_m - 1 == pytest.approx(du / (m.lambda_m * omega_e), rel=0.1)
+    assert abs(r.omega_hat[-1] * m.n_p / omega_e - 1) < 1e-9
+
+
 def test_flux_pll_holds_a_reversal_given_the_dead_time_voltage():
     """The Table 1 motor reversing through zero (20 -> -20 rad/s in 1 s, 0.2 N m) under
     FOC with PWM and 2 us dead time: a case the compensation was not developed on (that
