@@ -353,7 +353,8 @@ class EstimatorParams:
         Weight of omega0 as prior information of the RLS methods, in excited
         samples [-] (each excited sample weighs 1).
     observer_rate : float
-        gamma lambda_m^2 of the flux observer [1/s] (``flux_pll``).
+        gamma lambda_m^2 of the flux observer [1/s] (``flux_pll``): the rate of its
+        radial correction, at most |omega_e| / ``tracking.OBSERVER_TURNS`` (3 |omega_e|).
     pll_bandwidth : float
         Natural frequency w_n of the PLL [rad/s] (``flux_pll``, damping 1);
         0 (the default): a quarter of the electrical speed, at least 50 rad/s.
