@@ -19,7 +19,7 @@ speed_estimator:
       forgetting_tau: 0.0    # memory of the RLS methods [s] (0: 1/gain, 2/bandwidth)
       rls_prior: 1.0e-6      # weight of omega0 as prior information, in samples (RLS)
       observer_rate: 500.0   # gamma lambda_m^2 of the flux observer [1/s] (flux_pll; at most 3 |omega_e|)
-      pll_bandwidth: 0.0     # PLL natural frequency [rad/s] (flux_pll; 0: a quarter of the electrical speed)
+      pll_bandwidth: 0.0     # PLL natural frequency [rad/s] (flux_pll; 0: a quarter of the electrical speed, raised by the acceleration)
       dead_time_voltage: 0.0 # inverter dead-time voltage [V] flux_pll takes out (0: none; motor_identify finds it)
     publish_regression: false
     diagnostics_period: 1.0  # [s]

@@ -131,6 +131,7 @@ static double paper_core(long n, const double *t, const double *i_ab, const doub
 #define OBSERVER_TURNS (1.0 / 3.0)
 #define FAST_MIN 20.0
 #define PLL_MIN 50.0
+#define PLL_ANGLE 0.01
 #define BW_SMOOTH 5.0
 #define RLS_TURNS 2.0
 #define TUBE 3.0
@@ -524,7 +525,12 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
                     bias -= -expm1(-dt * fabs(w_pll) / BIAS_TURNS) * (x - x_int) / dt;
                 double complex e0 = x0 - L * i0;
                 double err = (cimag(eta) * cos(theta) - creal(eta) * sin(theta)) / sqrt(r2n);
-                double w_n = wn > 0.0 ? wn : fmax(PLL_MIN, BW_TURNS * fabs(w_pll));
+                double w_n = wn;
+                if (!(wn > 0.0)) { /* the speed's rule, raised by the law's acceleration */
+                    double acc = fabs(k.af * n_p) / PLL_ANGLE;
+                    w_n = fmax(PLL_MIN, BW_TURNS * fabs(w_pll));
+                    if (acc > w_n * w_n) w_n = sqrt(acc);
+                }
                 double complex pr = eta * conj(e0);
                 if (creal(pr) != 0.0 || cimag(pr) != 0.0)
                     w_pll += -expm1(-w_n * dt) * (carg(pr) / dt - w_pll);

@@ -1,12 +1,15 @@
 """The flux observer + PLL baseline against the simulated truth (angle and speed)."""
 
 import cmath
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 from sensorless_speed.estimators import make_estimator
 from sensorless_speed.params import EstimatorParams, MotorParams
+
+from sensorless_speed import tracking
 
 
 def _run(motor_est, s, gain=20.0):
@@ -59,19 +62,19 @@ def test_flux_pll_streaming_equals_array(motor, short_step):
 
 
 def test_flux_pll_loses_lock_with_l_or_lambda_too_high(motor, steady_60):
-    """The README's claim: with L x1.4 or lambda_m x1.4 flux_pll loses lock (its speed
-    more than 30 % off); with L x1.3 or lambda_m x1.3 it keeps it within 1 % (0.6 % and
-    0.3 %), with L x0.8, lambda_m x0.9 or R x1.5 within 1e-4."""
+    """The README's claim: with L x1.3 or lambda_m x1.3 flux_pll loses lock (its speed
+    more than 30 % off); with L x1.2 or lambda_m x1.2 it keeps it within 0.2 % (0.05 %
+    and 0.07 %), with L x0.8, lambda_m x0.9 or R x1.5 within 1e-4."""
     from dataclasses import replace
 
     s = steady_60
     tail = s.t > 8.0
     omega = float(np.mean(s.omega[tail]))
     for name, factor, bound in (
-        ("L", 1.4, None),
-        ("lambda_m", 1.4, None),
-        ("L", 1.3, 1e-2),
-        ("lambda_m", 1.3, 1e-2),
+        ("L", 1.3, None),
+        ("lambda_m", 1.3, None),
+        ("L", 1.2, 2e-3),
+        ("lambda_m", 1.2, 2e-3),
         ("L", 0.8, 1e-4),
         ("lambda_m", 0.9, 1e-4),
         ("R", 1.5, 1e-4),
@@ -129,7 +132,6 @@ def test_angle_error_of_a_voltage_error_along_the_current_closed_form(omega_e, d
     observer_rate the angle at 60 would be 0.10 rad, here 0.037), not at 180. Below
     200 rad/s electrical, where the DC rejection does not learn. Within 6 % (the
     linearisation's, second order in du); the speed stays exact."""
-    from sensorless_speed import tracking
 
     m = MotorParams()  # Table 1: R 0.47 ohm, L 3.4 mH, lambda_m 0.4 Wb, n_p 3
     fs = 10_000.0
@@ -157,8 +159,8 @@ def test_flux_pll_holds_a_reversal_given_the_dead_time_voltage():
     drives the flux integrator while the back-EMF is near zero: without it flux_pll
     loses the rotor in the crossing (over 100 %) and finds it again after (0.39 %),
     given it (``estimator.dead_time_voltage``, which motor_identify estimates) it holds
-    the crossing within 5.7 % of the 2-rad/s floor and ends within 0.45 % (seed 3;
-    bounds with margin)."""
+    the crossing within 7.0 % of the 2-rad/s floor (5.7 % before the PLL's bandwidth
+    rose with the acceleration) and ends within 0.45 % (seed 3; bounds with margin)."""
     from sensorless_speed.simulate import simulate
     from sensorless_speed_ros.cli.compare import foc_case, window_errors
 
@@ -176,15 +178,16 @@ def test_flux_pll_holds_a_reversal_given_the_dead_time_voltage():
 
     without, given = errors(0.0), errors(u_dt)
     assert without["ramp"] > 0.5 and without["after"] < 0.01
-    assert given["ramp"] < 0.08
+    assert given["ramp"] < 0.1
     assert given["after"] < 0.01
 
 
 def test_flux_pll_through_zero_on_the_ipm_ramps_given_the_dead_time_voltage():
     """The README's numbers for foc_ramps_ipm (3 pu/s through zero, PWM, 2 us dead
-    time at 4 kHz on 540 V): 32 % without the dead-time voltage, 1.77 % given
-    u_dc t_dead f_s = 4.32 V (the case it was developed on: a regression guard of the
-    claim, the reversal above is the held-out one)."""
+    time at 4 kHz on 540 V): 31 % without the dead-time voltage, within the issue's
+    1 % given u_dc t_dead f_s = 4.32 V (0.43 %; 1.77 % before the PLL's bandwidth rose
+    with the acceleration). The case it was developed on: the reversal above and
+    test_pll_lags_a_constant_acceleration_by_pll_angle are the held-out ones."""
     from sensorless_speed.simulate import simulate
     from sensorless_speed_ros.cli.compare import CASE_WINDOWS, cases, window_errors
 
@@ -200,8 +203,8 @@ def test_flux_pll_through_zero_on_the_ipm_ramps_given_the_dead_time_voltage():
         r = make_estimator(m, p).update(s.t, s.i_ab, s.v_ab)
         return window_errors(s.t, r.omega_hat, s.omega, windows, floor)["ramp 3 pu/s through 0"]
 
-    assert crossing(0.0) == pytest.approx(0.316, abs=0.02)
-    assert crossing(u_dt) == pytest.approx(0.0177, abs=0.001)
+    assert crossing(0.0) == pytest.approx(0.307, abs=0.02)
+    assert crossing(u_dt) < 0.01
 
 
 def test_flux_pll_speed_law_bandwidth_from_the_noise_and_gain_fixes_it(motor, short_step):
@@ -230,3 +233,45 @@ def test_flux_pll_speed_law_bandwidth_from_the_noise_and_gain_fixes_it(motor, sh
     fixed = make_estimator(motor, EstimatorParams(method="flux_pll", gain=30.0))
     fixed.update(s.t, i_ab, v_ab)
     assert fixed.diagnostics()["bandwidth"] == 30.0
+
+
+@pytest.mark.parametrize(
+    ("accel", "omega0", "rule"),
+    [
+        (940.0, -100.0, "acceleration"),  # the IPM ramp's, through zero
+        (3.0e4, -6000.0, "acceleration"),  # a robot joint's load transient
+        (40.0, 600.0, "speed"),  # BW_TURNS |omega_e| is the larger
+    ],
+)
+def test_pll_lags_a_constant_acceleration_by_pll_angle(accel, omega0, rule):
+    """The PLL (frequency-assisted, type 2) on a flux turning at a constant
+    acceleration a lags it by a / (3 w_n^2) in steady state (closed form: theta' =
+    omega gives w = omega - 2 w_n e, w' = a gives e = a / (3 w_n^2)); the automatic
+    w_n = sqrt(|a| / PLL_ANGLE) makes that PLL_ANGLE / 3, whatever a, unless the
+    speed's rule BW_TURNS |omega_e| asks for more. An integration independent of
+    the estimator: exact angles fed to tracking.pll_step."""
+    dt = 1.0 / 20000.0
+    w_true, th_true = omega0, 0.3
+    th, wp = th_true, w_true
+    e0 = (math.cos(th_true), math.sin(th_true))
+    for _ in range(8000):  # 0.4 s: >= 20 time constants of the slowest w_n here
+        th_true += w_true * dt + 0.5 * accel * dt * dt
+        w_true += accel * dt
+        er, ei = math.cos(th_true), math.sin(th_true)
+        rate, th, wp = tracking.pll_step(th, wp, er, ei, 1.0, e0[0], e0[1], dt, 0.0, accel)
+        e0 = (er, ei)
+    w_n = tracking.pll_bandwidth(0.0, wp, accel)
+    # th is the angle for the next sample: compare with the flux's there
+    lag = math.remainder(th_true + w_true * dt + 0.5 * accel * dt * dt - th, 2 * math.pi)
+    tol = max(0.02, w_n * dt)  # the forward-Euler loop: its error grows with w_n dt
+    assert lag == pytest.approx(accel / (3.0 * w_n**2), rel=tol)
+    if rule == "acceleration":
+        assert lag == pytest.approx(tracking.PLL_ANGLE / 3.0, rel=tol)
+    else:
+        assert w_n == pytest.approx(tracking.BW_TURNS * abs(wp))
+        assert lag < 0.5 * tracking.PLL_ANGLE / 3.0
+    assert rate == pytest.approx(w_true, rel=1e-3)
+    # no acceleration (or a NaN one): the speed's rule
+    assert tracking.pll_bandwidth(0.0, 40.0, 0.0) == tracking.PLL_MIN
+    assert tracking.pll_bandwidth(0.0, 400.0, math.nan) == tracking.BW_TURNS * 400.0
+    assert tracking.pll_bandwidth(75.0, 400.0, 1e6) == 75.0  # an explicit w_n

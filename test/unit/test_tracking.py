@@ -373,13 +373,15 @@ def test_the_comb_is_what_holds_the_ramp_through_zero(ramps_seed_5, monkeypatch)
     assert with_comb < 0.6 * without
 
 
-@pytest.mark.parametrize("method", TRACKING)
+@pytest.mark.parametrize("method", (*TRACKING, "flux_pll"))
 def test_ramp_through_zero_not_tuned_on(method):
     """Held out: the IPM ramped at 1.5 pu/s from +0.6 to -0.6 pu under 0.5 pu load
     (7 N m, not the shipped 0.3 pu), seed 7. Within 1 % of the 0.1-pu floor through
     zero (measured 0.67 %, frequency_rls 0.43 %; frequency_rls 1.18 % while its line
     placed every rate at the newest rate's delay, which the comb makes grow as the
-    speed falls)."""
+    speed falls). flux_pll given the dead-time voltage (its true parameters: the
+    inverter's u_dc t_dead f_s = 4.32 V) 0.42 % (0.73 % before its PLL's bandwidth
+    rose with the acceleration); without it, it loses the rotor in the crossing."""
     sc, drive, motor, plant, fs, _ = foc_case(CONFIG / "foc_ramps_ipm.yaml", {})
     sc = foc_ramp_load(
         duration=2.0,
@@ -389,7 +391,9 @@ def test_ramp_through_zero_not_tuned_on(method):
         load_values=(7.0,),
     )
     s = simulate(sc, plant, drive, fs, seed=7)
-    b = make_estimator(motor, EstimatorParams(method=method)).update(s.t, s.i_ab, s.v_ab)
+    u_dt = drive.u_dc * drive.dead_time * fs if method == "flux_pll" else 0.0
+    p = EstimatorParams(method=method, dead_time_voltage=u_dt)
+    b = make_estimator(motor, p).update(s.t, s.i_ab, s.v_ab)
     err = window_errors(s.t, b.omega_hat, s.omega, (("ramp", 0.5, 1.1), ("hold", 1.3, None)), 15.71)
     assert err["ramp"] < 0.01
     assert err["hold"] < 0.002

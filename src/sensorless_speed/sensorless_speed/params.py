@@ -357,7 +357,9 @@ class EstimatorParams:
         radial correction, at most |omega_e| / ``tracking.OBSERVER_TURNS`` (3 |omega_e|).
     pll_bandwidth : float
         Natural frequency w_n of the PLL [rad/s] (``flux_pll``, damping 1);
-        0 (the default): a quarter of the electrical speed, at least 50 rad/s.
+        0 (the default): a quarter of the electrical speed, at least 50 rad/s and
+        at least sqrt(|a_e| / 0.01 rad) for the speed law's electrical acceleration
+        a_e (``tracking.pll_bandwidth``: a ramp is followed with 3.3 mrad of lag).
     dead_time_voltage : float
         The inverter's dead-time voltage u_dt [V] (about u_dc t_dead f_pwm):
         ``flux_pll`` takes u_dt s(i) out of the voltage it integrates, s the

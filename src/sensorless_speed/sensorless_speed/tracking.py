@@ -222,6 +222,9 @@ RIPPLE_BAND = (2.0, 3.0, 8.0, 12.0)
 RIPPLE_SETTLE = 6.0
 #: Lowest automatic PLL natural frequency of flux_pll [rad/s].
 PLL_MIN = 50.0
+#: flux_pll's PLL lags a constant electrical acceleration a by a / (3 w_n^2) in angle;
+#: the automatic w_n >= sqrt(|a| / PLL_ANGLE) keeps that lag within PLL_ANGLE / 3 [rad].
+PLL_ANGLE = 0.01
 #: Smoothing of the bandwidth over this many of its time constants [-].
 BW_SMOOTH = 5.0
 #: RLS memory in units of 1/w_b [-] (the same noise as the tracker).
@@ -405,16 +408,33 @@ def fuse(rate_i, w_i, rate_v, w_v, a, n_p, safe_dt, thr):
     return z, (1.0 - a * a) / (2.0 * q * q * total), True
 
 
-def pll_bandwidth(wn, w_pll):
+def pll_bandwidth(wn, w_pll, acc_e):
     """Natural frequency of flux_pll's PLL [rad/s]: ``pll_bandwidth``, or for 0 the
     electrical-speed rule of the frequency methods, BW_TURNS |omega_e| (at least
-    PLL_MIN), so the PLL keeps lock through the fast transients of small motors."""
+    PLL_MIN), so the PLL keeps lock through the fast transients of small motors,
+    and at least sqrt(|acc_e| / PLL_ANGLE) for the speed law's acceleration acc_e
+    [rad/s^2 electrical].
+
+    Why the acceleration: the loop (:func:`pll_step`: w' = w_n^2 e + w_n (rate of
+    eta - w), theta' = w + 2 w_n e) lags a constant acceleration a in steady state
+    by e = a / (3 w_n^2) (theta' = omega gives w = omega - 2 w_n e, w' = a gives
+    3 w_n^2 e = a), and settles at w_n after the acceleration changes. At low
+    speed the speed rule leaves w_n at PLL_MIN, and a ramp through zero (the IPM's
+    3 pu/s: a = 940 rad/s^2 electrical, 0.13 rad of lag at 50 rad/s) rang through
+    the crossing (1.9 % of the 0.1-pu floor without dead time); with w_n = 307 rad/s
+    there (lag PLL_ANGLE / 3), 0.5 %. In steady state a = 0 and the rule is the
+    speed's.
+    """
     if wn > 0.0:
         return wn
-    return max(PLL_MIN, BW_TURNS * abs(w_pll))
+    w = max(PLL_MIN, BW_TURNS * abs(w_pll))
+    a = abs(acc_e) / PLL_ANGLE
+    if a > w * w:  # a comparison, so that a NaN acceleration leaves the speed's rule
+        w = math.sqrt(a)
+    return w
 
 
-def pll_step(th, wp, er, ei, r, e0r, e0i, dt, wn_param):
+def pll_step(th, wp, er, ei, r, e0r, e0i, dt, wn_param, acc_e):
     """flux_pll's PLL on the flux vector eta = er + j ei (|eta| = r), one sample.
 
     Type 2 (PI): e = sin(angle(eta) - theta), w += w_n^2 e dt, theta += (w + 2 w_n e) dt;
@@ -424,7 +444,7 @@ def pll_step(th, wp, er, ei, r, e0r, e0i, dt, wn_param):
     bandwidth w_n, so the loop acquires lock from any start (a PLL alone pulls in
     only within a few w_n). Returns (rate [rad/s electrical], theta, w).
     """
-    wn = pll_bandwidth(wn_param, wp)
+    wn = pll_bandwidth(wn_param, wp, acc_e)
     err = (ei * math.cos(th) - er * math.sin(th)) / r
     cr = er * e0r + ei * e0i
     ci = ei * e0r - er * e0i
@@ -475,7 +495,7 @@ def dead_time_sign(i1, i2, noise):
 
 
 def flux_step(
-    fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p, off_tau, ntau, fl_i2, u_dt
+    fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p, off_tau, ntau, fl_i2, u_dt, acc
 ):
     """One sample of flux_pll's observer, DC rejection and PLL: (psi, phi, ok, state).
 
@@ -483,7 +503,9 @@ def flux_step(
     integrator's input bias, below), eta = x - L i; the DC of eta removed (below);
     the exact radial correction of |eta| to the active flux lambda_a = lambda_m +
     (L_d - L_q) i_d (a logistic law in r^2, stable for any step); the PLL
-    (:func:`pll_step`) on eta. A degenerate flux restarts the observer.
+    (:func:`pll_step`) on eta, its bandwidth raised by the speed law's acceleration
+    ``acc`` [rad/s^2 mechanical; the fast law's, from the sample before]
+    (:func:`pll_bandwidth`). A degenerate flux restarts the observer.
 
     Rate of the radial correction: gamma = min(observer_rate, |omega_e| /
     OBSERVER_TURNS), so that it spans at least a third of an electrical radian. A
@@ -586,7 +608,7 @@ def flux_step(
     # eta before this step: the entry flux minus L i of the previous sample
     e0r = fx[0] - ind * pir
     e0i = fx[1] - ind * pii
-    rate, th, w = pll_step(th, wp, er, ei, math.sqrt(r2_new), e0r, e0i, dt, wn)
+    rate, th, w = pll_step(th, wp, er, ei, math.sqrt(r2_new), e0r, e0i, dt, wn, acc * n_p)
     state = (ind * i1 + er, ind * i2 + ei, 1.0, i1, i2, v1, v2, 1.0, th, w, yr, yi, dr, di)
     return rate / n_p, 1.0, True, state + ns
 
@@ -899,7 +921,24 @@ def flux_pll_step(
     delay). Returns (omega_hat, rate, ok, bandwidth, flux state, tracker state).
     """
     z, _, ok, fx = flux_step(
-        fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p, off_tau, ntau, fl_i2, u_dt
+        fx,
+        dt,
+        i1,
+        i2,
+        v1,
+        v2,
+        ind,
+        res,
+        lam,
+        ld_lq,
+        rate_obs,
+        wn,
+        n_p,
+        off_tau,
+        ntau,
+        fl_i2,
+        u_dt,
+        tr[9],
     )
     if not abs(z) < MAX_SPEED:  # degenerate (compiled, NaN where Python raises): restart
         z, ok, fx = 0.0, False, restart_flux(fx)

@@ -19,7 +19,10 @@ acceleration a by 2 a / w_n). The PLL is type 2 (no steady lag on a ramp) and
 frequency-assisted (it acquires lock from any start); its natural frequency
 w_n is ``pll_bandwidth``, or with 0 (the default) a quarter of the electrical speed
 (at least 50 rad/s), so that it keeps lock through the fast transients of
-small motors (:func:`sensorless_speed.tracking.pll_step`).
+small motors (:func:`sensorless_speed.tracking.pll_step`), and at least
+sqrt(|a_e| / 0.01 rad) for the speed law's electrical acceleration a_e: the loop
+lags a constant acceleration by a_e / (3 w_n^2) in angle, so a ramp is followed
+with at most 3.3 mrad of lag (:func:`sensorless_speed.tracking.pll_bandwidth`).
 
 Speed law: the PLL's frequency is the rate that the frequency methods' law
 tracks (:func:`sensorless_speed.tracking.tracker_step`, the same code): type 2,
@@ -90,7 +93,9 @@ class FluxPLLEstimator(TrackedEstimator):
         d = self.flux_offset_drift
         return {
             "bandwidth": self.bandwidth,
-            "pll_bandwidth": tracking.pll_bandwidth(self.params.pll_bandwidth, self._fx[9]),
+            "pll_bandwidth": tracking.pll_bandwidth(
+                self.params.pll_bandwidth, self._fx[9], self._tr[9] * self.motor.n_p
+            ),
             "flux_bias_alpha": d.real,
             "flux_bias_beta": d.imag,
         }
