@@ -489,7 +489,9 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
                 double k = 1.0 / sqrt(nz), ia = i1, ib = -0.5 * i1 + 0.5 * sqrt(3.0) * i2,
                        ic = -0.5 * i1 - 0.5 * sqrt(3.0) * i2;
                 double sa = erf(k * ia), sb = erf(k * ib), sc = erf(k * ic);
-                sgn = (2.0 * sa - sb - sc) / 3.0 + I * (sb - sc) / sqrt(3.0);
+                /* tracking.DEAD_TIME_FADE: no direction within a few noise RMS */
+                double fade = fmin(fmax(((i1 * i1 + i2 * i2) / nz - 0.25) / 2.0, 0.0), 1.0);
+                sgn = fade * ((2.0 * sa - sb - sc) / 3.0 + I * (sb - sc) / sqrt(3.0));
             }
         }
         if (!have_x || !have_iv || dt <= 0.0) {

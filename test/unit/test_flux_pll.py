@@ -275,3 +275,35 @@ def test_pll_lags_a_constant_acceleration_by_pll_angle(accel, omega0, rule):
     assert tracking.pll_bandwidth(0.0, 40.0, 0.0) == tracking.PLL_MIN
     assert tracking.pll_bandwidth(0.0, 400.0, math.nan) == tracking.BW_TURNS * 400.0
     assert tracking.pll_bandwidth(75.0, 400.0, 1e6) == 75.0  # an explicit w_n
+
+
+@pytest.mark.parametrize(
+    ("config", "seed"), [("foc_idle_load_step_ipm", 0), ("foc_robot_joint", 7)]
+)
+def test_dead_time_compensation_fades_out_at_idle(monkeypatch, config, seed):
+    """Given the dead-time voltage, flux_pll takes u_dt s(i) out of the voltage; at idle
+    the current is within its noise, its phases' signs are the noise's, and the
+    compensation made the idle window noisier than none at all (the IPM 0.13 % for
+    0.05 %). tracking.DEAD_TIME_FADE fades it in as |i| rises through 0.5-1.5 noise
+    RMS: measured 0.05 % for 0.13 % on the IPM (seed 0, the case it was chosen on) and
+    0.103 % for 0.126 % on the robot-joint motor at seed 7 (held out). The float path
+    with and without the fade, the same samples."""
+    from sensorless_speed.simulate import simulate
+    from sensorless_speed_ros.cli.compare import CASE_WINDOWS, foc_case, window_errors
+
+    root = Path(__file__).resolve().parents[2]
+    sc, drive, m, plant, rate, _ = foc_case(root / "config" / f"{config}.yaml", {})
+    s = simulate(sc, plant, drive, sample_rate=rate, seed=seed)
+    u_dt = drive.u_dc * drive.dead_time * rate
+    windows, floor = CASE_WINDOWS[config]
+
+    def idle(fade):
+        monkeypatch.setattr(tracking, "DEAD_TIME_FADE", fade)
+        est = make_estimator(m, EstimatorParams(method="flux_pll", dead_time_voltage=u_dt))
+        est.kernel = False  # the compiled kernel has the module's constants frozen in
+        b = est.update(s.t, s.i_ab, s.v_ab)
+        return window_errors(s.t, b.omega_hat, s.omega, windows, floor)["idle"]
+
+    faded, unfaded = idle(tracking.DEAD_TIME_FADE), idle((-2.0, -1.0))
+    assert faded < 0.9 * unfaded
+    assert faded < 0.002
