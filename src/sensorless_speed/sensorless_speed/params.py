@@ -364,7 +364,8 @@ class EstimatorParams:
         The inverter's dead-time voltage u_dt [V] (about u_dc t_dead f_pwm):
         ``flux_pll`` takes u_dt s(i) out of the voltage it integrates, s the
         Clarke transform of the phase currents' signs (a reference voltage is
-        off by that much). 0 (the default): none. ``motor_identify`` estimates it.
+        off by that much), faded out as the current falls into its noise
+        (``tracking.dead_time_sign``). 0 (the default): none. ``motor_identify`` estimates it.
     """
 
     method: str = "paper"
