@@ -258,7 +258,8 @@ def test_pll_lags_a_constant_acceleration_by_pll_angle(accel, omega0, rule):
         th_true += w_true * dt + 0.5 * accel * dt * dt
         w_true += accel * dt
         er, ei = math.cos(th_true), math.sin(th_true)
-        rate, th, wp = tracking.pll_step(th, wp, er, ei, 1.0, e0[0], e0[1], dt, 0.0, accel)
+        w_n = tracking.pll_bandwidth(0.0, wp, accel)  # as flux_pll_step resolves it
+        rate, th, wp = tracking.pll_step(th, wp, er, ei, 1.0, e0[0], e0[1], dt, w_n)
         e0 = (er, ei)
     w_n = tracking.pll_bandwidth(0.0, wp, accel)
     # th is the angle for the next sample: compare with the flux's there

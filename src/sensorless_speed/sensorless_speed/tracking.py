@@ -438,7 +438,7 @@ def pll_bandwidth(wn, w_pll, acc_e):
     return w
 
 
-def pll_step(th, wp, er, ei, r, e0r, e0i, dt, wn_param, acc_e):
+def pll_step(th, wp, er, ei, r, e0r, e0i, dt, wn):
     """flux_pll's PLL on the flux vector eta = er + j ei (|eta| = r), one sample.
 
     Type 2 (PI): e = sin(angle(eta) - theta), w += w_n^2 e dt, theta += (w + 2 w_n e) dt;
@@ -446,9 +446,9 @@ def pll_step(th, wp, er, ei, r, e0r, e0i, dt, wn_param, acc_e):
     acceleration a by 2 a / w_n). Frequency-assisted: the integrator is also pulled
     towards the flux's own rotation rate angle(eta conj(eta_prev)) / dt with
     bandwidth w_n, so the loop acquires lock from any start (a PLL alone pulls in
-    only within a few w_n). Returns (rate [rad/s electrical], theta, w).
+    only within a few w_n; ``wn`` is w_n, :func:`pll_bandwidth`). Returns (rate
+    [rad/s electrical], theta, w).
     """
-    wn = pll_bandwidth(wn_param, wp, acc_e)
     err = (ei * math.cos(th) - er * math.sin(th)) / r
     cr = er * e0r + ei * e0i
     ci = ei * e0r - er * e0i
@@ -510,7 +510,7 @@ def dead_time_sign(i1, i2, noise):
 
 
 def flux_step(
-    fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p, off_tau, ntau, fl_i2, u_dt, acc
+    fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p, off_tau, ntau, fl_i2, u_dt
 ):
     """One sample of flux_pll's observer, DC rejection and PLL: (psi, phi, ok, state).
 
@@ -518,9 +518,8 @@ def flux_step(
     integrator's input bias, below), eta = x - L i; the DC of eta removed (below);
     the exact radial correction of |eta| to the active flux lambda_a = lambda_m +
     (L_d - L_q) i_d (a logistic law in r^2, stable for any step); the PLL
-    (:func:`pll_step`) on eta, its bandwidth raised by the speed law's acceleration
-    ``acc`` [rad/s^2 mechanical; the fast law's, from the sample before]
-    (:func:`pll_bandwidth`). A degenerate flux restarts the observer.
+    (:func:`pll_step`, natural frequency ``wn`` [rad/s]: :func:`pll_bandwidth`, which
+    :func:`flux_pll_step` resolves) on eta. A degenerate flux restarts the observer.
 
     Rate of the radial correction: gamma = min(observer_rate, |omega_e| /
     OBSERVER_TURNS), so that it spans at least a third of an electrical radian. A
@@ -623,7 +622,7 @@ def flux_step(
     # eta before this step: the entry flux minus L i of the previous sample
     e0r = fx[0] - ind * pir
     e0i = fx[1] - ind * pii
-    rate, th, w = pll_step(th, wp, er, ei, math.sqrt(r2_new), e0r, e0i, dt, wn, acc * n_p)
+    rate, th, w = pll_step(th, wp, er, ei, math.sqrt(r2_new), e0r, e0i, dt, wn)
     state = (ind * i1 + er, ind * i2 + ei, 1.0, i1, i2, v1, v2, 1.0, th, w, yr, yi, dr, di)
     return rate / n_p, 1.0, True, state + ns
 
@@ -935,25 +934,10 @@ def flux_pll_step(
     fast law at least PLL_MIN) tracks. The PLL's frequency is its state now (no
     delay). Returns (omega_hat, rate, ok, bandwidth, flux state, tracker state).
     """
+    # the PLL's natural frequency: its speed's rule, raised by the law's acceleration
+    w_n = pll_bandwidth(wn, fx[9], tr[9] * n_p)
     z, _, ok, fx = flux_step(
-        fx,
-        dt,
-        i1,
-        i2,
-        v1,
-        v2,
-        ind,
-        res,
-        lam,
-        ld_lq,
-        rate_obs,
-        wn,
-        n_p,
-        off_tau,
-        ntau,
-        fl_i2,
-        u_dt,
-        tr[9],
+        fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, w_n, n_p, off_tau, ntau, fl_i2, u_dt
     )
     if not abs(z) < MAX_SPEED:  # degenerate (compiled, NaN where Python raises): restart
         z, ok, fx = 0.0, False, restart_flux(fx)
