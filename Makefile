@@ -15,6 +15,10 @@ export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
 export MPLBACKEND := Agg
 
 ENV := source env.sh &&
+# Test processes side by side: most of the suite's time is real time (processes
+# killed and restarted, recordings), so more workers than the 2 cores pay off;
+# each test claims a DDS domain of its own (test/integration/helpers.py).
+TEST_WORKERS ?= 4
 
 .PHONY: setup build demo reproduce test bench lint clean distclean bags soak compare
 
@@ -41,7 +45,8 @@ reproduce: $(STAMP_BUILD)
 	$(ENV) sensorless_reproduce --out docs/figures --readme docs/results.md
 
 test: $(STAMP_BUILD)
-	$(ENV) ROS_DOMAIN_ID=42 python -m pytest test -q -p no:cacheprovider
+	$(ENV) ROS_DOMAIN_ID=42 python -m pytest test -q -p no:cacheprovider \
+		-n $(TEST_WORKERS) --durations=25
 
 bench: $(STAMP_BUILD)
 	$(ENV) ROS_DOMAIN_ID=43 python test/bench/run_all.py

@@ -25,11 +25,18 @@ def test_the_readme_example_runs_as_written(domain):
     scope: dict = {}
     exec(compile(code, "README.md", "exec"), scope)
     tests = [v for k, v in scope.items() if k.startswith("test_") and callable(v)]
-    assert len(tests) == 1
+    assert len(tests) == 2
     real = testing.simulated_drive
-    # the example's own call, on this test's private domain
-    scope["simulated_drive"] = lambda **kw: real(domain_id=domain, **kw)
-    tests[0]()
+
+    def on_this_domain(params_file=None, **kw):
+        # the example's own call, on this test's private domain, from the repository root
+        if params_file is not None:
+            params_file = ROOT / params_file
+        return real(domain_id=domain, params_file=params_file, **kw)
+
+    scope["simulated_drive"] = on_this_domain
+    for test in tests:
+        test()
 
 
 def test_the_drive_collects_what_the_nodes_published(domain):
@@ -58,3 +65,35 @@ def test_a_bad_parameter_is_refused_with_its_name(domain):
 def test_the_fixture(simulated_drive_rig):
     assert simulated_drive_rig.run_to_end(60.0)
     assert simulated_drive_rig.sim.published == simulated_drive_rig.sim.total
+
+
+def test_a_params_file_runs_its_scenario_with_overrides(domain):
+    """The FOC scenario's drive settings come from its params file (a 1-kHz default would
+    refuse its 1256-rad/s current loop); sim= overrides one value of the file."""
+    from sensorless_speed_ros.testing import simulated_drive
+
+    with simulated_drive(
+        params_file=ROOT / "config" / "foc_idle_load_step.yaml",
+        sim={"scenario.duration": 0.5},
+        domain_id=domain,
+    ) as drive:
+        assert drive.sim.cfg["sample_rate"] == 4000.0  # the file's, not SIM_DEFAULTS' 1 kHz
+        assert drive.sim.cfg["real_time_factor"] == 0.0  # the harness's, over the file's 1.0
+        assert drive.run_to_end(60.0)
+        assert drive.sim.published == 2001  # 0.5 s at 4 kHz, the override
+        assert drive.estimator.cfg["motor"].lambda_m == 0.4  # the file's estimator section
+        # the file's FOC drive holds its 20-rad/s reference after the start (measured
+        # 0.0009 rad/s off), and frequency follows it (measured 0.015 rad/s at 0.5 s)
+        omega = drive.truth[-1][1]
+        assert abs(omega - 20.0) < 0.002, omega
+        assert abs(drive.speed[-1][1] - omega) < 0.03, drive.speed[-1][1]
+
+
+def test_a_params_file_without_either_section_is_refused(tmp_path):
+    from sensorless_speed_ros.testing import simulated_drive
+
+    f = tmp_path / "other.yaml"
+    f.write_text("bag_recorder:\n  ros__parameters: {output: x}\n")
+    with pytest.raises(ParameterError, match="neither a motor_sim nor a speed_estimator"):
+        with simulated_drive(params_file=f):
+            pass

@@ -14,6 +14,13 @@ private DDS domain kept on loopback, and what they publish is collected::
             assert drive.run_to_end(timeout=60.0)
             assert abs(drive.speed[-1][1] - drive.truth[-1][1]) < 0.01 * drive.truth[-1][1]
 
+A scenario of the suite's (or your drive's) params file runs as the nodes run it:
+``simulated_drive(params_file="config/foc_idle_load_step.yaml", sim={"scenario.duration":
+1.0})`` reads the file's ``motor_sim`` and ``speed_estimator`` sections (``/**`` merged in
+first, as ``--params-file`` does), and ``sim=`` / ``estimator=`` override single
+parameters. The harness still runs the simulator as fast as it computes and waits
+for its subscribers (:data:`HARNESS`) unless ``sim=`` says otherwise.
+
 Add your own nodes with ``drive.add(node)`` (make them with
 ``context=drive.context``); they share the executor, so ``drive.spin_until``
 runs them too. As a pytest fixture: ``pytest_plugins =
@@ -47,6 +54,9 @@ SIM_DEFAULTS: dict[str, Any] = {
     "wait_for_subscribers": True,
 }
 ESTIMATOR_DEFAULTS: dict[str, Any] = {"diagnostics_period": 0.25}
+#: what the harness needs of the simulator whatever a params file says (``sim=`` may
+#: still override): no waiting on the wall clock, no sample before the estimator listens
+HARNESS: dict[str, Any] = {"real_time_factor": 0.0, "wait_for_subscribers": True}
 
 
 @dataclass
@@ -135,11 +145,36 @@ def _claim_domain():
     raise RuntimeError("no free DDS domain in 150-229 (every one is claimed)")
 
 
+def _base_parameters(params_file) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(simulator, estimator) parameters before the caller's overrides."""
+    if params_file is None:
+        return dict(SIM_DEFAULTS), dict(ESTIMATOR_DEFAULTS)
+    from sensorless_speed.config import flatten, load_params_file
+    from sensorless_speed.params import ParameterError
+
+    sections = []
+    for node in ("motor_sim", "speed_estimator"):
+        try:
+            sections.append(flatten(load_params_file(params_file, node)))
+        except ParameterError as exc:
+            if "has no section" not in str(exc):
+                raise
+            sections.append({})
+    if not any(sections):
+        raise ParameterError(
+            f"params file {params_file} has neither a motor_sim nor a speed_estimator section"
+        )
+    sim_file, est_file = sections
+    # a file of the estimator's alone (motor_identify's output) runs the default scenario
+    return {**(sim_file or SIM_DEFAULTS), **HARNESS}, {**ESTIMATOR_DEFAULTS, **est_file}
+
+
 @contextmanager
 def simulated_drive(
     sim: dict[str, Any] | None = None,
     estimator: dict[str, Any] | None = None,
     domain_id: int | None = None,
+    params_file: str | os.PathLike | None = None,
 ) -> Iterator[Drive]:
     """motor_sim and speed_estimator in this process; yields a :class:`Drive`.
 
@@ -147,8 +182,13 @@ def simulated_drive(
     ----------
     sim, estimator : dict
         Parameters of the two nodes by their ROS names (``motor.L``,
-        ``scenario.name``, ``estimator.method``...), over :data:`SIM_DEFAULTS`
-        and :data:`ESTIMATOR_DEFAULTS`; a bad value raises ParameterError.
+        ``scenario.name``, ``estimator.method``...), over the params file's (or,
+        without one, :data:`SIM_DEFAULTS` and :data:`ESTIMATOR_DEFAULTS`); a bad
+        value raises ParameterError.
+    params_file : path, optional
+        A ROS 2 params file with ``motor_sim`` and ``speed_estimator`` sections, as
+        ``--params-file`` gives the nodes; :data:`HARNESS` applies over its
+        simulator section. A file that cannot be read raises ParameterError.
     domain_id : int, optional
         The DDS domain (module docstring).
     """
@@ -164,6 +204,7 @@ def simulated_drive(
     from .nodes.motor_sim import MotorSimNode
     from .nodes.speed_estimator import SpeedEstimatorNode
 
+    sim_base, est_base = _base_parameters(params_file)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     claim = None
     if domain_id is None:
@@ -180,7 +221,7 @@ def simulated_drive(
             return [Parameter(k, value=v) for k, v in merged.items()]
 
         est = SpeedEstimatorNode(
-            context=context, parameter_overrides=params(ESTIMATOR_DEFAULTS, estimator)
+            context=context, parameter_overrides=params(est_base, estimator)
         )
         nodes.append(est)
         listener = rclpy.create_node("sensorless_testing_listener", context=context)
@@ -213,7 +254,7 @@ def simulated_drive(
         # matched to estimator/speed before the first estimate (volatile QoS)
         if not drive.spin_until(lambda: est.pub_speed.get_subscription_count() > 0, 30.0):
             raise RuntimeError("the listener did not match estimator/speed within 30 s")
-        drive.sim = MotorSimNode(context=context, parameter_overrides=params(SIM_DEFAULTS, sim))
+        drive.sim = MotorSimNode(context=context, parameter_overrides=params(sim_base, sim))
         nodes.append(drive.sim)
         executor.add_node(drive.sim)
         yield drive
