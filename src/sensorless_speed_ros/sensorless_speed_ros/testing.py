@@ -220,9 +220,7 @@ def simulated_drive(
             merged = {**defaults, **(given or {})}
             return [Parameter(k, value=v) for k, v in merged.items()]
 
-        est = SpeedEstimatorNode(
-            context=context, parameter_overrides=params(est_base, estimator)
-        )
+        est = SpeedEstimatorNode(context=context, parameter_overrides=params(est_base, estimator))
         nodes.append(est)
         listener = rclpy.create_node("sensorless_testing_listener", context=context)
         nodes.append(listener)
