@@ -27,12 +27,13 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from sensorless_speed.cases import foc_case
 from sensorless_speed.estimators import make_estimator
+from sensorless_speed.metrics import window_errors
 from sensorless_speed.motors import TABLE_1, TABLE_1_FOC
 from sensorless_speed.params import EstimatorParams
 from sensorless_speed.scenarios import foc_ramp_load
 from sensorless_speed.simulate import simulate
-from sensorless_speed_ros.cli.compare import foc_case, window_errors
 
 from sensorless_speed import tracking
 
@@ -53,11 +54,13 @@ def _omega_hat(motor, t, i_ab, v_ab, canceller: bool) -> np.ndarray:
         return est.update(t, i_ab, v_ab).omega_hat
     width = tracking.RIPPLE_WIDTH
     est.kernel = False  # the compiled kernel has the module's constants frozen in
-    tracking.RIPPLE_WIDTH = 0.0
+    for holder in tracking.holders("RIPPLE_WIDTH"):
+        holder.RIPPLE_WIDTH = 0.0
     try:
         return est.update(t, i_ab, v_ab).omega_hat
     finally:
-        tracking.RIPPLE_WIDTH = width
+        for holder in tracking.holders("RIPPLE_WIDTH"):
+            holder.RIPPLE_WIDTH = width
 
 
 def _sweep_case(speed: float, dead_time: float = 2e-6):

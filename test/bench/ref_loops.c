@@ -124,16 +124,16 @@ static double paper_core(long n, const double *t, const double *i_ab, const doub
  * against a noise floor taken along the rotation (rising NOISE_UP times faster than it
  * falls); the fused rate, its noise measured from its second differences; a fast and a
  * slow alpha-beta law (or a weighted line fit, rls) held in a tube around the fast one. */
-#define OFFSET_TURNS 20.0
-#define FILTER_TURNS 2.0
-#define BW_TURNS 0.25
-#define BIAS_TURNS 10.0
-#define OBSERVER_TURNS (1.0 / 3.0)
+#define OFFSET_RADIANS 20.0
+#define FILTER_RADIANS 2.0
+#define BW_FRACTION 0.25
+#define BIAS_RADIANS 10.0
+#define OBSERVER_RADIANS (1.0 / 3.0)
 #define FAST_MIN 20.0
 #define PLL_MIN 50.0
 #define PLL_ANGLE 0.01
 #define BW_SMOOTH 5.0
-#define RLS_TURNS 2.0
+#define RLS_TIME_CONSTANTS 2.0
 #define TUBE 3.0
 #define NOISE_UP 10.0
 #define DROP2 0.25
@@ -180,8 +180,8 @@ static double channel(channel_t *c, double dt, double safe_dt, double complex z,
                       double T0, double off_tau, double n_p, double thr, double *rate,
                       double *a_out) {
     double h = fmin(dt, 1e6);
-    if (c->have && fabs(w_c) * off_tau > OFFSET_TURNS) {
-        double g = -expm1(-h * fmax(1.0 / off_tau, fabs(w_c) / OFFSET_TURNS));
+    if (c->have && fabs(w_c) * off_tau > OFFSET_RADIANS) {
+        double g = -expm1(-h * fmax(1.0 / off_tau, fabs(w_c) / OFFSET_RADIANS));
         c->m += g * (z - c->m - (cos(w_c * h) + I * sin(w_c * h)) * c->y);
     }
     double complex x = z - c->m;
@@ -193,7 +193,7 @@ static double channel(channel_t *c, double dt, double safe_dt, double complex z,
         c->have = 1;
         return 0.0;
     }
-    double T = fabs(w_c) * T0 > FILTER_TURNS ? FILTER_TURNS / fabs(w_c) : T0;
+    double T = fabs(w_c) * T0 > FILTER_RADIANS ? FILTER_RADIANS / fabs(w_c) : T0;
     double a = exp(-h / T);
     double complex yn = a * (cos(w_c * h) + I * sin(w_c * h)) * c->y + (1.0 - a) * x;
     double complex prod = yn * conj(c->y);
@@ -261,7 +261,7 @@ static double tracker(tracker_t *k, double h, double z, double z_raw, double vmo
         k->log_bw = log(gain);
     } else {
         double speed = fmax(fabs(k->ws), fabs(k->wf)), hh = fmax(h, 1e-12);
-        w_f = fmin(fmax(fmax(BW_TURNS * n_p * speed, fast_min), bw_min), 0.5 / hh);
+        w_f = fmin(fmax(fmax(BW_FRACTION * n_p * speed, fast_min), bw_min), 0.5 / hh);
         double e = budget * speed;
         double w = r_bar > 0.0 ? e * e / (1.25 * r_bar * hh) : w_f;
         w = fmin(fmax(w, bw_min), w_f);
@@ -271,7 +271,7 @@ static double tracker(tracker_t *k, double h, double z, double z_raw, double vmo
     }
     double om;
     if (rls) {
-        double ftau = forget > 0.0 ? forget : RLS_TURNS / w_s, fa = exp(-h / ftau);
+        double ftau = forget > 0.0 ? forget : RLS_TIME_CONSTANTS / w_s, fa = exp(-h / ftau);
         double wt = 1.0 / r_bar, old = fa * k->W;
         k->W = old + wt;
         double dtau = -delay - (k->tbar - h), dz = z - k->zbar, f = wt / k->W,
@@ -327,7 +327,7 @@ static double comb(comb_t *c, double z, double h, double w_b, int autom, double 
     c->count += 1; /* rates since the signals appeared */
     if (fabs(s_new) > 1e8)
         for (long j = 0; j < COMB_SAMPLES; ++j) c->hist[j] -= s_new;
-    double beta = fmin(fmax(2.0 - BW_TURNS * fabs(w_b) / FAST_MIN, 0.0), 1.0);
+    double beta = fmin(fmax(2.0 - BW_FRACTION * fabs(w_b) / FAST_MIN, 0.0), 1.0);
     beta *= fmin((double)c->count * h * FAST_MIN / COMB_SETTLE, 1.0);
     if (beta == 0.0 || !(h > 0.0) || !autom) return z;
     double span = COMB_MAX;
@@ -506,12 +506,12 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
             if (r2 > 0.0) {
                 double i_d = (i1 * creal(eta) + i2 * cimag(eta)) / sqrt(r2);
                 double lam_a = fmax(lambda_m + dL * i_d, 0.1 * lambda_m), lam2 = lam_a * lam_a;
-                int learn = fabs(w_pll) * off_tau > OFFSET_TURNS;
+                int learn = fabs(w_pll) * off_tau > OFFSET_RADIANS;
                 if (w_pll != 0.0) { /* eta's positive sequence y, run at every speed */
                     double complex turned = cexp(I * w_pll * dt) * y;
-                    double a = exp(-dt * fabs(w_pll) / FILTER_TURNS);
+                    double a = exp(-dt * fabs(w_pll) / FILTER_RADIANS);
                     if (learn) { /* the DC of eta beside y, out of x */
-                        double rate_m = fmax(1.0 / off_tau, fabs(w_pll) / OFFSET_TURNS);
+                        double rate_m = fmax(1.0 / off_tau, fabs(w_pll) / OFFSET_RADIANS);
                         double complex m_dc = -expm1(-dt * rate_m) * (eta - turned);
                         x -= m_dc;
                         eta -= m_dc;
@@ -519,18 +519,18 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
                     }
                     y = a * turned + (1.0 - a) * eta;
                 }
-                double rate_r = fmin(rate, fabs(w_pll) / OBSERVER_TURNS);
+                double rate_r = fmin(rate, fabs(w_pll) / OBSERVER_RADIANS);
                 double r2n = lam2 * r2 / (r2 + (lam2 - r2) * exp(-rate_r * dt));
                 eta *= sqrt(r2n / r2);
                 x = L * i + eta;
                 if (learn) /* the bias: what the corrections take out of x per second */
-                    bias -= -expm1(-dt * fabs(w_pll) / BIAS_TURNS) * (x - x_int) / dt;
+                    bias -= -expm1(-dt * fabs(w_pll) / BIAS_RADIANS) * (x - x_int) / dt;
                 double complex e0 = x0 - L * i0;
                 double err = (cimag(eta) * cos(theta) - creal(eta) * sin(theta)) / sqrt(r2n);
                 double w_n = wn;
                 if (!(wn > 0.0)) { /* the speed's rule, raised by the law's acceleration */
                     double acc = fabs(k.af * n_p) / PLL_ANGLE;
-                    w_n = fmax(PLL_MIN, BW_TURNS * fabs(w_pll));
+                    w_n = fmax(PLL_MIN, BW_FRACTION * fabs(w_pll));
                     if (acc > w_n * w_n) w_n = sqrt(acc);
                 }
                 double complex pr = eta * conj(e0);

@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sensorless_speed.cases import BASE, TRUE, cases
 from sensorless_speed.estimators import ESTIMATORS, estimate
 from sensorless_speed.params import EstimatorParams
 from sensorless_speed.simulate import simulate
-from sensorless_speed_ros.cli.compare import BASE, TRUE, cases
 
 CASES = cases(Path(__file__).resolve().parents[2] / "config")
 

@@ -151,8 +151,8 @@ UNLEARNT_OFFSETS = {"foc_idle_load_step_pwm_offsets": 0.05}
 
 
 def _compare_case(case: str):
+    from sensorless_speed.cases import cases
     from sensorless_speed.simulate import simulate
-    from sensorless_speed_ros.cli.compare import cases
 
     sc, drive, est_motor, plant, rate, seed = cases(ROOT / "config")[case]
     s = simulate(sc, plant, drive, sample_rate=rate, seed=seed)

@@ -128,7 +128,7 @@ def test_angle_error_of_a_voltage_error_along_the_current_closed_form(omega_e, d
     e_d = du / omega_e and e_q = gamma du / omega_e^2 (tracking.flux_step's docstring):
     |eta| is lambda_m (1 + du / (lambda_m omega_e)) and its angle is off by
     atan(gamma du / (lambda_m omega_e^2)), gamma = min(observer_rate, omega_e /
-    OBSERVER_TURNS): limited at 60 and 120 rad/s electrical (with gamma =
+    OBSERVER_RADIANS): limited at 60 and 120 rad/s electrical (with gamma =
     observer_rate the angle at 60 would be 0.10 rad, here 0.037), not at 180. Below
     200 rad/s electrical, where the DC rejection does not learn. Within 6 % (the
     linearisation's, second order in du); the speed stays exact."""
@@ -145,7 +145,7 @@ def test_angle_error_of_a_voltage_error_along_the_current_closed_form(omega_e, d
     est = make_estimator(m, p)
     r = est.update(t, ab([i.real, i.imag]), ab([v.real, v.imag]))
     eta = est._x - m.L * i[-1]
-    gamma = min(p.observer_rate, omega_e / tracking.OBSERVER_TURNS)
+    gamma = min(p.observer_rate, omega_e / tracking.OBSERVER_RADIANS)
     angle = cmath.phase(eta * cmath.exp(-1j * th[-1]))
     assert angle == pytest.approx(np.arctan(gamma * du / (m.lambda_m * omega_e**2)), rel=0.06)
     assert abs(eta) / m.lambda_m - 1 == pytest.approx(du / (m.lambda_m * omega_e), rel=0.1)
@@ -161,8 +161,9 @@ def test_flux_pll_holds_a_reversal_given_the_dead_time_voltage():
     given it (``estimator.dead_time_voltage``, which motor_identify estimates) it holds
     the crossing within 7.0 % of the 2-rad/s floor (5.7 % before the PLL's bandwidth
     rose with the acceleration) and ends within 0.45 % (seed 3; bounds with margin)."""
+    from sensorless_speed.cases import foc_case
+    from sensorless_speed.metrics import window_errors
     from sensorless_speed.simulate import simulate
-    from sensorless_speed_ros.cli.compare import foc_case, window_errors
 
     config = Path(__file__).resolve().parents[2] / "config" / "foc_reversal.yaml"
     sc, drive, m, plant, rate, _ = foc_case(config, {"converter": "pwm", "dead_time": 2e-6})
@@ -188,8 +189,9 @@ def test_flux_pll_through_zero_on_the_ipm_ramps_given_the_dead_time_voltage():
     1 % given u_dc t_dead f_s = 4.32 V (0.43 %; 1.77 % before the PLL's bandwidth rose
     with the acceleration). The case it was developed on: the reversal above and
     test_pll_lags_a_constant_acceleration_by_pll_angle are the held-out ones."""
+    from sensorless_speed.cases import CASE_WINDOWS, cases
+    from sensorless_speed.metrics import window_errors
     from sensorless_speed.simulate import simulate
-    from sensorless_speed_ros.cli.compare import CASE_WINDOWS, cases, window_errors
 
     sc, drive, m, plant, rate, seed = cases(Path(__file__).resolve().parents[2] / "config")[
         "foc_ramps_ipm"
@@ -240,7 +242,7 @@ def test_flux_pll_speed_law_bandwidth_from_the_noise_and_gain_fixes_it(motor, sh
     [
         (940.0, -100.0, "acceleration"),  # the IPM ramp's, through zero
         (3.0e4, -6000.0, "acceleration"),  # a robot joint's load transient
-        (40.0, 600.0, "speed"),  # BW_TURNS |omega_e| is the larger
+        (40.0, 600.0, "speed"),  # BW_FRACTION |omega_e| is the larger
     ],
 )
 def test_pll_lags_a_constant_acceleration_by_pll_angle(accel, omega0, rule):
@@ -248,7 +250,7 @@ def test_pll_lags_a_constant_acceleration_by_pll_angle(accel, omega0, rule):
     acceleration a lags it by a / (3 w_n^2) in steady state (closed form: theta' =
     omega gives w = omega - 2 w_n e, w' = a gives e = a / (3 w_n^2)); the automatic
     w_n = sqrt(|a| / PLL_ANGLE) makes that PLL_ANGLE / 3, whatever a, unless the
-    speed's rule BW_TURNS |omega_e| asks for more. An integration independent of
+    speed's rule BW_FRACTION |omega_e| asks for more. An integration independent of
     the estimator: exact angles fed to tracking.pll_step."""
     dt = 1.0 / 20000.0
     w_true, th_true = omega0, 0.3
@@ -269,12 +271,12 @@ def test_pll_lags_a_constant_acceleration_by_pll_angle(accel, omega0, rule):
     if rule == "acceleration":
         assert lag == pytest.approx(tracking.PLL_ANGLE / 3.0, rel=tol)
     else:
-        assert w_n == pytest.approx(tracking.BW_TURNS * abs(wp))
+        assert w_n == pytest.approx(tracking.BW_FRACTION * abs(wp))
         assert lag < 0.5 * tracking.PLL_ANGLE / 3.0
     assert rate == pytest.approx(w_true, rel=1e-3)
     # no acceleration (or a NaN one): the speed's rule
     assert tracking.pll_bandwidth(0.0, 40.0, 0.0) == tracking.PLL_MIN
-    assert tracking.pll_bandwidth(0.0, 400.0, math.nan) == tracking.BW_TURNS * 400.0
+    assert tracking.pll_bandwidth(0.0, 400.0, math.nan) == tracking.BW_FRACTION * 400.0
     assert tracking.pll_bandwidth(75.0, 400.0, 1e6) == 75.0  # an explicit w_n
 
 
@@ -289,8 +291,9 @@ def test_dead_time_compensation_fades_out_at_idle(monkeypatch, config, seed):
     RMS: measured 0.05 % for 0.13 % on the IPM (seed 0, the case it was chosen on) and
     0.103 % for 0.126 % on the robot-joint motor at seed 7 (held out). The float path
     with and without the fade, the same samples."""
+    from sensorless_speed.cases import CASE_WINDOWS, foc_case
+    from sensorless_speed.metrics import window_errors
     from sensorless_speed.simulate import simulate
-    from sensorless_speed_ros.cli.compare import CASE_WINDOWS, foc_case, window_errors
 
     root = Path(__file__).resolve().parents[2]
     sc, drive, m, plant, rate, _ = foc_case(root / "config" / f"{config}.yaml", {})
@@ -299,7 +302,8 @@ def test_dead_time_compensation_fades_out_at_idle(monkeypatch, config, seed):
     windows, floor = CASE_WINDOWS[config]
 
     def idle(fade):
-        monkeypatch.setattr(tracking, "DEAD_TIME_FADE", fade)
+        for holder in tracking.holders("DEAD_TIME_FADE"):
+            monkeypatch.setattr(holder, "DEAD_TIME_FADE", fade)
         est = make_estimator(m, EstimatorParams(method="flux_pll", dead_time_voltage=u_dt))
         est.kernel = False  # the compiled kernel has the module's constants frozen in
         b = est.update(s.t, s.i_ab, s.v_ab)

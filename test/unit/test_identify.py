@@ -22,8 +22,6 @@ from sensorless_speed.identify import (
     PLACEMENTS,
     IdentificationError,
     IdentifyOptions,
-    _identify_windows,
-    _model,
     identify,
     identify_recording,
     make_windows,
@@ -31,6 +29,8 @@ from sensorless_speed.identify import (
     speed_basis,
     with_speed_basis,
 )
+from sensorless_speed.identify.fit import _identify_windows
+from sensorless_speed.identify.residuals import _model
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams
 from sensorless_speed.scenarios import make_scenario, scenario_from_mapping
 from sensorless_speed.simulate import simulate

@@ -170,7 +170,7 @@ def test_window_errors_against_the_period_mean():
     """compare's window table: an estimate at the rotor's mean speed is off by the
     ripple's amplitude against the instantaneous truth and by (almost) nothing against
     its period mean; a window shorter than one period has no such sample (NaN)."""
-    from sensorless_speed_ros.cli.compare import window_errors
+    from sensorless_speed.metrics import window_errors
 
     n_p, w0, a = 3, 50.0, 0.25
     t = np.arange(0.0, 1.0, 1e-5)

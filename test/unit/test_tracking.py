@@ -14,12 +14,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sensorless_speed.cases import CASE_WINDOWS, foc_case
 from sensorless_speed.estimators import make_estimator
+from sensorless_speed.metrics import window_errors
 from sensorless_speed.motors import TABLE_1, TABLE_1_FOC
 from sensorless_speed.params import EstimatorParams
 from sensorless_speed.scenarios import foc_ramp_load
 from sensorless_speed.simulate import simulate
-from sensorless_speed_ros.cli.compare import CASE_WINDOWS, foc_case, window_errors
 
 from sensorless_speed import tracking
 
@@ -74,7 +75,7 @@ def test_offset_estimate_and_no_offset_in_the_speed(method):
 def test_offset_relearnt_over_twenty_electrical_radians(method, omega_e):
     """An offset that appears at 0.5 s under a current turning fast (20 kHz): the
     estimate follows the closed form of the module docstring, the error decaying as
-    exp(-(0.8 -+ 0.4j) t / tau) with tau = OFFSET_TURNS / |omega_e| (10 and 13 ms,
+    exp(-(0.8 -+ 0.4j) t / tau) with tau = OFFSET_RADIANS / |omega_e| (10 and 13 ms,
     not offset_tau = 0.1 s); measured within 1.9 % of the offset."""
     fs, delta, k0, step = 20000.0, 0.2 - 0.1j, 10000, 20
     n = k0 + int(0.1 * fs)
@@ -83,7 +84,7 @@ def test_offset_relearnt_over_twenty_electrical_radians(method, omega_e):
     est = make_estimator(TABLE_1, EstimatorParams(method=method))
     est.update(t[:k0], i[:k0], v[:k0])
     assert abs(complex(*est.offsets[:2])) < 0.01
-    tau = tracking.OFFSET_TURNS / abs(omega_e)
+    tau = tracking.OFFSET_RADIANS / abs(omega_e)
     rate = (0.8 - 0.4j * np.sign(omega_e)) / tau
     dev = []
     for k in range(k0, n, step):
@@ -96,12 +97,12 @@ def test_offset_relearnt_over_twenty_electrical_radians(method, omega_e):
 
 @pytest.mark.parametrize("method", TRACKING)
 def test_start_up_within_one_percent_in_a_time_set_by_the_bandwidth(method):
-    """From omega0 = 0 to a 100 rad/s signal: within 1 % after 8 / (BW_TURNS omega_e)
-    (measured: 6.2 / (BW_TURNS omega_e))."""
+    """From omega0 = 0 to a 100 rad/s signal: within 1 % after 8 / (BW_FRACTION omega_e)
+    (measured: 6.2 / (BW_FRACTION omega_e))."""
     fs, n_p, w = 4000.0, 3, 100.0
     t, i, v = _rotating(4000, fs, n_p * w, noise=0.01, seed=5)
     b = make_estimator(TABLE_1, EstimatorParams(method=method)).update(t, i, v)
-    t_settle = 8.0 / (tracking.BW_TURNS * n_p * w)  # 0.107 s
+    t_settle = 8.0 / (tracking.BW_FRACTION * n_p * w)  # 0.107 s
     sel = t > t_settle
     assert np.max(np.abs(b.omega_hat[sel] - w)) < 0.01 * w
 
@@ -239,7 +240,8 @@ def test_table_1_offsets_at_low_speed_against_the_speed_a_drive_means(
     assert mean["idle"] < 0.01
     assert mean["after load step"] < 0.005
     assert mean["after speed step"] < 0.005
-    monkeypatch.setattr(tracking, "RIPPLE_WIDTH", 0.0)
+    for holder in tracking.holders("RIPPLE_WIDTH"):
+        monkeypatch.setattr(holder, "RIPPLE_WIDTH", 0.0)
     off = make_estimator(motor, EstimatorParams(method=method))
     off.kernel = False
     w = off.update(s.t, s.i_ab, s.v_ab).omega_hat
@@ -353,7 +355,8 @@ def _with_and_without_comb(monkeypatch, motor, t, i, v):
     read at run time) with the comb and without it (its span set to 0)."""
     out = []
     for span in (tracking.COMB_MAX, 0.0):
-        monkeypatch.setattr(tracking, "COMB_MAX", span)
+        for holder in tracking.holders("COMB_MAX"):
+            monkeypatch.setattr(holder, "COMB_MAX", span)
         est = make_estimator(motor, EstimatorParams(method="frequency"))
         est.kernel = False
         out.append(est.update(t, i, v).omega_hat)
@@ -492,7 +495,7 @@ def test_comb_nulls_every_sixth_harmonic_and_keeps_a_line():
     reported. In the first COMB_SETTLE / FAST_MIN = 0.2 s of rates it fades in:
     z + beta (mean - z) with beta = (k + 1) dt FAST_MIN / COMB_SETTLE."""
     dt, w_c = 1 / 4000, 2 * np.pi / (6 * 0.02)
-    assert tracking.BW_TURNS * w_c < tracking.FAST_MIN  # fully blended in
+    assert tracking.BW_FRACTION * w_c < tracking.FAST_MIN  # fully blended in
     k = np.arange(1200)
     line = 3.0 + 50.0 * k * dt
     z = line + 2.0 * np.sin(6 * w_c * k * dt + 0.3) + 0.5 * np.sin(12 * w_c * k * dt)
@@ -519,7 +522,7 @@ def test_comb_blend_gap_gain_and_large_sums():
     dt = 1 / 4000
     z = np.full(400, 7.0) + np.sin(np.arange(400))
     # above twice the floor speed: the rate as it is, no delay
-    fast = 2.5 * tracking.FAST_MIN / tracking.BW_TURNS
+    fast = 2.5 * tracking.FAST_MIN / tracking.BW_FRACTION
     out, lag = _comb_run(z, dt, fast)
     np.testing.assert_array_equal(out, z)
     assert not lag.any()

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sensorless_speed.cases import foc_case
 from sensorless_speed.estimators import make_estimator
 from sensorless_speed.params import EstimatorParams
 from sensorless_speed.simulate import simulate
-from sensorless_speed_ros.cli.compare import foc_case
 
 from sensorless_speed import tracking
 
@@ -126,7 +126,8 @@ def test_equals_the_c_loop_with_the_ripple_canceller(so, method, kernel, monkeyp
     out, _ = _c(so, method, motor, p, s.t, s.i_ab, s.v_ab)
     r = _python(method, motor, p, s.t, s.i_ab, s.v_ab, kernel)
     np.testing.assert_allclose(r.omega_hat, out, rtol=1e-9, atol=1e-4)
-    monkeypatch.setattr(tracking, "RIPPLE_WIDTH", 0.0)
+    for holder in tracking.holders("RIPPLE_WIDTH"):
+        monkeypatch.setattr(holder, "RIPPLE_WIDTH", 0.0)
     off = _python(method, motor, p, s.t, s.i_ab, s.v_ab, False)
     assert np.max(np.abs(off.omega_hat - out)[s.t > 0.5]) > 0.5
 

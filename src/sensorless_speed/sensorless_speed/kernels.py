@@ -30,19 +30,52 @@ import types
 import numpy as np
 
 from . import tracking
+from .methods import METHODS
 from .tracking import MAX_SPEED
 from .tracking import flux_pll_step as _flux_pll
 from .tracking import frequency_step as _frequency
 from .tracking import noise_step as _noise
 
-#: State slots (float64 vector) shared by all methods.
-OMEGA, VAR, LAST_T = 0, 1, 2
-NOISE_A, NOISE_B = 3, 11  # NoiseFloor: x1 (re, im), x2 (re, im), stored, acc (re, im), count
-INFO, LOG_S = 25, 27  # RLS Num + j Den (re, im); ln S (NaN: none yet)
-FLUX = 28  # flux_pll observer (tracking.FLUX)
-CH_I, CH_V, TRK = 50, 55, 60  # frequency: channels (tracking.CHANNEL) and tracker
-COMB, HIST = 76, 81  # frequency: comb and canceller state (tracking.COMB), comb history
-STATE = HIST + tracking.COMB_SAMPLES
+#: The kernel's state vector (float64), declared once: (block, length) in order; the
+#: blocks' offsets below are read off it. Each estimator's ``_pack``/``_unpack`` fills
+#: the blocks its method uses.
+STATE_LAYOUT = (
+    ("omega", 1),  # omega_hat [rad/s]
+    ("var", 1),  # the running variance
+    ("last_t", 1),  # the newest accepted stamp [s] (NaN: none yet)
+    ("noise_a", tracking.NOISE),  # the paper methods' noise floors of i and v
+    ("noise_b", tracking.NOISE),  # (the frequency methods' channels' noise, too)
+    ("info", 2),  # RLS: Num + j Den (re, im)
+    ("log_s", 1),  # RLS: ln S (NaN: none yet)
+    ("flux", tracking.FLUX),  # flux_pll's observer (tracking.flux_observer)
+    ("ch_i", tracking.CHANNEL),  # frequency: the current's channel
+    ("ch_v", tracking.CHANNEL),  # and the voltage's
+    ("tracker", tracking.TRACKER),  # the speed law (tracking.speed_law)
+    ("comb", tracking.COMB),  # the comb and canceller
+    ("hist", tracking.COMB_SAMPLES),  # the comb's history
+)
+_offsets: dict[str, int] = {}
+_at = 0
+for _name, _n in STATE_LAYOUT:
+    _offsets[_name] = _at
+    _at += _n
+#: Offset of each block (numba reads these as constants).
+OMEGA, VAR, LAST_T = _offsets["omega"], _offsets["var"], _offsets["last_t"]
+NOISE_A, NOISE_B = _offsets["noise_a"], _offsets["noise_b"]
+INFO, LOG_S, FLUX = _offsets["info"], _offsets["log_s"], _offsets["flux"]
+CH_I, CH_V, TRK = _offsets["ch_i"], _offsets["ch_v"], _offsets["tracker"]
+COMB, HIST = _offsets["comb"], _offsets["hist"]
+#: Length of the state vector.
+STATE = _at
+#: Lengths of the blocks the loop writes back.
+N_NOISE, N_CHANNEL, N_TRACKER, N_COMB, N_FLUX = (
+    tracking.NOISE,
+    tracking.CHANNEL,
+    tracking.TRACKER,
+    tracking.COMB,
+    tracking.FLUX,
+)
+del _name, _n, _at
 
 #: Parameter slots.
 (
@@ -70,13 +103,12 @@ STATE = HIST + tracking.COMB_SAMPLES
     P_DEAD_TIME,
 ) = range(22)
 PARAM = 22
+#: The per-sample steps the loop dispatches on (numba needs integer codes).
 PAPER, FREQUENCY, FLUX_PLL = 0, 1, 2
+KERNEL_STEPS = {"paper": PAPER, "frequency": FREQUENCY, "flux_pll": FLUX_PLL}
+#: method -> (step code, RLS flag), from the methods' declarations.
 METHOD_CODES = {
-    "paper": (PAPER, 0.0),
-    "paper_rls": (PAPER, 1.0),
-    "frequency": (FREQUENCY, 0.0),
-    "frequency_rls": (FREQUENCY, 1.0),
-    "flux_pll": (FLUX_PLL, 0.0),
+    m.name: (KERNEL_STEPS[m.kernel_step], 1.0 if m.rls else 0.0) for m in METHODS.values()
 }
 
 #: Currents and voltages at or beyond this magnitude are rejected as invalid
@@ -338,18 +370,18 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
         omega[k] = w_hat
         var_series[k] = var
     st[OMEGA], st[VAR], st[LAST_T] = w_hat, var, last
-    for j in range(8):
+    for j in range(N_NOISE):
         st[NOISE_A + j] = na[j]
         st[NOISE_B + j] = nb[j]
-    for j in range(5):
+    for j in range(N_CHANNEL):
         st[CH_I + j] = ch_i[j]
         st[CH_V + j] = ch_v[j]
-    for j in range(16):
+    for j in range(N_TRACKER):
         st[TRK + j] = trk[j]
-    for j in range(5):
+    for j in range(N_COMB):
         st[COMB + j] = cb[j]
     st[INFO], st[INFO + 1], st[LOG_S] = info_r, info_i, log_s
-    for j in range(22):
+    for j in range(N_FLUX):
         st[FLUX + j] = fx[j]
     return n_nonfinite, n_bad, n_exc
 
@@ -365,11 +397,13 @@ def kernel():
 
         opts = {"cache": _drop_stale_cache(), "error_model": "numpy", "nogil": True}
         g = globals()
-        # the tracking steps call each other by name: compile copies of them bound to
-        # a namespace of their own, where each name is the compiled one (the module's
-        # functions stay plain Python for the float path: a call into numba from
-        # Python costs more than the step)
-        t = dict(vars(tracking))
+        # the tracking steps call each other by name, across tracking's modules: compile
+        # copies of them bound to one namespace of their own (the modules' names merged),
+        # where each name is the compiled one (the modules' functions stay plain Python
+        # for the float path: a call into numba from Python costs more than the step)
+        t = {}
+        for module in tracking.SOURCE_MODULES:
+            t.update(vars(module))
         for name in tracking.COMPILED:
             f = t[name]
             t[name] = types.FunctionType(f.__code__, t, f.__name__, f.__defaults__)
@@ -384,14 +418,21 @@ def kernel():
     return _compiled
 
 
-def _source_digest() -> str:
-    """SHA-256 of kernels.py and tracking.py as they are on disk now."""
-    import hashlib
+def _source_files() -> list:
+    """The files whose code the kernel compiles: this one and tracking's modules."""
     from pathlib import Path
 
-    here = Path(__file__).resolve().parent
+    return [Path(__file__).resolve()] + [
+        Path(m.__file__).resolve() for m in tracking.SOURCE_MODULES
+    ]
+
+
+def _source_digest() -> str:
+    """SHA-256 of every file the kernel compiles (:func:`_source_files`) as on disk now."""
+    import hashlib
+
     try:
-        text = b"".join((here / f).read_bytes() for f in ("kernels.py", "tracking.py"))
+        text = b"".join(f.read_bytes() for f in _source_files())
     except OSError:  # sources not readable (an archive): nothing to compare
         return ""
     return hashlib.sha256(text).hexdigest()
@@ -405,24 +446,22 @@ _IMPORTED_DIGEST = _source_digest()
 
 def _drop_stale_cache() -> bool:
     """Numba keys a cached function on its own file only: the kernel's cache would
-    outlive a change of :mod:`.tracking`, whose steps it inlines. Drop it then.
-    False: the sources changed since this process imported them, and the disk
-    cache must be neither read nor written (compile in memory)."""
-    from pathlib import Path
-
-    here = Path(__file__).resolve().parent
+    outlive a change of a tracking module, whose steps it inlines. Drop every cached
+    function of those files then. False: the sources changed since this process
+    imported them, and the disk cache must be neither read nor written (compile in
+    memory)."""
     digest = _IMPORTED_DIGEST
     if _source_digest() != digest:
         return False
-    cache = here / "__pycache__"
-    stamp = cache / "kernels.source-digest"
+    files = _source_files()
+    stamp = files[0].parent / "__pycache__" / "kernels.source-digest"
     try:
         if stamp.is_file() and stamp.read_text() == digest:
             return True
-        for f in cache.glob("*.nb[ic]"):
-            if f.name.startswith(("kernels.", "tracking.")):
+        for src in files:
+            for f in (src.parent / "__pycache__").glob(f"{src.stem}.*.nb[ic]"):
                 f.unlink()
-        cache.mkdir(exist_ok=True)
+        stamp.parent.mkdir(exist_ok=True)
         stamp.write_text(digest)
     except OSError:  # a read-only install: numba then compiles in memory or elsewhere
         pass
@@ -459,7 +498,6 @@ def warm_up() -> bool:
         st = np.zeros(STATE)
         st[LAST_T] = np.nan
         st[LOG_S] = np.nan
-        st[TRK + 2] = np.nan
-        st[TRK + 15] = -1.0
+        st[TRK : TRK + tracking.TRACKER] = tracking.fresh_tracker(0.0)
         run(t, x, x, st, p)
     return True

@@ -332,3 +332,28 @@ def format_table(rows: list[dict], first: str = "method", columns=TABLE_COLUMNS)
         ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def window_errors(t, w_hat, omega, windows, floor: float = 0.0, n_p: int | None = None) -> dict:
+    """Largest |omega_hat - omega| / max(|omega|, floor) over each window
+    ((label, start [s], end [s] or None), as ``cases.CASE_WINDOWS`` holds them).
+
+    With ``n_p``: against the truth's mean over one electrical period
+    (:func:`sensorless_speed.metrics.period_mean`, without the ripple the rotor
+    itself makes), on the samples whose period lies inside the window (NaN for a
+    window without one: near zero speed the period is longer than the window).
+    """
+    ref = omega
+    if n_p is not None:
+        ref = period_mean(t, omega, n_p)
+        half = 0.5 * electrical_period(t, omega, n_p)
+    out = {}
+    for label, lo, hi in windows:
+        hi = t[-1] if hi is None else hi
+        sel = (t >= lo) & (t <= hi)
+        if n_p is not None:
+            sel &= (t - half >= lo) & (t + half <= hi) & np.isfinite(ref)
+        den = np.maximum(np.abs(omega[sel]), floor)
+        err = np.abs(w_hat[sel] - ref[sel]) / den
+        out[label] = float(np.max(err)) if err.size else float("nan")
+    return out

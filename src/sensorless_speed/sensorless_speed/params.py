@@ -13,6 +13,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
+from .methods import DEFAULT_GAIN, METHODS, names
+
 
 class ParameterError(ValueError):
     """An invalid parameter value; the message names the parameter."""
@@ -291,11 +293,8 @@ class DriveParams:
         return cls(**_coerce(cls, prefix, data))
 
 
-METHODS = ("paper", "frequency", "paper_rls", "frequency_rls", "flux_pll")
 #: Methods whose gain is in regressor units (a gain of 0 means DEFAULT_GAIN).
-PAPER_METHODS = ("paper", "paper_rls")
-#: The paper's gain k of scenario 1, the default of the paper methods.
-DEFAULT_GAIN = 20.0
+PAPER_METHODS = names(law="gradient")
 
 
 @dataclass(frozen=True)
@@ -340,7 +339,7 @@ class EstimatorParams:
         2/bandwidth for ``frequency_rls`` (the bandwidth chosen from the signals).
     offset_tau : float
         Longest memory of the sensor-offset estimates of the frequency methods
-        and of flux_pll's flux DC [s]: they average over OFFSET_TURNS = 20
+        and of flux_pll's flux DC [s]: they average over OFFSET_RADIANS = 20
         electrical radians, at most offset_tau, learning only where those
         fit (above 20 / offset_tau rad/s electrical; frozen below).
     noise_budget : float
@@ -354,7 +353,7 @@ class EstimatorParams:
         samples [-] (each excited sample weighs 1).
     observer_rate : float
         gamma lambda_m^2 of the flux observer [1/s] (``flux_pll``): the rate of its
-        radial correction, at most |omega_e| / ``tracking.OBSERVER_TURNS`` (3 |omega_e|).
+        radial correction, at most |omega_e| / ``tracking.OBSERVER_RADIANS`` (3 |omega_e|).
     pll_bandwidth : float
         Natural frequency w_n of the PLL [rad/s] (``flux_pll``, damping 1);
         0 (the default): a quarter of the electrical speed, at least 50 rad/s and
@@ -387,7 +386,7 @@ class EstimatorParams:
     dead_time_voltage: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
+        if self.method not in METHODS:  # the table of sensorless_speed.methods
             raise ParameterError(
                 f"estimator.method must be one of {', '.join(METHODS)}, got {self.method!r}"
             )

@@ -7,8 +7,11 @@ record, the same code the streaming API runs.
 
 from __future__ import annotations
 
+from importlib import import_module
+
 import numpy as np
 
+from ..methods import METHODS
 from ..params import EstimatorParams, MotorParams, ParameterError
 from .base import Counters, EstimateBatch, SpeedEstimator
 from .flux_pll import FluxPLLEstimator
@@ -16,21 +19,23 @@ from .frequency import FrequencyEstimator
 from .paper import PaperEstimator
 from .rls import FrequencyRLSEstimator, PaperRLSEstimator
 
-ESTIMATORS: dict[str, type[SpeedEstimator]] = {
-    cls.method: cls
-    for cls in (
-        PaperEstimator,
-        FrequencyEstimator,
-        PaperRLSEstimator,
-        FrequencyRLSEstimator,
-        FluxPLLEstimator,
-    )
-}
+
+def _estimator_class(name: str) -> type[SpeedEstimator]:
+    """The class that ``METHODS[name].estimator`` (``module:Class``) names."""
+    module, cls_name = METHODS[name].estimator.split(":")
+    cls = getattr(import_module(f"{__name__}.{module}"), cls_name)
+    if cls.method != name:
+        raise TypeError(f"{cls_name}.method is {cls.method!r}, declared as {name!r}")
+    return cls
+
+
+#: method name -> estimator class, in the order of :data:`sensorless_speed.methods.METHODS`.
+ESTIMATORS: dict[str, type[SpeedEstimator]] = {name: _estimator_class(name) for name in METHODS}
 
 
 def needs_voltage(method: str) -> bool:
     """Whether ``method`` needs the voltage (False: it runs on the current alone)."""
-    return ESTIMATORS[method].needs_voltage
+    return METHODS[method].needs_voltage
 
 
 def make_estimator(motor: MotorParams, params: EstimatorParams) -> SpeedEstimator:

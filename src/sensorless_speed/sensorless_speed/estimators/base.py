@@ -151,10 +151,9 @@ class SpeedEstimator(ABC):
         Gain, initial value, excitation threshold, variance time constant.
     """
 
-    #: Name of the method (the ``estimator.method`` parameter).
+    #: Name of the method (the ``estimator.method`` parameter; its declaration, what it
+    #: needs and how it runs, is ``sensorless_speed.methods.METHODS[method]``).
     method: str = ""
-    #: False for the methods that run on the current alone (no voltage measured).
-    needs_voltage: bool = True
     #: Also return the variance after every sample (EstimateBatch.variance_series).
     track_variance: bool = False
     #: Take the per-sample float path for groups of at most SMALL samples

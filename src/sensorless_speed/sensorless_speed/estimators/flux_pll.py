@@ -69,7 +69,6 @@ class FluxPLLEstimator(TrackedEstimator):
     """Ortega flux observer + PLL + type-2 speed law; psi = omega_pll / n_p, phi = 1."""
 
     method = "flux_pll"
-    needs_voltage = True
     idle_bandwidth = tracking.PLL_MIN
 
     def _reset_regression(self) -> None:
@@ -80,12 +79,14 @@ class FluxPLLEstimator(TrackedEstimator):
     def _x(self) -> complex | None:
         """The stator flux estimate (None before the first sample)."""
         fx = self._fx
-        return complex(fx[0], fx[1]) if fx[2] != 0.0 else None
+        return (
+            complex(fx[tracking.FX_X_RE], fx[tracking.FX_X_IM]) if fx[tracking.FX_X_HAVE] else None
+        )
 
     @property
     def flux_offset_drift(self) -> complex:
         """The observer's estimate of its integrator's input bias [V] (sensor offsets)."""
-        return complex(self._fx[12], self._fx[13])
+        return complex(self._fx[tracking.FX_BIAS_RE], self._fx[tracking.FX_BIAS_IM])
 
     def diagnostics(self) -> dict[str, float]:
         """The speed law's bandwidth [1/s], the PLL's natural frequency [rad/s] and
@@ -94,7 +95,9 @@ class FluxPLLEstimator(TrackedEstimator):
         return {
             "bandwidth": self.bandwidth,
             "pll_bandwidth": tracking.pll_bandwidth(
-                self.params.pll_bandwidth, self._fx[9], self._tr[9] * self.motor.n_p
+                self.params.pll_bandwidth,
+                self._fx[tracking.FX_PLL_FREQ],
+                self._tr[tracking.TR_FAST_ALPHA] * self.motor.n_p,
             ),
             "flux_bias_alpha": d.real,
             "flux_bias_beta": d.imag,
@@ -102,7 +105,7 @@ class FluxPLLEstimator(TrackedEstimator):
 
     def rotor_angle(self) -> float | None:
         """The PLL's angle: the active flux's, i.e. the rotor d axis (electrical, rad)."""
-        return self._fx[8] if self._fx[2] != 0.0 else None
+        return self._fx[tracking.FX_THETA] if self._fx[tracking.FX_X_HAVE] != 0.0 else None
 
     def _pack(self, st) -> None:
         super()._pack(st)

@@ -36,7 +36,6 @@ class FrequencyEstimator(TrackedEstimator):
     """SNR-weighted rotation rates of the current and voltage, type-2 tracking law."""
 
     method = "frequency"
-    needs_voltage = False
     #: Straight-line least squares instead of the alpha-beta tracker.
     rls = False
 
@@ -60,9 +59,12 @@ class FrequencyEstimator(TrackedEstimator):
         [rad/s mechanical] that the canceller takes out (:func:`tracking.ripple_step`):
         its phasor |c| times |1 + j omega_e T|, what the channels' filter (memory T)
         takes off a ripple at omega_e before the rates show it. 0 where it is off."""
-        w_c = self.motor.n_p * self._tr[8]
+        w_c = self.motor.n_p * self._tr[tracking.TR_FAST_OMEGA]
         T = tracking.filter_memory(self.params.filter_T, w_c)
-        return float(np.hypot(self._cb[3], self._cb[4]) * np.hypot(1.0, w_c * T))
+        return float(
+            np.hypot(self._cb[tracking.CB_RIPPLE_RE], self._cb[tracking.CB_RIPPLE_IM])
+            * np.hypot(1.0, w_c * T)
+        )
 
     def diagnostics(self) -> dict[str, float]:
         """The bandwidth in use [1/s], the estimated offsets [A, V] and the
@@ -83,8 +85,8 @@ class FrequencyEstimator(TrackedEstimator):
         super()._pack(st)
         st[kernels.CH_I : kernels.CH_I + tracking.CHANNEL] = self._ch[0]
         st[kernels.CH_V : kernels.CH_V + tracking.CHANNEL] = self._ch[1]
-        st[kernels.NOISE_A : kernels.NOISE_A + 8] = self._ns[0]
-        st[kernels.NOISE_B : kernels.NOISE_B + 8] = self._ns[1]
+        st[kernels.NOISE_A : kernels.NOISE_A + tracking.NOISE] = self._ns[0]
+        st[kernels.NOISE_B : kernels.NOISE_B + tracking.NOISE] = self._ns[1]
         st[kernels.COMB : kernels.COMB + tracking.COMB] = self._cb
         st[kernels.HIST : kernels.HIST + tracking.COMB_SAMPLES] = self._hist
 
@@ -95,7 +97,7 @@ class FrequencyEstimator(TrackedEstimator):
             return tuple(float(x) for x in st[o : o + n])
 
         self._ch = [grab(kernels.CH_I, tracking.CHANNEL), grab(kernels.CH_V, tracking.CHANNEL)]
-        self._ns = [grab(kernels.NOISE_A, 8), grab(kernels.NOISE_B, 8)]
+        self._ns = [grab(kernels.NOISE_A, tracking.NOISE), grab(kernels.NOISE_B, tracking.NOISE)]
         self._cb = grab(kernels.COMB, tracking.COMB)
         self._hist = st[kernels.HIST : kernels.HIST + tracking.COMB_SAMPLES].copy()
 

@@ -24,7 +24,6 @@ class PaperEstimator(SpeedEstimator):
     """psi = a_v sin(phi_i), phi = n_p (lambda_m sin(phi_i) - a_i L), law (34)."""
 
     method = "paper"
-    needs_voltage = True
 
     def _reset_regression(self) -> None:
         p = self.params

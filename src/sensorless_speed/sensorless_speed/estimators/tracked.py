@@ -32,7 +32,7 @@ class TrackedEstimator(SpeedEstimator):
         p = self.params
         if p.gain > 0.0:
             return p.gain
-        used = self._tr[11]
+        used = self._tr[tracking.TR_BANDWIDTH]
         if used > 0.0:
             return used
         return p.min_bandwidth if self.idle_bandwidth is None else self.idle_bandwidth

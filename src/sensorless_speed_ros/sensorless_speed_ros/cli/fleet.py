@@ -111,7 +111,7 @@ def validate_bag(job: BagJob) -> BagResult:
     from sensorless_speed.params import ParameterError
 
     from ..bag import BagError
-    from . import speed_validate as sv
+    from . import bag_validation as sv
 
     t0 = time.perf_counter()
     result = BagResult(bag=job.bag)

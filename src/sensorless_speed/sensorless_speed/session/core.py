@@ -1,44 +1,22 @@
-"""A live estimation session: what the speed_estimator node does, without ROS.
-
-It takes samples as they come (halves of a pair, or batches), stamps in
-integer nanoseconds, and an optional truth stream; runs the estimator with
-the samples' own stamps; rejects outlier stamps and resets once on a confirmed
-jump of the time base (bag loop, simulation restart; :mod:`.stamps`); matches
-truth to estimates by exact stamp; and keeps the counters and windowed
-statistics the diagnostics report. The offline
-validator replays recorded samples through the same class, so live, replayed
-and offline runs give the same omega_hat.
-
-Counters (cumulative since start):
-
-- ``samples_in``: samples handed to the estimator (pairs completed + batch rows);
-  ``samples_in = samples_used + samples_rejected``, and the rejected are
-  ``samples_nonfinite + stamps_bad + stamps_outlier`` (unreadable or out-of-range
-  values, stamps out of order or duplicated, stamps that jump);
-- ``samples_unpaired``: half-samples dropped from the pairing buffer without a
-  partner; ``samples_pending`` wait in it;
-- ``batches_malformed``: batch messages refused whole (counted by the caller);
-- ``resets``: estimator resets after a confirmed jump of the time base;
-- ``samples_missing``: samples that never arrived, estimated from gaps in the
-  accepted stamps (a step longer than 1.5 nominal sample periods, the nominal
-  period being the 10th percentile of the last 256 steps, which losses cannot
-  lengthen); transport losses are invisible otherwise.
-"""
+"""The estimation session: input, reset policy and statistics around one estimator
+(the package docstring says what it counts)."""
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import stamps as _stamps
-from .estimators import EstimateBatch, make_estimator
-from .pairing import StampPairer
-from .params import EstimatorParams, MotorParams
-from .stamps import StampGuard
+from .. import stamps as _stamps
+from ..estimators import EstimateBatch, make_estimator
+from ..pairing import StampPairer
+from ..params import EstimatorParams, MotorParams
+from ..stamps import StampGuard
+from .diagnostics import Window, diagnose
+from .gaps import GapCounter
+from .truth import TruthMatcher
 
 
 class StampEpoch:
@@ -60,30 +38,6 @@ class StampEpoch:
 
     def reset(self) -> None:
         self.epoch_ns = None
-
-
-@dataclass
-class Window:
-    """Statistics since the last diagnostics snapshot."""
-
-    samples: int = 0
-    used: int = 0
-    rejected: int = 0
-    nonfinite: int = 0
-    bad_stamp: int = 0
-    outlier: int = 0
-    excited: int = 0
-    phi2_sum: float = 0.0
-    res2_sum: float = 0.0
-    err2_sum: float = 0.0
-    err_n: int = 0
-    latency_sum: float = 0.0
-    latency_max: float = 0.0
-    latency_n: int = 0
-    resets: int = 0
-    malformed: int = 0
-    unpaired: int = 0
-    missing: int = 0
 
 
 @dataclass
@@ -151,21 +105,10 @@ class EstimationSession:
         #: samples_in at each reset: the sample indices where a new run starts
         self.reset_at: list[int] = []
         self.samples_missing = 0
-        self._steps: deque[int] = deque(maxlen=256)
-        self._dt_nominal: float | None = None
-        self._groups = 0
+        self.gaps = GapCounter()
         self.window = Window()
         self.last_event = ""
-        # Recent estimates for truth matching: deque of (ns array, omega_hat array).
-        self._recent: deque[tuple[np.ndarray, np.ndarray]] = deque()
-        self._recent_len = 0
-        self._recent_cap = 20000
-        self._truth_wait: dict[int, float] = {}
-        self.error_last: float | None = None
-        self._error_ns: int | None = None
-        self.truth_seen = False
-        self._err2_total = 0.0
-        self._err_n_total = 0
+        self.truth = TruthMatcher()
         self._unpaired_seen = 0
         #: the inputs in use, as the caller knows them: current+voltage or current
         self.inputs = "current+voltage"
@@ -234,17 +177,7 @@ class EstimationSession:
 
     def add_truth(self, ns: int, omega: float) -> None:
         """A true speed sample (encoder or simulator) at stamp ns."""
-        self.truth_seen = True
-        for rns, rw in reversed(self._recent):
-            if rns.shape[0] and rns[0] <= ns <= rns[-1]:
-                k = int(np.searchsorted(rns, ns))
-                if k < rns.shape[0] and rns[k] == ns:
-                    self._record_error(np.array([omega - rw[k]]), ns)
-                    return
-                break
-        if len(self._truth_wait) >= 10000:
-            self._truth_wait.pop(next(iter(self._truth_wait)))
-        self._truth_wait[ns] = omega
+        self.truth.add_truth(ns, omega, self.window)
 
     def note_malformed(self) -> None:
         self.batches_malformed += 1
@@ -275,7 +208,7 @@ class EstimationSession:
         i_ab = np.asarray(i_ab, dtype=np.float64).reshape(-1, 2)
         v_ab = np.asarray(v_ab, dtype=np.float64).reshape(-1, 2)
         ok = None if bad is None or not bad.any() else ~bad
-        outlier, events = self.guard.classify(ns, ok, self._dt_nominal)
+        outlier, events = self.guard.classify(ns, ok, self.gaps.dt_nominal)
         if ok is not None or outlier.any():
             i_ab = i_ab.copy()
             if ok is not None:
@@ -294,7 +227,7 @@ class EstimationSession:
             part = self._process(ns[sl], i_ab[sl], v_ab[sl], now_ns, outlier[sl])
             out = _join(out, part)
             way = "back" if ev.jump_s < 0 else "forward"
-            nom = self._dt_nominal
+            nom = self.gaps.dt_nominal
             if ev.jump_s > 0 and nom:
                 # a forward jump may be a long dropout: count what it skipped
                 skipped = max(int(round(ev.jump_s * 1e9 / nom)) - 1, 0)
@@ -332,7 +265,7 @@ class EstimationSession:
             # the estimate first: a subscriber need not wait for the bookkeeping
             emit(int(acc_ns[-1]), float(w_acc[-1]), self.estimator.variance)
         # the estimator sees outliers as non-finite samples (their current is NaN)
-        if n_in_group(outlier):
+        if is_small_group(outlier):
             n_out = outlier.tolist().count(True)
         else:
             n_out = int(np.count_nonzero(outlier))
@@ -340,7 +273,9 @@ class EstimationSession:
         self.samples_nonfinite += r.n_nonfinite - n_out
         self.stamps_bad += r.n_bad_stamp
         if acc_ns.shape[0]:
-            self._count_gaps(acc_ns)
+            missing = self.gaps.count(acc_ns, self.last_ns)
+            self.samples_missing += missing
+            self.window.missing += missing
             self.last_ns = (
                 int(acc_ns[-1]) if self.last_ns is None else max(self.last_ns, int(acc_ns[-1]))
             )
@@ -369,12 +304,7 @@ class EstimationSession:
         if acc_ns.shape[0]:
             last = int(np.flatnonzero(r.accepted)[-1])
             self.last_psi, self.last_phi = float(r.psi[last]), float(r.phi[last])
-        error = self._match_truth(acc_ns, w_acc)
-        if acc_ns.shape[0]:
-            self._recent.append((acc_ns, w_acc))
-            self._recent_len += acc_ns.shape[0]
-            while self._recent_len - self._recent[0][0].shape[0] >= self._recent_cap:
-                self._recent_len -= self._recent.popleft()[0].shape[0]
+        error = self.truth.match(acc_ns, w_acc, self.window)
         return Output(
             stamp_ns=int(acc_ns[-1]) if acc_ns.shape[0] else None,
             omega_hat=float(w_acc[-1]) if acc_ns.shape[0] else self.estimator.omega_hat,
@@ -385,85 +315,13 @@ class EstimationSession:
             emitted=emitted,
         )
 
-    def _count_gaps(self, acc_ns: np.ndarray) -> None:
-        if acc_ns.shape[0] <= _stamps.SMALL_GROUP:  # a few samples: plain integers, no numpy calls
-            vals = acc_ns.tolist()
-            prev = self.last_ns if self.last_ns is not None else None
-            steps_l = []
-            for x in vals:
-                if prev is not None:
-                    steps_l.append(x - prev)
-                prev = x
-            if not steps_l:
-                return
-            self._steps.extend(steps_l)
-            self._update_nominal(len(steps_l))
-            nom = self._dt_nominal
-            if nom and nom > 0:
-                n = sum(round(d / nom) - 1 for d in steps_l if d > 1.5 * nom)
-                self.samples_missing += n
-                self.window.missing += n
-            return
-        steps = np.diff(acc_ns) if self.last_ns is None else np.diff(acc_ns, prepend=self.last_ns)
-        self._steps.extend(steps[-256:].tolist())
-        self._update_nominal(steps.shape[0])
-        nom = self._dt_nominal
-        if nom and nom > 0:
-            big = steps[steps > 1.5 * nom]
-            if big.shape[0]:
-                n = int(np.sum(np.rint(big / nom) - 1))
-                self.samples_missing += n
-                self.window.missing += n
-
-    def _update_nominal(self, n_steps: int) -> None:
-        self._groups += 1
-        if self._dt_nominal is None or self._groups % 16 == 0 or n_steps >= 64:
-            if len(self._steps) >= 8:
-                # A low percentile: losses only lengthen steps, so the median
-                # would drift up under heavy loss and hide the gaps.
-                steps_all = np.fromiter(self._steps, dtype=np.int64)
-                self._dt_nominal = float(np.percentile(steps_all, 10))
-
-    def _match_truth(self, acc_ns: np.ndarray, w_acc: np.ndarray) -> np.ndarray:
-        """Errors for waiting truths that these estimates complete (NaN elsewhere)."""
-        err = np.full(acc_ns.shape[0], np.nan)
-        if not self._truth_wait or not acc_ns.shape[0]:
-            return err
-        keys = np.fromiter(self._truth_wait.keys(), dtype=np.int64)
-        k = np.searchsorted(acc_ns, keys)
-        k = np.minimum(k, acc_ns.shape[0] - 1)
-        hit = acc_ns[k] == keys
-        if hit.any():
-            vals = np.array([self._truth_wait.pop(int(key)) for key in keys[hit]])
-            e = vals - w_acc[k[hit]]
-            err[k[hit]] = e
-            self._record_error(e, int(keys[hit].max()), float(e[np.argmax(keys[hit])]))
-        return err
-
-    def _record_error(self, e: np.ndarray, newest_ns: int, newest: float | None = None) -> None:
-        # "error" reports the newest stamp matched, whatever the arrival order.
-        if self._error_ns is None or newest_ns >= self._error_ns:
-            self._error_ns = newest_ns
-            self.error_last = float(e[-1]) if newest is None else newest
-        s = float(np.dot(e, e))
-        self.window.err2_sum += s
-        self.window.err_n += e.shape[0]
-        self._err2_total += s
-        self._err_n_total += e.shape[0]
-
     def reset(self, why: str) -> None:
         """Forget the estimate and the timeline (after a confirmed jump of the stamps)."""
         self.estimator.reset()
         self.epoch.reset()
         self.last_ns = None
-        self._steps.clear()
-        self._dt_nominal = None
-        self._recent.clear()
-        self._recent_len = 0
-        self._truth_wait.clear()
-        self._error_ns = None
-        self._err2_total = 0.0
-        self._err_n_total = 0
+        self.gaps.reset()
+        self.truth.reset()
         self.resets += 1
         self.window.resets += 1
         self.last_event = why
@@ -477,106 +335,26 @@ class EstimationSession:
         residual_warn: float = 0.05,
         excitation_warn: float = 0.5,
     ) -> tuple[int, str, dict]:
-        """(level, message, key values) for the last window; starts a new window.
-
-        Levels: 0 OK, 1 WARN, 2 ERROR, 3 STALE (DiagnosticStatus numbering).
-        """
+        """(level, message, key values) for the last window; starts a new window
+        (:func:`.diagnostics.diagnose`)."""
         w = self.window
         self.window = Window()
         unpaired = self.pairer.dropped - self._unpaired_seen
         self._unpaired_seen = self.pairer.dropped
         w.unpaired = unpaired
-        est = self.estimator
-        phi_rms = math.sqrt(w.phi2_sum / w.excited) if w.excited else 0.0
-        res_rms = math.sqrt(w.res2_sum / w.excited) if w.excited else 0.0
-        rel_res = res_rms / (phi_rms * max(abs(est.omega_hat), 1.0)) if phi_rms > 0 else 0.0
-        values: dict = {
-            "method": self.params.method,
-            "omega_hat": est.omega_hat,
-            "variance": est.variance,
-            "psi": self.last_psi,
-            "phi": self.last_phi,
-            # share of the window's samples above the method's noise floor
-            "excitation": w.excited / w.used if w.used else 0.0,
-            "residual_rms": res_rms,
-            "residual_relative": rel_res,
-            "samples_in": self.samples_in,
-            "samples_used": self.samples_used,
-            "samples_rejected": self.samples_rejected,
-            "samples_nonfinite": self.samples_nonfinite,
-            "stamps_bad": self.stamps_bad,
-            "stamps_outlier": self.stamps_outlier,
-            "samples_unpaired": self.pairer.dropped,
-            "samples_pending": self.pairer.pending,
-            "samples_unexcited": est.counters.unexcited,
-            "samples_missing": self.samples_missing,
-            "batches_malformed": self.batches_malformed,
-            "resets": self.resets,
-            "input_rate_hz": w.samples / period_s if period_s > 0 else 0.0,
-            "latency_ms": w.latency_sum / w.latency_n if w.latency_n else "n/a",
-            "latency_max_ms": w.latency_max if w.latency_n else "n/a",
-            "inputs": self.inputs,
-            "samples_current_only": self.current_only,
-            "samples_voltage_late": self.voltage_late,
-            **self.zero,
-            **est.diagnostics(),
-        }
-        if self.truth_seen:
-            values["error"] = self.error_last if self.error_last is not None else "n/a"
-            values["error_rms"] = (
-                math.sqrt(self._err2_total / self._err_n_total) if self._err_n_total else "n/a"
-            )
-        else:
-            values["error"] = "no truth"
-            values["error_rms"] = "no truth"
-
-        problems: list[str] = []
-        if since_input_s is None:
-            return (
-                3,
-                "waiting for input (motor/current_ab + motor/voltage_ab or motor/samples_ab)",
-                values,
-            )
-        if since_input_s > stale_timeout_s:
-            return 3, f"no input for {since_input_s:.1f} s", values
-        if w.samples and w.rejected >= 0.5 * w.samples:
-            reset = f"; {self.last_event}" if w.resets else ""
-            return (
-                2,
-                (
-                    f"most samples rejected ({w.nonfinite} non-finite, {w.bad_stamp} bad "
-                    f"stamps, {w.outlier} outlier stamps of {w.samples}){reset}"
-                ),
-                values,
-            )
-        if w.malformed and not w.samples:
-            return 2, f"{w.malformed} malformed batches, no usable samples", values
-        if w.resets:
-            problems.append(self.last_event)
-        if w.rejected:
-            problems.append(
-                f"{w.rejected} samples rejected ({w.nonfinite} non-finite, "
-                f"{w.bad_stamp} bad stamps, {w.outlier} outlier stamps)"
-            )
-        if w.malformed:
-            problems.append(f"{w.malformed} malformed batches")
-        if unpaired:
-            problems.append(f"{unpaired} unpaired samples")
-        if w.missing:
-            problems.append(f"{w.missing} samples missing (gaps in the stamps)")
-        if w.used and w.excited < excitation_warn * w.used:
-            problems.append(
-                f"low excitation: estimate held ({100 * w.excited / w.used:.0f} % of the "
-                "samples above the noise floor)"
-            )
-        elif rel_res > residual_warn:
-            problems.append(f"high residual ({100 * rel_res:.1f} % of the estimate)")
-        if problems:
-            return 1, "; ".join(problems), values
-        return 0, "converged and excited", values
+        return diagnose(
+            self,
+            w,
+            unpaired,
+            period_s,
+            since_input_s,
+            stale_timeout_s,
+            residual_warn,
+            excitation_warn,
+        )
 
 
-def n_in_group(x: np.ndarray) -> bool:
+def is_small_group(x: np.ndarray) -> bool:
     """A few samples: Python lists beat numpy's per-call cost."""
     return x.shape[0] <= _stamps.SMALL_GROUP
 

@@ -1,0 +1,156 @@
+"""The suite's case catalogue: generated cases and the FOC cases of config/, with the
+windows their errors are read in.
+
+Cases beyond the paper's three (simulated at 1 kHz, Table 1 motor, open-loop drive):
+matched voltage (A0 = 24.5 V at xi0 = 60 rad/s), a load-torque step, slow and fast
+speed ramps, low speed (2 % of the paper's), and estimator parameter mismatch
+(R x0.5/x1.5, L x0.8/x1.2, lambda_m x0.9/x1.1; the motor keeps the true values).
+FOC cases (sensored field-oriented control) come from their params files
+(``config/foc_*.yaml``: plant, drive, scenario and estimator settings), the Table 1
+motor's also with PWM and 2 us dead time, the salient motor's also with a ZOH
+converter instead of PWM. speed_compare runs them all; the tests take them from here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+from .config import load_params_file
+from .params import DriveParams, MotorParams
+from .scenarios import constant, scenario_from_mapping
+
+BASE = constant(xi0=60.0, duration=20.0)
+
+
+TRUE = MotorParams()
+
+
+#: FOC cases: name -> (params file in config/, drive overrides)
+FOC_CASES = {
+    "foc_idle_load_step": ("foc_idle_load_step", {}),
+    "foc_idle_load_step_pwm": ("foc_idle_load_step", {"converter": "pwm", "dead_time": 2e-6}),
+    "foc_idle_load_step_ipm": ("foc_idle_load_step_ipm", {}),
+    "foc_idle_load_step_ipm_zoh": (
+        "foc_idle_load_step_ipm",
+        {"converter": "zoh", "dead_time": 0.0},
+    ),
+    "foc_reversal": ("foc_reversal", {}),
+    "foc_ramp_load": ("foc_ramp_load", {}),
+    # issue 20: sensor offsets (1 % of the ADC range) and 2 % gain mismatch, ramps of
+    # 2 and 3 pu/s (the second through zero), a robot-joint motor at 20 kHz
+    "foc_idle_load_step_ipm_offsets": (
+        "foc_idle_load_step_ipm",
+        {"current_offset_a": 0.2, "current_offset_b": -0.12, "current_gain_b": 1.02},
+    ),
+    "foc_idle_load_step_pwm_offsets": (
+        "foc_idle_load_step",
+        {
+            "converter": "pwm",
+            "dead_time": 2e-6,
+            "current_offset_a": 0.1,
+            "current_offset_b": 0.15,
+            "current_gain_b": 0.98,
+        },
+    ),
+    "foc_ramps_ipm": ("foc_ramps_ipm", {}),
+    "foc_robot_joint": ("foc_robot_joint", {}),
+    "foc_robot_joint_offsets": (
+        "foc_robot_joint",
+        {"current_offset_a": 0.5, "current_offset_b": -0.3, "current_gain_b": 0.98},
+    ),
+}
+
+
+def foc_case(config: Path, drive_overrides: dict) -> tuple:
+    """(scenario, drive, estimator motor, plant motor, sample rate, seed) of a FOC params file."""
+    sim = load_params_file(config, "motor_sim")
+    est_motor = MotorParams.from_mapping(load_params_file(config, "speed_estimator").get("motor"))
+    drive = DriveParams.from_mapping({**sim.get("drive", {}), **drive_overrides})
+    return (
+        scenario_from_mapping(sim.get("scenario")),
+        drive,
+        est_motor,
+        MotorParams.from_mapping(sim.get("motor")),
+        float(sim.get("sample_rate", 4000.0)),
+        int(sim.get("seed", 0)),
+    )
+
+
+def cases(config_dir: Path = Path("config")) -> dict[str, tuple]:
+    """name -> (scenario, drive, estimator motor, plant motor, sample rate, seed)."""
+    out = {
+        "matched_voltage": (BASE, DriveParams(A0=24.5), TRUE),
+        "load_step": (
+            replace(BASE, load_step_time=10.0, load_step_tau=0.5),
+            DriveParams(),
+            TRUE,
+        ),
+        "slow_ramp": (
+            replace(BASE, duration=40.0, ramp_start=5.0, ramp_stop=35.0, ramp_rate=0.2),
+            DriveParams(),
+            TRUE,
+        ),
+        "fast_ramp": (
+            replace(BASE, duration=15.0, ramp_start=5.0, ramp_stop=8.0, ramp_rate=5.0),
+            DriveParams(),
+            TRUE,
+        ),
+        "low_speed": (replace(BASE, xi0=1.2, duration=40.0), DriveParams(A0=2.0), TRUE),
+    }
+    for name, factor in (
+        ("R", 0.5),
+        ("R", 1.5),
+        ("L", 0.8),
+        ("L", 1.2),
+        ("lambda_m", 0.9),
+        ("lambda_m", 1.1),
+    ):
+        m = replace(TRUE, **{name: getattr(TRUE, name) * factor})
+        out[f"{name}_x{factor:g}"] = (BASE, DriveParams(), m)
+    out = {k: (*v, TRUE, 1000.0, 0) for k, v in out.items()}
+    for name, (cfg, overrides) in FOC_CASES.items():
+        path = config_dir / f"{cfg}.yaml"
+        if path.is_file():
+            out[name] = foc_case(path, overrides)
+    return out
+
+
+#: Windows of the FOC idle/load/speed-step cases: after start-up convergence,
+#: the idle period, and from 0.5 s after the load step (1 s) and the speed step (2 s).
+FOC_WINDOWS = (("idle", 0.5, 1.0), ("after load step", 1.5, 2.0), ("after speed step", 2.5, None))
+
+
+#: Windows per case (label, start [s], end [s] or None) and the speed floor [rad/s]
+#: below which errors are relative to the floor (ramps through zero).
+CASE_WINDOWS = {
+    "foc_idle_load_step": (FOC_WINDOWS, 0.0),
+    "foc_idle_load_step_pwm": (FOC_WINDOWS, 0.0),
+    "foc_idle_load_step_ipm": (FOC_WINDOWS, 0.0),
+    "foc_idle_load_step_ipm_zoh": (FOC_WINDOWS, 0.0),
+    "foc_idle_load_step_ipm_offsets": (FOC_WINDOWS, 0.0),
+    "foc_idle_load_step_pwm_offsets": (FOC_WINDOWS, 0.0),
+    # 0.2 s after each ramp starts and ends; 1 pu = 157.1 rad/s, floor 0.1 pu
+    "foc_ramps_ipm": (
+        (
+            ("ramp 2 pu/s", 0.5, 0.7),
+            ("hold 0.9 pu", 0.9, 1.2),
+            ("ramp 3 pu/s through 0", 1.4, 1.6667),
+            ("hold -0.5 pu", 1.8667, None),
+        ),
+        15.71,
+    ),
+    # idle 0.2-0.5 s after the command; from 15 ms after the load step (0.5 s) and
+    # the speed step (0.8 s), i.e. while the speed controller recovers
+    "foc_robot_joint": (
+        (
+            ("idle", 0.2, 0.5),
+            ("load recovery", 0.515, 0.8),
+            ("speed step recovery", 0.815, 1.0),
+            ("steady", 1.0, None),
+        ),
+        0.0,
+    ),
+}
+
+CASE_WINDOWS["foc_robot_joint_offsets"] = CASE_WINDOWS["foc_robot_joint"]
