@@ -72,7 +72,7 @@ def record(name: str, duration: float, domain: int, rate: float) -> Path:
 
 def main(names: list[str], results_only: bool = False) -> int:
     from sensorless_speed.metrics import format_table
-    from sensorless_speed_ros.cli.speed_validate import load_settings, validate
+    from sensorless_speed_ros.cli.bag_validation import load_settings, validate
     from sensorless_speed_ros.bag import read_samples
     from sensorless_speed.estimators import ESTIMATORS
 
@@ -89,8 +89,13 @@ def main(names: list[str], results_only: bool = False) -> int:
                                                 "settling_time_s")} for r in rows]
     results_path.write_text(json.dumps(results, indent=2) + "\n")
     table_rows = [{"bag": f"bags/{n}", **r} for n in BAGS if n in results for r in results[n]]
-    (HERE / "results.md").write_text(format_table(table_rows, first="bag,method") + "\n")
-    print((HERE / "results.md").read_text())
+    table = format_table(table_rows, first="bag,method")
+    (HERE / "results.md").write_text(table + "\n")
+    print(table)
+    from sensorless_speed.docblocks import write_block
+
+    if write_block(ROOT / "docs" / "validation.md", "make bags", table):
+        print("docs/validation.md updated", file=sys.stderr)
     return 0
 
 

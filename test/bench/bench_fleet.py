@@ -134,4 +134,10 @@ def main() -> list[str]:
 
 
 if __name__ == "__main__":
-    print("\n".join(main()))
+    from sensorless_speed.docblocks import write_block
+
+    text = "\n".join(main())
+    print(text)
+    doc = Path(__file__).resolve().parents[2] / "docs" / "validation.md"
+    if write_block(doc, "python test/bench/bench_fleet.py", text):
+        print(f"{doc} updated", file=sys.stderr)

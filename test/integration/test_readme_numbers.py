@@ -1,7 +1,8 @@
-"""Every number of the README's results tables against an expectation computed here,
-independently of the estimators: the truth recorded in the bag or the simulation for
-the unbiased methods, the least-squares fixed point of the paper's regression (33),
-written out below from the samples themselves, for ``paper`` and ``paper_rls``.
+"""Every number of the results tables (docs/validation.md, docs/results.md) against an
+expectation computed here, independently of the estimators: the truth recorded in the
+bag or the simulation for the unbiased methods, the least-squares fixed point of the
+paper's regression (33), written out below from the samples themselves, for ``paper``
+and ``paper_rls``.
 
 bags/results.json stays as a change detector (test_shipped_bags.py); this is the proof.
 """
@@ -18,8 +19,10 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 from sensorless_speed.params import MotorParams
 
-# the README and the results page it links to
-README = (ROOT / "README.md").read_text() + "\n" + (ROOT / "docs" / "results.md").read_text()
+# the README and the pages it links to (the tables live in docs/validation.md, docs/results.md)
+README = "\n".join(
+    p.read_text() for p in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+)
 UNBIASED = ("frequency", "frequency_rls", "flux_pll")
 TYPES = get_typestore(Stores.ROS2_JAZZY)
 

@@ -1,4 +1,4 @@
-"""speed_validate on each shipped bag reproduces bags/results.json (the README table)."""
+"""speed_validate on each shipped bag reproduces bags/results.json (docs/validation.md's table)."""
 
 from __future__ import annotations
 
@@ -28,10 +28,13 @@ def test_shipped_bag_reproduces_results(name):
                 assert row[key] == value, (name, key)
 
 
-def test_readme_shows_the_shipped_results():
-    readme = (ROOT / "README.md").read_text()
-    for line in (ROOT / "bags" / "results.md").read_text().splitlines():
-        assert line in readme
+def test_the_docs_show_the_shipped_results():
+    """docs/validation.md's block of ``make bags`` is what make_bags wrote (bags/results.md)."""
+    from sensorless_speed.docblocks import blocks
+
+    text = (ROOT / "docs" / "validation.md").read_text()
+    (block,) = [b for b in blocks(text) if b.command == "make bags"]
+    assert block.content == (ROOT / "bags" / "results.md").read_text().rstrip("\n")
 
 
 def test_bags_fit_the_repository():

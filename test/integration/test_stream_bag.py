@@ -122,7 +122,7 @@ def test_a_bag_read_in_small_chunks_equals_one_chunk(hostile_bag, monkeypatch):
         np.testing.assert_array_equal(getattr(small, k), getattr(whole, k))
     assert (small.unpaired, small.messages) == (whole.unpaired, whole.messages)
     # and the pairs are the whole-record pairing of the decoded streams
-    ii, _ = bg.pair_in_order(*(bg._vectors(r)[0] for r in _raws(hostile_bag)))
+    ii, _ = bg.pair_in_order(*(bg.vector_rows(r)[0] for r in _raws(hostile_bag)))
     assert ii.shape[0] == whole.ns.shape[0]
 
 
@@ -175,6 +175,8 @@ def test_a_batch_bag_with_empty_pair_topics_is_streamed(tmp_path, monkeypatch, c
     def whole(*a, **k):
         raise AssertionError("read whole")
 
-    monkeypatch.setattr(speed_validate, "read_samples", whole)
+    from sensorless_speed_ros.cli import bag_validation
+
+    monkeypatch.setattr(bag_validation, "read_samples", whole)  # where the per-bag run reads
     assert speed_validate.main([str(path), "--method", "frequency"]) == 0
     assert f"{len(s.t)} samples (batches)" in capsys.readouterr().err

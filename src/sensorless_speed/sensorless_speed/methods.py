@@ -15,6 +15,7 @@ can check a name against it.
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from typing import Literal
 
@@ -154,5 +155,23 @@ def markdown_table() -> str:
     return "\n".join(rows)
 
 
-if __name__ == "__main__":  # the README's generated block
-    print(markdown_table())
+def main(argv: list[str] | None = None) -> int:
+    """``python -m sensorless_speed.methods [--readme README.md]``: print the table, and
+    write it into the README's block of this command."""
+    import argparse
+
+    from .docblocks import write_block
+
+    ap = argparse.ArgumentParser(prog="python -m sensorless_speed.methods")
+    ap.add_argument("--readme", help="file whose block of this command to rewrite")
+    args = ap.parse_args(argv)
+    table = markdown_table()
+    print(table)
+    if args.readme and not write_block(args.readme, "python -m sensorless_speed.methods", table):
+        print(f"{args.readme}: no block of this command", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -6,7 +6,7 @@ Simulates each scenario, runs each estimator with the scenario's gain k over
 the same samples, prints one Markdown table and writes one PNG per scenario
 (speed, estimates, error: the layout of the paper's Figs. 1-3) and
 ``results.json`` into DIR. With ``--readme`` the table replaces the block
-between ``<!-- reproduce:begin -->`` and ``<!-- reproduce:end -->`` of that file.
+in that file's block of ``make reproduce`` (:mod:`sensorless_speed.docblocks`).
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+from .docblocks import write_block
 from .estimators import ESTIMATORS, estimate
 from .metrics import format_table, summarize
 from .params import DriveParams, EstimatorParams, MotorParams
@@ -80,13 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     table = format_table(rows, first="scenario,method")
     print(table)
-    if args.readme is not None and args.readme.is_file():
-        text = args.readme.read_text()
-        begin, end = "<!-- reproduce:begin -->", "<!-- reproduce:end -->"
-        if begin in text and end in text:
-            a, b = text.index(begin) + len(begin), text.index(end)
-            args.readme.write_text(text[:a] + "\n" + table + "\n" + text[b:])
-            print(f"README table updated: {args.readme}", file=sys.stderr)
+    if args.readme is not None and write_block(args.readme, "make reproduce", table):
+        print(f"table updated: {args.readme}", file=sys.stderr)
     if args.out is not None:
         (args.out / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
         print(f"figures and results.json written to {args.out}", file=sys.stderr)

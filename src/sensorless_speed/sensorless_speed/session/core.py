@@ -112,6 +112,8 @@ class EstimationSession:
         self._unpaired_seen = 0
         #: the inputs in use, as the caller knows them: current+voltage or current
         self.inputs = "current+voltage"
+        #: what the session waits for, as the caller names it (the node: its topics)
+        self.input_hint = "current and voltage samples, or batches"
         #: voltage samples whose current had already been estimated alone (a voltage
         #: publisher discovered after the first currents)
         self.voltage_late = 0

@@ -100,7 +100,7 @@ def diagnose(
     if since_input_s is None:
         return (
             3,
-            "waiting for input (motor/current_ab + motor/voltage_ab or motor/samples_ab)",
+            f"waiting for input ({self.input_hint})",
             values,
         )
     if since_input_s > stale_timeout_s:

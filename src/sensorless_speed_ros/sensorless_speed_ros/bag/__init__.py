@@ -23,9 +23,9 @@ from .cdr import (  # noqa: F401
     _joint_index,
     _joint_layout,
     _rows_of,
-    _vectors,
     batch_rows,
     truth_arrays,
+    vector_rows,
 )
 from .pairing import (  # noqa: F401
     WindowPairer,

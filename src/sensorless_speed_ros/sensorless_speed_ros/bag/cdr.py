@@ -237,7 +237,7 @@ def batch_rows(raw: bytes | memoryview) -> np.ndarray:
     return np.frombuffer(buf, "<f8", n * c, pos + 8 * off).reshape(n, c)
 
 
-def _vectors(raws: list) -> tuple[np.ndarray, np.ndarray, float | None, int]:
+def vector_rows(raws: list) -> tuple[np.ndarray, np.ndarray, float | None, int]:
     """Stamps, (alpha, beta), the largest |zero sequence| and the count of undecodable messages.
 
     CDR layout: 4-byte encapsulation, int32 sec, uint32 nanosec, uint32 length

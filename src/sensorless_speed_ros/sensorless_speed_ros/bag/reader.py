@@ -12,17 +12,15 @@ import numpy as np
 from rosbags.rosbag2 import Reader
 
 from .. import convert as cv
+from ..inputs import INPUT_TOPICS, INPUTS, ROLES
 from . import recovery as rc
 from .cdr import (
     _fill_columns,
     _first_names,
     _joint_index,
-    _vectors,
-    batch_rows,
-    truth_arrays,
 )
 from .pairing import WindowPairer
-from .topics import ROLES, SUITE_TOPICS, BagError, bag_name
+from .topics import SUITE_TOPICS, BagError, bag_name
 
 
 @dataclass
@@ -302,11 +300,7 @@ class SampleStream:
         self.t0 = time.perf_counter()
         self._short: dict[int, str] = {}
         remapped = {bag_name(roles[r]): ROLES[r] for r in roles}
-        wanted = {
-            bag_name(t): t
-            for t in (cv.TOPIC_CURRENT, cv.TOPIC_VOLTAGE, cv.TOPIC_SAMPLES, cv.TOPIC_TRUTH)
-            if not any(ROLES[r] == t for r in roles)
-        }
+        wanted = {bag_name(t): t for t in INPUT_TOPICS if not any(ROLES[r] == t for r in roles)}
         self.conns = []
         self.ignored: list[str] = []
         for c in source.connections:
@@ -422,12 +416,14 @@ class SampleStream:
             if self._index is None:
                 self._index = _joint_index(_first_names(raws), self.joint, self.path)
             bad = [0]
-            yield ("truth", *truth_arrays(raws, self.joint, self.path, self._index, bad))
+            truth = INPUTS["truth"].decode_bag(raws, self.joint, self.path, self._index, bad)
+            yield ("truth", *truth)
             self.undecodable += bad[0]
         vec = {}
-        for topic in (cv.TOPIC_CURRENT, cv.TOPIC_VOLTAGE):
+        for role in ("current", "voltage"):
+            topic = INPUTS[role].topic
             raws = pending.get(topic, [])
-            ns, xy, zero, bad = _vectors(raws)
+            ns, xy, zero, bad = INPUTS[role].decode_bag(raws)
             self.undecodable += bad
             self.counts[topic] += ns.shape[0]
             if zero is not None:
@@ -446,7 +442,8 @@ class SampleStream:
             tables = []
             for raw in pending[cv.TOPIC_SAMPLES]:
                 try:
-                    tables.append(batch_rows(raw))  # views on the messages: no copy yet
+                    # views on the messages: no copy yet
+                    tables.append(INPUTS["samples"].decode_bag(raw))
                 except cv.MalformedMessage:
                     self.malformed += 1
             if tables:

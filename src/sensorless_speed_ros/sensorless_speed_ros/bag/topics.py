@@ -15,15 +15,15 @@ from rosbags.interfaces import (
 from rosbags.typesys import Stores, get_typestore
 
 from .. import convert as cv
+from ..inputs import INPUTS
+from ..inputs import ROLES as ROLES
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 #: The suite's topics and their types (DESIGN.md section 4), bag names without "/".
+#: The inputs' from the input seam (:mod:`sensorless_speed_ros.inputs`), then the outputs.
 SUITE_TOPICS: dict[str, str] = {
-    cv.TOPIC_CURRENT: "geometry_msgs/msg/Vector3Stamped",
-    cv.TOPIC_VOLTAGE: "geometry_msgs/msg/Vector3Stamped",
-    cv.TOPIC_SAMPLES: "std_msgs/msg/Float64MultiArray",
-    cv.TOPIC_TRUTH: "sensor_msgs/msg/JointState",
+    **{t.topic: t.msgtype for t in INPUTS.values()},
     cv.TOPIC_SPEED: "geometry_msgs/msg/TwistWithCovarianceStamped",
     cv.TOPIC_REGRESSION: "std_msgs/msg/Float64MultiArray",
     cv.TOPIC_JOINT_ESTIMATE: "sensor_msgs/msg/JointState",
@@ -65,12 +65,3 @@ def header_stamp_ns(raw: bytes | memoryview) -> int:
     """Stamp of a serialized message that starts with std_msgs/Header (CDR little endian)."""
     sec, nsec = _HEADER.unpack_from(raw, 4)
     return sec * 1_000_000_000 + nsec
-
-
-# -- reading the samples of a bag ----------------------------------------------------
-ROLES = {
-    "current": cv.TOPIC_CURRENT,
-    "voltage": cv.TOPIC_VOLTAGE,
-    "samples": cv.TOPIC_SAMPLES,
-    "truth": cv.TOPIC_TRUTH,
-}

@@ -17,8 +17,8 @@ Table 1 motor's also with PWM and 2 us dead time, the salient motor's also with 
 ZOH converter instead of PWM.
 Writes compare.md and compare.json, a bar chart of the final errors and a map of the
 paper method's steady-state bias over operating points with its closed form, and
-replaces the block between ``<!-- compare:begin -->`` and ``<!-- compare:end -->``
-of the README with the table.
+replaces the block of ``make compare`` in docs/results.md with the table
+(:mod:`sensorless_speed.docblocks`).
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 from sensorless_speed.cases import CASE_WINDOWS, FOC_CASES, TRUE, cases
+from sensorless_speed.docblocks import write_block
 from sensorless_speed.estimators import ESTIMATORS, estimate
 from sensorless_speed.metrics import format_table, summarize, window_errors
 from sensorless_speed.params import DriveParams, EstimatorParams
@@ -344,13 +345,8 @@ def bar_chart(rows: list[dict], path: Path) -> None:
 
 
 def update_readme(readme: Path, text: str) -> bool:
-    begin, end = "<!-- compare:begin -->", "<!-- compare:end -->"
-    content = readme.read_text()
-    if begin not in content or end not in content:
-        return False
-    a, b = content.index(begin) + len(begin), content.index(end)
-    readme.write_text(content[:a] + "\n" + text + "\n" + content[b:])
-    return True
+    """The tables into ``readme``'s block of ``make compare``; False without one."""
+    return write_block(readme, "make compare", text)
 
 
 def main(argv: list[str] | None = None) -> int:

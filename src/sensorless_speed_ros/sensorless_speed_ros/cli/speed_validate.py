@@ -55,6 +55,7 @@ from sensorless_speed.metrics import format_table
 from sensorless_speed.params import ParameterError
 
 from ..bag import BagError
+from ..inputs import INPUTS, parse_roles
 from .bag_validation import (  # noqa: F401 (handed on: the per-bag work, for speed_compare and tests)
     _check_methods,
     _notes_after,
@@ -74,25 +75,18 @@ def add_topic_arguments(ap: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="ROLE=TOPIC",
-        help="the bag's topic for a role: current, voltage, samples, truth (repeatable)",
+        help=f"the bag's topic for a role: {', '.join(INPUTS)} (repeatable)",
     )
     ap.add_argument("--joint", help="JointState entry of the rotor when the truth has several")
 
 
 def parse_topic_roles(items: list[str], prog: str) -> dict[str, str] | None:
     """``--topic ROLE=TOPIC`` arguments as a dict; None (after one line) when one is wrong."""
-    roles: dict[str, str] = {}
-    for item in items:
-        role, sep, topic = item.partition("=")
-        if not sep or not topic or role not in ("current", "voltage", "samples", "truth"):
-            print(
-                f"{prog}: --topic {item!r}: use ROLE=TOPIC with ROLE one of current, "
-                "voltage, samples, truth",
-                file=sys.stderr,
-            )
-            return None
-        roles[role] = topic
-    return roles
+    try:
+        return parse_roles(items)
+    except ValueError as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return None
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -33,6 +33,7 @@ from sensorless_speed.params import ParameterError
 
 from .. import bag as bg
 from .. import convert as cv
+from ..inputs import INPUT_TOPICS
 from .bag_recorder import _type_class
 from .common import (
     OK,
@@ -53,7 +54,7 @@ DEFAULTS: dict[str, Any] = {
     "rate": 1.0,
     "loop": False,
     "start_offset": 0.0,
-    "topics": [cv.TOPIC_CURRENT, cv.TOPIC_VOLTAGE, cv.TOPIC_SAMPLES, cv.TOPIC_TRUTH],
+    "topics": list(INPUT_TOPICS),
     "publish_clock": False,
     "wait_for_subscribers": True,
     "qos_depth": 1000,

@@ -55,6 +55,7 @@ from std_msgs.msg import Float64MultiArray
 from sensorless_speed import kernels
 
 from .. import convert as cv
+from ..inputs import INPUTS, waiting_hint
 from .common import (
     LEVEL_NAMES,
     SuiteNode,
@@ -136,6 +137,7 @@ class EstimatorBody:
             cfg["reset_jump"],
             cfg["stamp_confirm"],
         )
+        self.session.input_hint = waiting_hint()
         qos = data_qos(cfg["qos_depth"])
         self.pub_speed = make_publisher(TwistWithCovarianceStamped, cv.TOPIC_SPEED, qos)
         self.pub_reg = make_publisher(Float64MultiArray, cv.TOPIC_REGRESSION, qos)
@@ -153,21 +155,21 @@ class EstimatorBody:
         self._lost_logged = 0
         # diagnostics stay a plain publisher: an inactive managed node still reports
         self.pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, 10)
-        self._sub_i = self.create_subscription(
-            Vector3Stamped, cv.TOPIC_CURRENT, self._on_current, qos
-        )
-        self._sub_v = self.create_subscription(
-            Vector3Stamped, cv.TOPIC_VOLTAGE, self._on_voltage, qos
-        )
-        self._sub_b = self.create_subscription(
-            Float64MultiArray, cv.TOPIC_SAMPLES, self._on_batch, qos
-        )
-        self._subs = [
-            self._sub_i,
-            self._sub_v,
-            self._sub_b,
-            self.create_subscription(JointState, cv.TOPIC_TRUTH, self._on_truth, qos),
-        ]
+        # one subscription a transport of the input seam, each with its handler
+        handlers = {
+            "current": self._on_current,
+            "voltage": self._on_voltage,
+            "samples": self._on_batch,
+            "truth": self._on_truth,
+        }
+        subs = {
+            role: self.create_subscription(t.message_class(), t.topic, handlers[role], qos)
+            for role, t in INPUTS.items()
+        }
+        self._sub_i, self._sub_v, self._sub_b = subs["current"], subs["voltage"], subs["samples"]
+        self._subs = list(subs.values())
+        self._decode_half = INPUTS["current"].live  # current and voltage alike
+        self._decode_batch = INPUTS["samples"].live
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._last_input: float | None = None
         self._resets_logged = 0
@@ -298,10 +300,8 @@ class EstimatorBody:
     def _half(self, stream: str, msg: Vector3Stamped, seq: int | None) -> None:
         if self._last_input is None:
             self._last_input = time.monotonic()
-        ns = cv.stamp_ns(msg.header.stamp)
+        ns, x, y, zero = self._decode_half(msg)
         (self._loss_i if stream == "i" else self._loss_v).observe(seq, ns)
-        v = msg.vector
-        x, y, zero = cv.vector_to_ab(msg.header.frame_id, v.x, v.y, v.z)
         if zero is not None:
             self.session.note_zero_sequence(stream, zero)
         if stream == "v":
@@ -365,7 +365,7 @@ class EstimatorBody:
         while msg is not None:
             self._loss_b.observe(seq)
             try:
-                tables.append(cv.parse_samples(msg))
+                tables.append(self._decode_batch(msg))
             except cv.MalformedMessage as exc:
                 self.session.note_malformed()
                 self._warn_malformed(exc)
@@ -399,7 +399,7 @@ class EstimatorBody:
 
     def _on_truth(self, msg: JointState) -> None:
         ns = cv.stamp_ns(msg.header.stamp)
-        w = cv.parse_truth(msg)
+        w = INPUTS["truth"].live(msg)
         if w is not None:
             self.session.add_truth(ns, w)
         pos = cv.parse_truth_position(msg)
