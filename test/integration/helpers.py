@@ -214,3 +214,44 @@ def wait_recorded(
         lambda: all(probe.value("bag_recorder", f"messages {t}") >= n for t, n in counts.items()),
         timeout,
     )
+
+
+def write_foreign_bag(
+    path, s, *, phase: bool, voltage: bool, topics=("/drive/i_abc", "/drive/u_ref")
+):
+    """Samples ``s`` as another stack records them: its own topic names, phase values
+    (``phase``) with a zero sequence, a JointState with two joints (``rotor_joint``)."""
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    from sensorless_speed.frames import inverse_clarke
+
+    from sensorless_speed_ros import bag as bg
+    from sensorless_speed_ros import convert as cv
+
+    w = bg.open_writer(path)
+    vec = "geometry_msgs/msg/Vector3Stamped"
+    ci = bg.add_topic(w, topics[0], vec)
+    cvv = bg.add_topic(w, topics[1], vec) if voltage else None
+    ct = bg.add_topic(w, "/joint_states", "sensor_msgs/msg/JointState")
+    frame = "stator_abc" if phase else "stator_ab"
+    for k, t in enumerate(s.t.tolist()):
+        ns = cv.sec_to_ns(t)
+        for conn, x in ((ci, s.i_ab[k]), (cvv, s.v_ab[k])):
+            if conn is None:
+                continue
+            if phase:  # phase values with a zero-sequence part of 0.1 the drive measures
+                a, b, c = inverse_clarke(x[0], x[1], 0.1)
+            else:
+                a, b, c = x[0], x[1], 0.0
+            m = cv.vector3_stamped(ns, a, b, frame)
+            m.vector.z = float(c)
+            w.write(conn, ns, serialize_message(m))
+        if k % 10 == 0:
+            js = JointState()
+            js.header.stamp = cv.time_msg(ns)
+            js.name = ["wheel", "rotor_joint"]
+            js.position = [0.0, float(s.theta[k])]
+            js.velocity = [123.0, float(s.omega[k])]
+            js.effort = []  # as many stacks publish it (rclpy pads its end)
+            w.write(ct, ns, serialize_message(js))
+    w.close()

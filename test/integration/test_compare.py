@@ -7,17 +7,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from records import simulated
 from sensorless_speed.cases import BASE, TRUE, cases
 from sensorless_speed.estimators import ESTIMATORS, estimate
 from sensorless_speed.params import EstimatorParams
-from sensorless_speed.simulate import simulate
 
 CASES = cases(Path(__file__).resolve().parents[2] / "config")
 
 
 @pytest.fixture(scope="module")
 def base_run():
-    return simulate(BASE, TRUE, CASES["R_x0.5"][1], sample_rate=1000.0)
+    return simulated(BASE, TRUE, CASES["R_x0.5"][1], sample_rate=1000.0)
 
 
 def _final_rel(s, motor, method):
@@ -39,7 +39,7 @@ def test_frequency_methods_ignore_parameter_mismatch(base_run, case, method):
 
 def test_every_method_converges_on_matched_voltage():
     sc, drive, motor, *_ = CASES["matched_voltage"]
-    s = simulate(sc, TRUE, drive, sample_rate=1000.0)
+    s = simulated(sc, TRUE, drive, sample_rate=1000.0)
     for method in ESTIMATORS:
         assert _final_rel(s, motor, method) < 5e-3, method
 

@@ -2,15 +2,17 @@
 
 A recording of 30000 current/voltage pairs (6 uncompressed mcap chunks of about
 1 MB) is damaged by overwriting 1, 8 or 64 random bytes of its storage file
-(seeded). Every copy must read without an exception, keep at least 29000
-pairs with up to 8 bytes hit and 15000 with 64, and a copy whose readable
-messages fell short says what was damaged (the storage file, not metadata.yaml).
-The expectations come from what the test wrote: the pair count, the stamps.
+(seeded). Every copy must read without an exception; every surviving sample must be
+the clean read's at its stamp (at most one changed value a damaged byte); what was
+read plus what the reader says it lost must add up to what was written, message by
+message; and a copy that lost messages says what was damaged (the storage file, not
+metadata.yaml). The expectations come from the clean read of what the test wrote.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import sys
 from pathlib import Path
@@ -50,22 +52,56 @@ def _damaged(clean: Path, dest: Path, nbytes: int, seed: int) -> tuple[Path, lis
     return dest, where
 
 
+def _lost_said(warning: str | None) -> int:
+    """The messages the reader's warning line says are lost: the records it stepped
+    over, or what it read short of what metadata.yaml declares; 0 without a warning."""
+    m = re.search(r"read (\d+) messages of the (\d+)", warning or "")
+    if m:
+        return int(m.group(2)) - int(m.group(1))
+    m = re.search(r"(\d+) messages lost", warning or "")
+    return int(m.group(1)) if m else 0
+
+
+#: The fewest pairs kept: twice the largest loss measured. Over these 8 seeded copies
+#: (2026-12-22) 1 byte lost at most 1 pair, 8 bytes 2, 64 bytes 390 (one copy; the
+#: others 14-21), and 48 more copies by hand with 64 bytes lost at most 542.
+FLOOR = {1: N - 2, 8: N - 4, 64: N - 2 * 542}
+
+
 @pytest.mark.parametrize("nbytes", [1, 8, 64])
 def test_random_byte_damage_costs_the_damaged_messages_only(clean_bag, tmp_path, nbytes):
     ok = bg.read_samples(clean_bag)
     assert ok.ns.shape[0] == N and ok.warning is None
-    floor = 29_000 if nbytes <= 8 else 15_000
+    declared = ok.messages
+    n_truth = ok.truth_ns.shape[0]
     for copy in range(COPIES):
         bag, where = _damaged(clean_bag, tmp_path / f"c{copy}", nbytes, 1000 * nbytes + copy)
         s = bg.read_samples(bag)  # never an exception
         n = s.ns.shape[0]
-        assert n >= floor, (nbytes, copy, where, n, s.warning)
-        # only samples that were written: their stamps are the recording's (1 in 20 kHz)
-        written = set(ok.ns.tolist())
-        assert np.isin(s.ns, ok.ns).mean() >= 1 - nbytes / n, (copy, where)
-        assert len(set(s.ns.tolist()) & written) >= floor
-        if n < N - nbytes:  # more was lost than the bytes hit: it says where
-            assert s.warning is not None, (copy, where, n)
+        assert n >= FLOOR[nbytes], (nbytes, copy, where, n, s.warning)
+        # every surviving sample is the clean read's at its stamp; a damaged byte in a
+        # value (which still decodes) changes one sample's value, no more
+        k = np.minimum(np.searchsorted(ok.ns, s.ns), N - 1)
+        assert np.array_equal(ok.ns[k], s.ns), (copy, where)  # no stamp that was not written
+        same = np.all(ok.i_ab[k] == s.i_ab, axis=1) & np.all(ok.v_ab[k] == s.v_ab, axis=1)
+        assert np.count_nonzero(~same) <= nbytes, (copy, where)
+        # the count: what was read plus what the reader says it lost is what was written,
+        # and every one of the 2 N halves is paired, unpaired, undecodable or lost
+        lost = _lost_said(s.warning)
+        assert s.messages + lost == declared, (copy, where, s.warning)
+        truth_missing = n_truth - s.truth_ns.shape[0]
+        assert 2 * n + s.unpaired + s.undecodable + lost - truth_missing == 2 * N, (
+            copy,
+            where,
+            n,
+            s.unpaired,
+            s.undecodable,
+            lost,
+            truth_missing,
+        )
+        if n < N:  # a pair was lost: the reader says so
+            assert s.warning is not None or s.unpaired, (copy, where, n)
+        if s.warning is not None:
             assert "metadata.yaml declares" in s.warning or "damaged" in s.warning, s.warning
             assert "no usable metadata.yaml" not in s.warning, s.warning
 

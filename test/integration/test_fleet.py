@@ -24,6 +24,21 @@ from sensorless_speed_ros.cli.fleet import expand_bags
 
 SHIPPED = ["paper_step", "constant_matched", "foc_idle_load_step_ipm"]
 METHODS = ["frequency", "flux_pll"]
+#: A fleet of another stack's bags: its topics named by role, the rotor's joint named,
+#: and the salient motor's params file (flux_pll with the default Table 1 motor instead
+#: gives other rows): a worker that dropped any of them gives other rows or errors.
+FOREIGN_ARGS = [
+    "--params",
+    str(ROOT / "config" / "foc_idle_load_step_ipm.yaml"),
+    "--topic",
+    "current=/drive/i_abc",
+    "--topic",
+    "voltage=/drive/u_ref",
+    "--topic",
+    "truth=/joint_states",
+    "--joint",
+    "rotor_joint",
+]
 
 
 @pytest.fixture(scope="module")
@@ -49,6 +64,58 @@ def single_rows(fleet, tmp_path_factory):
         assert rc == 0
         out[str(fleet / name)] = json.loads(report.read_text())
     return out
+
+
+@pytest.fixture(scope="module")
+def foreign_fleet(tmp_path_factory):
+    """Two bags of the salient FOC motor (1 s at 4 kHz, seeds 0 and 1) in a foreign layout."""
+    from dataclasses import replace
+
+    from helpers import write_foreign_bag
+    from records import simulated
+    from sensorless_speed.cases import foc_case
+
+    root = tmp_path_factory.mktemp("foreign_fleet")
+    sc, drive, _, plant, rate, _ = foc_case(ROOT / "config" / "foc_idle_load_step_ipm.yaml", {})
+    for seed in (0, 1):
+        s = simulated(replace(sc, duration=1.0), plant, drive, sample_rate=rate, seed=seed)
+        write_foreign_bag(root / f"axis{seed}", s, phase=True, voltage=True)
+    return root
+
+
+@pytest.fixture(scope="module")
+def foreign_single_rows(foreign_fleet, tmp_path_factory):
+    out = {}
+    d = tmp_path_factory.mktemp("foreign_single")
+    for bag in sorted(foreign_fleet.iterdir()):
+        report = d / f"{bag.name}.json"
+        rc = speed_validate.main(
+            [str(bag), "--method", *METHODS, *FOREIGN_ARGS, "--json", str(report)]
+        )
+        assert rc == 0
+        out[str(bag)] = json.loads(report.read_text())
+    return out
+
+
+def test_a_fleet_passes_params_topics_and_joint_to_its_workers(
+    foreign_fleet, foreign_single_rows, tmp_path
+):
+    report = tmp_path / "fleet.json"
+    argv = [str(foreign_fleet), "--method", *METHODS, "--jobs", "2", "--json", str(report)]
+    assert speed_validate.main([*argv, *FOREIGN_ARGS]) == 0
+    rows, errors = _fleet_rows(report)
+    assert not errors and rows == foreign_single_rows
+    # the same fleet without the params file: flux_pll with the default motor, other rows
+    assert speed_validate.main([*argv, *FOREIGN_ARGS[2:]]) == 0
+    default_motor, _ = _fleet_rows(report)
+    for bag, bag_rows in default_motor.items():
+        flux = [r for r in bag_rows if r["method"] == "flux_pll"]
+        assert flux != [r for r in foreign_single_rows[bag] if r["method"] == "flux_pll"]
+    # without the topic map no bag has usable topics: every bag an error row
+    assert speed_validate.main([*argv, *FOREIGN_ARGS[:2]]) == 2
+    rows, errors = _fleet_rows(report)
+    assert not rows and len(errors) == 2
+    assert all("no usable topics" in e for e in errors.values())
 
 
 def _fleet_rows(report: Path) -> tuple[dict, dict]:
@@ -133,8 +200,9 @@ def _stop(proc: subprocess.Popen) -> None:
             proc.wait(timeout=15)
 
 
-def test_cluster_run_gives_the_local_rows(fleet, single_rows, tmp_path):
-    """`dask scheduler` and `dask worker` (as the README shows), on loopback."""
+def test_cluster_run_gives_the_local_rows(foreign_fleet, foreign_single_rows, tmp_path):
+    """`dask scheduler` and `dask worker` (as the README shows), on loopback; the foreign
+    fleet with its params file, topic map and joint."""
     dask = str(Path(sys.executable).with_name("dask"))
     scheduler, m = _start(
         [dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard"],
@@ -160,14 +228,15 @@ def test_cluster_run_gives_the_local_rows(fleet, single_rows, tmp_path):
         )
         procs.append(worker)
         report = tmp_path / "cluster.json"
-        bags = [str(fleet / n) for n in SHIPPED]
+        bags = [str(b) for b in sorted(foreign_fleet.iterdir())]
         rc = speed_validate.main(
-            [*bags, "--method", *METHODS, "--scheduler", address, "--json", str(report)]
+            [*bags, "--method", *METHODS, *FOREIGN_ARGS, "--scheduler", address]
+            + ["--json", str(report)]
         )
         assert rc == 0
         rows, errors = _fleet_rows(report)
         assert not errors
-        assert rows == single_rows
+        assert rows == foreign_single_rows
     finally:
         for p in reversed(procs):
             _stop(p)

@@ -5,16 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from rclpy.serialization import serialize_message
-from sensor_msgs.msg import JointState
-from sensorless_speed.frames import inverse_clarke
+from helpers import write_foreign_bag
 from sensorless_speed.params import DriveParams, MotorParams
 from sensorless_speed.scenarios import constant
 from sensorless_speed.simulate import simulate
 from sensorless_speed_ros.cli import speed_validate
 
 from sensorless_speed_ros import bag as bg
-from sensorless_speed_ros import convert as cv
 
 FS = 1000.0
 
@@ -22,36 +19,6 @@ FS = 1000.0
 @pytest.fixture(scope="module")
 def run():
     return simulate(constant(xi0=60.0, duration=6.0), MotorParams(), DriveParams(A0=24.5), FS)
-
-
-def _write(path, s, *, phase: bool, voltage: bool, topics=("/drive/i_abc", "/drive/u_ref")):
-    w = bg.open_writer(path)
-    vec = "geometry_msgs/msg/Vector3Stamped"
-    ci = bg.add_topic(w, topics[0], vec)
-    cvv = bg.add_topic(w, topics[1], vec) if voltage else None
-    ct = bg.add_topic(w, "/joint_states", "sensor_msgs/msg/JointState")
-    frame = "stator_abc" if phase else "stator_ab"
-    for k, t in enumerate(s.t.tolist()):
-        ns = cv.sec_to_ns(t)
-        for conn, x in ((ci, s.i_ab[k]), (cvv, s.v_ab[k])):
-            if conn is None:
-                continue
-            if phase:  # phase values with a zero-sequence part of 0.1 the drive measures
-                a, b, c = inverse_clarke(x[0], x[1], 0.1)
-            else:
-                a, b, c = x[0], x[1], 0.0
-            m = cv.vector3_stamped(ns, a, b, frame)
-            m.vector.z = float(c)
-            w.write(conn, ns, serialize_message(m))
-        if k % 10 == 0:
-            js = JointState()
-            js.header.stamp = cv.time_msg(ns)
-            js.name = ["wheel", "rotor_joint"]
-            js.position = [0.0, float(s.theta[k])]
-            js.velocity = [123.0, float(s.omega[k])]
-            js.effort = []  # as many stacks publish it (rclpy pads its end)
-            w.write(ct, ns, serialize_message(js))
-    w.close()
 
 
 def _validate(args, capsys):
@@ -72,8 +39,10 @@ ROLES = [
 
 def test_phase_quantities_and_remapped_topics_equal_the_native_layout(run, tmp_path, capsys):
     foreign, native = tmp_path / "foreign", tmp_path / "native"
-    _write(foreign, run, phase=True, voltage=True)
-    _write(native, run, phase=False, voltage=True, topics=("motor/current_ab", "motor/voltage_ab"))
+    write_foreign_bag(foreign, run, phase=True, voltage=True)
+    write_foreign_bag(
+        native, run, phase=False, voltage=True, topics=("motor/current_ab", "motor/voltage_ab")
+    )
     a = bg.read_samples(
         foreign,
         {"current": "/drive/i_abc", "voltage": "/drive/u_ref", "truth": "/joint_states"},
@@ -112,7 +81,7 @@ def test_phase_quantities_and_remapped_topics_equal_the_native_layout(run, tmp_p
 
 def test_several_joints_need_a_name(run, tmp_path, capsys):
     foreign = tmp_path / "foreign"
-    _write(foreign, run, phase=True, voltage=True)
+    write_foreign_bag(foreign, run, phase=True, voltage=True)
     code, _, err = _validate([foreign, *ROLES], capsys)
     assert code == 2 and "several joints (wheel, rotor_joint)" in err and "--joint" in err
     code, _, err = _validate([foreign, *ROLES, "--joint", "nope"], capsys)
@@ -125,7 +94,7 @@ def test_several_joints_need_a_name(run, tmp_path, capsys):
 
 def test_current_only_bag_runs_the_methods_that_need_no_voltage(run, tmp_path, capsys):
     path = tmp_path / "i_only"
-    _write(path, run, phase=True, voltage=False)
+    write_foreign_bag(path, run, phase=True, voltage=False)
     args = [
         path,
         "--topic",

@@ -6,6 +6,7 @@ speed_validate, which then runs flux_pll on the same bag to the truth.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 from pathlib import Path
@@ -13,10 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
+from records import simulated
 from sensorless_speed.config import load_params_file
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams
 from sensorless_speed.scenarios import make_scenario, scenario_from_mapping
-from sensorless_speed.simulate import simulate
 from sensorless_speed_ros.cli import motor_identify, speed_validate
 
 from sensorless_speed_ros import bag as bg
@@ -54,7 +55,7 @@ def params_file(path: Path, motor: dict) -> Path:
 def ipm_bag(tmp_path_factory):
     sim = load_params_file(CONFIG / "foc_idle_load_step_ipm.yaml", "motor_sim")
     motor = MotorParams.from_mapping(sim["motor"])
-    s = simulate(
+    s = simulated(
         scenario_from_mapping(sim["scenario"]),
         motor,
         DriveParams.from_mapping(sim["drive"]),
@@ -141,15 +142,15 @@ def test_unusable_inputs_exit_2_with_one_line(ipm_bag, tmp_path, capsys):
         load_times=(0.0,),
         load_values=(0.0,),
     )
-    s = simulate(sc, MotorParams(), DriveParams(mode="foc", u_dc=150.0, i_max=20.0), 4000.0)
+    s = simulated(sc, MotorParams(), DriveParams(mode="foc", u_dc=150.0, i_max=20.0), 4000.0)
     still = write_bag(tmp_path / "still", s)
     out = tmp_path / "still.yaml"
     assert motor_identify.main([str(still), "--params", str(good), "--out", str(out)]) == 2
     assert "nothing to identify" in _one_line(capsys)
     assert not out.exists()
 
-    # current without voltage
-    s.v_ab[:] = 0.0
+    # current without voltage (a copy: the simulated record is shared and read-only)
+    s = dataclasses.replace(s, v_ab=np.zeros_like(s.v_ab))
     novolt = write_bag(tmp_path / "novolt", s, voltage=False, truth=False)
     assert motor_identify.main([str(novolt), "--params", str(good)]) == 2
     assert "no voltage" in _one_line(capsys)
@@ -186,7 +187,7 @@ def test_a_missing_parameter_is_said_with_the_default_it_would_leave(tmp_path, c
         load_values=(0.0,),
     )
     motor = MotorParams(f=0.0, tau_l=0.0)
-    s = simulate(sc, motor, DriveParams(mode="foc", u_dc=150.0, i_max=20.0), 4000.0)
+    s = simulated(sc, motor, DriveParams(mode="foc", u_dc=150.0, i_max=20.0), 4000.0)
     bag = write_bag(tmp_path / "idle", s)
     given = params_file(tmp_path / "np.yaml", {"n_p": 3})
     out = tmp_path / "idle.yaml"

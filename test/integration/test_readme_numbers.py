@@ -103,11 +103,11 @@ def test_shipped_bag_rows(row):
 
 @cache
 def _simulated(name: str):
+    from records import simulated
     from sensorless_speed.params import DriveParams
     from sensorless_speed.scenarios import make_scenario
-    from sensorless_speed.simulate import simulate
 
-    s = simulate(make_scenario(name), MotorParams(), DriveParams(), sample_rate=1000.0)
+    s = simulated(make_scenario(name), MotorParams(), DriveParams(), sample_rate=1000.0)
     last = s.t >= s.t[-1] - 1.0
     return s.t.shape[0], float(np.mean(s.omega[last])), s.i_ab[last], s.v_ab[last]
 
@@ -154,11 +154,11 @@ UNLEARNT_OFFSETS = {"foc_idle_load_step_pwm_offsets": 0.05}
 
 
 def _compare_case(case: str):
+    from records import simulated
     from sensorless_speed.cases import cases
-    from sensorless_speed.simulate import simulate
 
     sc, drive, est_motor, plant, rate, seed = cases(ROOT / "config")[case]
-    s = simulate(sc, plant, drive, sample_rate=rate, seed=seed)
+    s = simulated(sc, plant, drive, sample_rate=rate, seed=seed)
     last = s.t >= s.t[-1] - 1.0
     return float(np.mean(s.omega[last])), s.i_ab[last], s.v_ab[last], est_motor
 

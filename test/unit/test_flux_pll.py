@@ -161,13 +161,13 @@ def test_flux_pll_holds_a_reversal_given_the_dead_time_voltage():
     given it (``estimator.dead_time_voltage``, which motor_identify estimates) it holds
     the crossing within 7.0 % of the 2-rad/s floor (5.7 % before the PLL's bandwidth
     rose with the acceleration) and ends within 0.45 % (seed 3; bounds with margin)."""
+    from records import simulated
     from sensorless_speed.cases import foc_case
     from sensorless_speed.metrics import window_errors
-    from sensorless_speed.simulate import simulate
 
     config = Path(__file__).resolve().parents[2] / "config" / "foc_reversal.yaml"
     sc, drive, m, plant, rate, _ = foc_case(config, {"converter": "pwm", "dead_time": 2e-6})
-    s = simulate(sc, plant, drive, sample_rate=rate, seed=3)
+    s = simulated(sc, plant, drive, sample_rate=rate, seed=3)
     u_dt = drive.u_dc * drive.dead_time * rate
     assert u_dt == pytest.approx(1.2)
     windows = (("ramp", 1.2, 2.0), ("after", 2.2, None))
@@ -189,14 +189,14 @@ def test_flux_pll_through_zero_on_the_ipm_ramps_given_the_dead_time_voltage():
     1 % given u_dc t_dead f_s = 4.32 V (0.43 %; 1.77 % before the PLL's bandwidth rose
     with the acceleration). The case it was developed on: the reversal above and
     test_pll_lags_a_constant_acceleration_by_pll_angle are the held-out ones."""
+    from records import simulated
     from sensorless_speed.cases import CASE_WINDOWS, cases
     from sensorless_speed.metrics import window_errors
-    from sensorless_speed.simulate import simulate
 
     sc, drive, m, plant, rate, seed = cases(Path(__file__).resolve().parents[2] / "config")[
         "foc_ramps_ipm"
     ]
-    s = simulate(sc, plant, drive, sample_rate=rate, seed=seed)
+    s = simulated(sc, plant, drive, sample_rate=rate, seed=seed)
     windows, floor = CASE_WINDOWS["foc_ramps_ipm"]
     u_dt = drive.u_dc * drive.dead_time * rate
 
@@ -291,13 +291,13 @@ def test_dead_time_compensation_fades_out_at_idle(monkeypatch, config, seed):
     RMS: measured 0.05 % for 0.13 % on the IPM (seed 0, the case it was chosen on) and
     0.103 % for 0.126 % on the robot-joint motor at seed 7 (held out). The float path
     with and without the fade, the same samples."""
+    from records import simulated
     from sensorless_speed.cases import CASE_WINDOWS, foc_case
     from sensorless_speed.metrics import window_errors
-    from sensorless_speed.simulate import simulate
 
     root = Path(__file__).resolve().parents[2]
     sc, drive, m, plant, rate, _ = foc_case(root / "config" / f"{config}.yaml", {})
-    s = simulate(sc, plant, drive, sample_rate=rate, seed=seed)
+    s = simulated(sc, plant, drive, sample_rate=rate, seed=seed)
     u_dt = drive.u_dc * drive.dead_time * rate
     windows, floor = CASE_WINDOWS[config]
 

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from records import simulated
 from sensorless_speed.config import load_params_file
 from sensorless_speed.estimators import estimate
 from sensorless_speed.identify import (
@@ -33,7 +34,6 @@ from sensorless_speed.identify.fit import _identify_windows
 from sensorless_speed.identify.residuals import _model
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams
 from sensorless_speed.scenarios import make_scenario, scenario_from_mapping
-from sensorless_speed.simulate import simulate
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 #: Student's t with 9 degrees of freedom at 0.9985 (a two-sided 99.7 % interval).
@@ -45,7 +45,7 @@ def _case(name: str, seed: int = 0, **drive_overrides):
     sim = load_params_file(CONFIG / f"{name}.yaml", "motor_sim")
     motor = MotorParams.from_mapping(sim["motor"])
     drive = DriveParams.from_mapping({**sim["drive"], **drive_overrides})
-    s = simulate(
+    s = simulated(
         scenario_from_mapping(sim["scenario"]), motor, drive, sim["sample_rate"], seed=seed
     )
     return s, motor, drive
@@ -169,7 +169,7 @@ def test_a_second_robot_motor_the_method_never_saw():
         {**sim["motor"], "R": 0.08, "L": 6.0e-5, "lambda_m": 0.0055, "n_p": 7, "j": 5.0e-5}
     )
     scenario = {**sim["scenario"], "load_values": [0.0, 0.0, 0.3]}
-    s = simulate(
+    s = simulated(
         scenario_from_mapping(scenario),
         motor,
         DriveParams.from_mapping(sim["drive"]),
@@ -233,7 +233,7 @@ def test_no_load_refuses_r_and_l_and_keeps_lambda():
         load_times=(0.0,),
         load_values=(0.0,),
     )
-    s = simulate(sc, motor, drive, 4000.0, seed=0)
+    s = simulated(sc, motor, drive, 4000.0, seed=0)
     r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p, omega_truth=s.omega)
     assert abs(_err(r, motor, "lambda_m")) < 0.02
     assert "R" in r.refused and "load" in r.refused["R"]

@@ -12,9 +12,9 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from records import simulated
 from sensorless_speed.motors import TABLE_1, TABLE_1_FOC
 from sensorless_speed.scenarios import constant
-from sensorless_speed.simulate import simulate
 
 
 def _bias(w: float, tau: float) -> float:
@@ -26,7 +26,7 @@ def _bias(w: float, tau: float) -> float:
         load_times=(0.0,),
         load_values=(tau,),
     )
-    s = simulate(sc, replace(TABLE_1, tau_l=0.0), TABLE_1_FOC, sample_rate=4000.0)
+    s = simulated(sc, replace(TABLE_1, tau_l=0.0), TABLE_1_FOC, sample_rate=4000.0)
     tail = s.t > 0.7
     i, v, m = s.i_ab[tail], s.v_ab[tail], TABLE_1
     a_i = np.hypot(i[:, 0], i[:, 1])

@@ -14,13 +14,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from records import simulated
 from sensorless_speed.cases import CASE_WINDOWS, foc_case
 from sensorless_speed.estimators import make_estimator
 from sensorless_speed.metrics import window_errors
 from sensorless_speed.motors import TABLE_1, TABLE_1_FOC
 from sensorless_speed.params import EstimatorParams
 from sensorless_speed.scenarios import foc_ramp_load
-from sensorless_speed.simulate import simulate
 
 from sensorless_speed import tracking
 
@@ -115,7 +115,7 @@ def _case(name, seed=None, **overrides):
         "table1": ("foc_idle_load_step", CASE_WINDOWS["foc_idle_load_step"][0], 0.0),
     }[name]
     sc, drive, motor, plant, fs, s0 = foc_case(CONFIG / f"{cfg}.yaml", overrides)
-    s = simulate(sc, plant, drive, sample_rate=fs, seed=s0 if seed is None else seed)
+    s = simulated(sc, plant, drive, sample_rate=fs, seed=s0 if seed is None else seed)
     return s, motor, windows, floor
 
 
@@ -325,7 +325,7 @@ def test_table_1_ramp_not_tuned_on(method):
         TABLE_1_FOC, converter="pwm", dead_time=1e-6, current_noise_std=0.01, current_lsb=0.005
     )
     plant = replace(TABLE_1, tau_l=0.0)
-    s = simulate(sc, plant, drive, 4000.0, seed=3)
+    s = simulated(sc, plant, drive, 4000.0, seed=3)
     b = make_estimator(plant, EstimatorParams(method=method)).update(s.t, s.i_ab, s.v_ab)
     err = window_errors(s.t, b.omega_hat, s.omega, (("ramp", 0.5, 0.8), ("hold", 1.0, None)))
     assert err["ramp"] < 0.01
@@ -393,7 +393,7 @@ def test_ramp_through_zero_not_tuned_on(method):
         load_times=(0.0,),
         load_values=(7.0,),
     )
-    s = simulate(sc, plant, drive, fs, seed=7)
+    s = simulated(sc, plant, drive, fs, seed=7)
     u_dt = drive.u_dc * drive.dead_time * fs if method == "flux_pll" else 0.0
     p = EstimatorParams(method=method, dead_time_voltage=u_dt)
     b = make_estimator(motor, p).update(s.t, s.i_ab, s.v_ab)
@@ -417,7 +417,7 @@ def test_low_speed_under_load_with_dead_time_not_tuned_on(monkeypatch):
     )
     drive = replace(TABLE_1_FOC, converter="pwm", dead_time=2e-6)
     plant = replace(TABLE_1, tau_l=0.0)
-    s = simulate(sc, plant, drive, 4000.0, seed=2)
+    s = simulated(sc, plant, drive, 4000.0, seed=2)
     errs = [
         window_errors(s.t, w, s.omega, (("w", 1.0, None),))["w"]
         for w in _with_and_without_comb(monkeypatch, plant, s.t, s.i_ab, s.v_ab)
@@ -436,7 +436,7 @@ def test_the_comb_does_not_slow_a_start_from_standstill(monkeypatch):
     without the fade-in 1.18x, 1.5 ms; set by the law's estimate alone as well 1.42x,
     5.8 ms)."""
     sc, drive, motor, plant, fs, _ = foc_case(CONFIG / "foc_idle_load_step_ipm.yaml", {})
-    s = simulate(sc, plant, drive, fs, seed=3)
+    s = simulated(sc, plant, drive, fs, seed=3)
     n = int(0.4 * fs)
     t, omega = s.t[:n], s.omega[:n]
     rms, settled = [], []

@@ -4,7 +4,7 @@ paper's scenario, on the robot-joint motor under FOC with PWM and on bad input.
 
 Agreement to 1e-4 rad/s: the two round differently, and where the slow law sits at
 the tube's edge a rounding difference can flip its decision for a sample (1.6e-5 rad/s
-seen on 300 k samples). Skipped where no C compiler is found.
+seen on 300 k samples). A missing C compiler fails these tests: it does not skip them.
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from records import simulated
 from sensorless_speed.cases import foc_case
 from sensorless_speed.estimators import make_estimator
 from sensorless_speed.params import EstimatorParams
-from sensorless_speed.simulate import simulate
 
 from sensorless_speed import tracking
 
@@ -31,9 +31,10 @@ METHODS = ("frequency", "frequency_rls", "flux_pll")
 
 @pytest.fixture(scope="module")
 def so():
+    # not skipped: the install needs gcc (the Python headers' packages compile with it),
+    # and an oracle that silently does not run proves nothing
     lib = bench_core.compiled_loops()
-    if lib is None:
-        pytest.skip("no C compiler: the C reference loops cannot be built")
+    assert lib is not None, "no C compiler: the C reference loops could not be built (gcc)"
     return lib
 
 
@@ -57,7 +58,7 @@ def _foc(name: str, duration: float):
     from dataclasses import replace
 
     sc, drive, motor, plant, fs, seed = foc_case(CONFIG / f"{name}.yaml", {})
-    return simulate(replace(sc, duration=duration), plant, drive, sample_rate=fs, seed=seed), motor
+    return simulated(replace(sc, duration=duration), plant, drive, sample_rate=fs, seed=seed), motor
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +122,7 @@ def test_equals_the_c_loop_with_the_ripple_canceller(so, method, kernel, monkeyp
         CONFIG / "foc_idle_load_step.yaml",
         {"converter": "pwm", "dead_time": 2e-6, "current_offset_a": 0.1, "current_offset_b": 0.15},
     )
-    s = simulate(replace(sc, duration=1.2), plant, drive, sample_rate=fs, seed=seed)
+    s = simulated(replace(sc, duration=1.2), plant, drive, sample_rate=fs, seed=seed)
     p = EstimatorParams(method=method)
     out, _ = _c(so, method, motor, p, s.t, s.i_ab, s.v_ab)
     r = _python(method, motor, p, s.t, s.i_ab, s.v_ab, kernel)

@@ -172,7 +172,7 @@ def _cmul(ar, ai, br, bi):
     return ar * br - ai * bi, ar * bi + ai * br
 
 
-def _paper_regress(na, nb, dt, i1, i2, v1, v2, lam, ind, n_p, thr, tau, fl_i2, fl_v2):
+def _paper_regress(na, nb, dt, i1, i2, v1, v2, lambda_m, L, n_p, thr, tau, fl_i2, fl_v2):
     a_i = math.sqrt(i1 * i1 + i2 * i2)
     a_v = math.sqrt(v1 * v1 + v2 * v2)
     s = i2 * v1 - i1 * v2
@@ -182,7 +182,7 @@ def _paper_regress(na, nb, dt, i1, i2, v1, v2, lam, ind, n_p, thr, tau, fl_i2, f
     else:
         psi = 0.0
         phi = 0.0
-    phi = (phi * lam - a_i * ind) * n_p
+    phi = (phi * lambda_m - a_i * L) * n_p
     n_i, na = _noise(na, dt, i1, i2, tau, fl_i2)
     n_v, nb = _noise(nb, dt, v1, v2, tau, fl_v2)
     excited = (i1 * i1 + i2 * i2) > thr * n_i and (v1 * v1 + v2 * v2) > thr * n_v
@@ -251,8 +251,8 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     method = int(p[P_METHOD])
     rls = p[P_RLS] != 0.0
     gain, tau, thr, ntau = p[P_GAIN], p[P_VAR_TAU], p[P_THR], p[P_NOISE_TAU]
-    fl_i2, fl_v2, ind, lam, n_p = p[P_FLOOR_I2], p[P_FLOOR_V2], p[P_L], p[P_LAMBDA], p[P_NP]
-    filter_t, forget, res = p[P_FILTER_T], p[P_FORGET_TAU], p[P_R]
+    fl_i2, fl_v2, L, lambda_m, n_p = p[P_FLOOR_I2], p[P_FLOOR_V2], p[P_L], p[P_LAMBDA], p[P_NP]
+    filter_t, forget, R = p[P_FILTER_T], p[P_FORGET_TAU], p[P_R]
     ld_lq, rate_obs, wn = p[P_LD] - p[P_LQ], p[P_OBS_RATE], p[P_PLL_BW]
     w_hat, var, last = st[OMEGA], st[VAR], st[LAST_T]
     o = NOISE_A
@@ -331,9 +331,9 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
                     b,
                     c,
                     d,
-                    ind,
-                    res,
-                    lam,
+                    L,
+                    R,
+                    lambda_m,
                     ld_lq,
                     rate_obs,
                     wn,
@@ -350,7 +350,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
                 target = ps
             else:
                 ps, ph, fl, na, nb = _paper_regress(
-                    na, nb, dt, a, b, c, d, lam, ind, n_p, thr, ntau, fl_i2, fl_v2
+                    na, nb, dt, a, b, c, d, lambda_m, L, n_p, thr, ntau, fl_i2, fl_v2
                 )
                 w, exc, target, rs = _law(
                     w_hat, info_r, info_i, log_s, rls, gain, forget, h, ps, ph, fl

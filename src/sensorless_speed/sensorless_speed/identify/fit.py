@@ -98,6 +98,14 @@ def identify(
     IdentificationError
         When the record identifies nothing (no rotation, no usable samples).
     """
+    # a window of a degenerate span (no current, one sample, a chord of zero length)
+    # makes 0/0 in its terms: the fit judges every value's finiteness itself and says
+    # what it could not determine, so numpy's warnings are no message for the user
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _identify(t, i_ab, v_ab, omega_e, hold, options, trusted, delay, lead_s)
+
+
+def _identify(t, i_ab, v_ab, omega_e, hold, options, trusted, delay, lead_s) -> Identification:
     hold = _holdings(hold)
     t, i_ab, v_ab, omega_e, trusted = _usable(t, i_ab, v_ab, omega_e, trusted)
     if delay is None:

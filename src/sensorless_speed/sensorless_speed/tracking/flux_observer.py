@@ -137,7 +137,7 @@ def dead_time_sign(i1, i2, noise):
 
 
 def flux_step(
-    fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, wn, n_p, off_tau, ntau, fl_i2, u_dt
+    fx, dt, i1, i2, v1, v2, L, R, lambda_m, ld_lq, rate_obs, wn, n_p, off_tau, ntau, fl_i2, u_dt
 ):
     """One sample of flux_pll's observer, DC rejection and PLL: (psi, phi, ok, state).
 
@@ -191,20 +191,20 @@ def flux_step(
         sr, si = dead_time_sign(i1, i2, noise)
     if xh == 0.0 or ph == 0.0 or dt <= 0.0:
         if xh == 0.0:
-            xr, xi, xh = ind * i1 + lam, ind * i2, 1.0
+            xr, xi, xh = L * i1 + lambda_m, L * i2, 1.0
         return 0.0, 0.0, False, (xr, xi, xh, i1, i2, v1, v2, 1.0, th, wp, yr, yi, dr, di) + ns
     hh = 0.5 * dt
-    xr = xr + hh * ((pvr - res * pir) + (v1 - res * i1)) - (dr + u_dt * sr) * dt
-    xi = xi + hh * ((pvi - res * pii) + (v2 - res * i2)) - (di + u_dt * si) * dt
+    xr = xr + hh * ((pvr - R * pir) + (v1 - R * i1)) - (dr + u_dt * sr) * dt
+    xi = xi + hh * ((pvi - R * pii) + (v2 - R * i2)) - (di + u_dt * si) * dt
     x0r, x0i = xr, xi
-    er = xr - ind * i1
-    ei = xi - ind * i2
+    er = xr - L * i1
+    ei = xi - L * i2
     r2 = er * er + ei * ei
     dead = restart_flux((xr, xi, xh, i1, i2, v1, v2, ph, th, wp, yr, yi, dr, di) + ns)
     if not r2 > 0.0:
         return 0.0, 0.0, False, dead
     i_d = (i1 * er + i2 * ei) / math.sqrt(r2)
-    lam_a = max(lam + ld_lq * i_d, 0.1 * lam)
+    lam_a = max(lambda_m + ld_lq * i_d, 0.1 * lambda_m)
     learn = abs(wp) * off_tau > OFFSET_RADIANS
     if wp != 0.0:
         # y: eta's positive sequence at the PLL's frequency (memory FILTER_RADIANS
@@ -244,13 +244,13 @@ def flux_step(
     if learn:
         # the bias: what the corrections (fold and radial) take out of x per second
         g = -math.expm1(-dt * abs(wp) / BIAS_RADIANS)
-        dr -= g * (ind * i1 + er - x0r) / dt
-        di -= g * (ind * i2 + ei - x0i) / dt
+        dr -= g * (L * i1 + er - x0r) / dt
+        di -= g * (L * i2 + ei - x0i) / dt
     # eta before this step: the entry flux minus L i of the previous sample
-    e0r = fx[FX_X_RE] - ind * pir
-    e0i = fx[FX_X_IM] - ind * pii
+    e0r = fx[FX_X_RE] - L * pir
+    e0i = fx[FX_X_IM] - L * pii
     rate, th, w = pll_step(th, wp, er, ei, math.sqrt(r2_new), e0r, e0i, dt, wn)
-    state = (ind * i1 + er, ind * i2 + ei, 1.0, i1, i2, v1, v2, 1.0, th, w, yr, yi, dr, di)
+    state = (L * i1 + er, L * i2 + ei, 1.0, i1, i2, v1, v2, 1.0, th, w, yr, yi, dr, di)
     return rate / n_p, 1.0, True, state + ns
 
 
@@ -262,9 +262,9 @@ def flux_pll_step(
     i2,
     v1,
     v2,
-    ind,
-    res,
-    lam,
+    L,
+    R,
+    lambda_m,
     ld_lq,
     rate_obs,
     wn,
@@ -286,7 +286,23 @@ def flux_pll_step(
     # the PLL's natural frequency: its speed's rule, raised by the law's acceleration
     w_n = pll_bandwidth(wn, fx[FX_PLL_FREQ], tr[TR_FAST_ALPHA] * n_p)
     z, _, ok, fx = flux_step(
-        fx, dt, i1, i2, v1, v2, ind, res, lam, ld_lq, rate_obs, w_n, n_p, off_tau, ntau, fl_i2, u_dt
+        fx,
+        dt,
+        i1,
+        i2,
+        v1,
+        v2,
+        L,
+        R,
+        lambda_m,
+        ld_lq,
+        rate_obs,
+        w_n,
+        n_p,
+        off_tau,
+        ntau,
+        fl_i2,
+        u_dt,
     )
     if not abs(z) < MAX_SPEED:  # degenerate (compiled, NaN where Python raises): restart
         z, ok, fx = 0.0, False, restart_flux(fx)
