@@ -20,7 +20,7 @@ ENV := source env.sh &&
 # each test claims a DDS domain of its own (test/integration/helpers.py).
 TEST_WORKERS ?= 4
 
-.PHONY: setup build demo reproduce test bench lint clean distclean bags soak compare
+.PHONY: setup build demo reproduce test bench lint clean distclean bags soak compare docs
 
 setup: $(STAMP_BUILD)
 
@@ -69,3 +69,8 @@ soak: $(STAMP_BUILD)
 
 compare: $(STAMP_BUILD)
 	$(ENV) speed_compare --out docs/compare --readme docs/results.md
+
+# the cheap generated blocks of the README and docs (the others: compare, reproduce, bags)
+docs: $(STAMP_BUILD)
+	$(ENV) python -m sensorless_speed.methods --readme README.md >/dev/null
+	$(ENV) python -m sensorless_speed.tracking --doc docs/tracking.md >/dev/null

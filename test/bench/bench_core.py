@@ -28,6 +28,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 from reference_loops import paper_loop  # noqa: E402
+from sensorless_speed.methods import METHODS, names  # noqa: E402
 from sensorless_speed.params import DriveParams, EstimatorParams, MotorParams  # noqa: E402
 from sensorless_speed.scenarios import paper_step  # noqa: E402
 from sensorless_speed.simulate import simulate  # noqa: E402
@@ -89,7 +90,7 @@ def _c_args(method: str, motor: MotorParams, p: EstimatorParams) -> tuple[str, t
     return "flux_pll_loop", (*args, p.observer_rate, p.pll_bandwidth, *tail)
 
 
-METHODS = ("paper", "frequency", "paper_rls", "frequency_rls", "flux_pll")
+METHODS = tuple(METHODS)
 
 
 def bench_estimators(n_samples: int = 2_000_000, n_loop: int = 200_000) -> list[dict]:
@@ -123,7 +124,7 @@ def bench_estimators(n_samples: int = 2_000_000, n_loop: int = 200_000) -> list[
         p = EstimatorParams(method=method)
         # the frequency methods have no numpy array path: without numba they run the
         # per-sample steps of tracking.py in Python, which is their "Python loop"
-        per_sample = method in ("frequency", "frequency_rls")
+        per_sample = method in names(kernel_step="frequency")
         t_arr = None if per_sample else best(lambda p=p: run(p, False))
         t_ker = best(lambda p=p: run(p, True)) if kernels.enabled() else None
         t_loop = None

@@ -105,5 +105,11 @@ def main() -> list[str]:
 
 
 if __name__ == "__main__":
-    print("\n".join(main()))
+    from sensorless_speed.docblocks import write_block
+
+    text = "\n".join(main())
+    print(text)
+    doc = Path(__file__).resolve().parents[2] / "docs" / "identification.md"
+    if write_block(doc, "python test/bench/bench_identify.py", text):
+        print(f"{doc} updated", file=sys.stderr)
     sys.exit(0)

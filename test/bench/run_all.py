@@ -33,6 +33,10 @@ def main() -> int:
     text = "\n".join(out)
     print(text)
     (HERE / "results.md").write_text(text)
+    from sensorless_speed.docblocks import write_block
+
+    if write_block(HERE.parents[1] / "docs" / "design-notes.md", "make bench", text):
+        print("docs/design-notes.md updated", file=sys.stderr)
     return 0
 
 

@@ -10,6 +10,7 @@ import pytest
 from records import simulated
 from sensorless_speed.cases import BASE, TRUE, cases
 from sensorless_speed.estimators import ESTIMATORS, estimate
+from sensorless_speed.methods import names
 from sensorless_speed.params import EstimatorParams
 
 CASES = cases(Path(__file__).resolve().parents[2] / "config")
@@ -28,7 +29,7 @@ def _final_rel(s, motor, method):
 
 
 @pytest.mark.parametrize("case", [c for c in CASES if "_x" in c])
-@pytest.mark.parametrize("method", ["frequency", "frequency_rls"])
+@pytest.mark.parametrize("method", names(kernel_step="frequency"))
 def test_frequency_methods_ignore_parameter_mismatch(base_run, case, method):
     # 9e-9 measured (the start-up's tail); and the mismatch changes nothing at all
     assert _final_rel(base_run, CASES[case][2], method) < 1e-7

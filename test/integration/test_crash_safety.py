@@ -77,6 +77,27 @@ def _kill_when_recorded(ctx, probe, rec, n: int) -> int:
     return int(pairs())
 
 
+def _recording(ctx, probe, procs, bag, storage, name):
+    """A recorder that has recorded a first pair: (process, its bag).
+
+    A recorder started after SIGKILLed ones stayed unmatched with the running
+    simulator once in about ten runs with the suite's tests side by side (0 messages in
+    120 s, UDP only: a DDS discovery fault, not the recorder's); the recorder is then
+    stopped by its PID and started once more, on a bag of its own, and the run says so.
+    """
+    for attempt in range(2):
+        rec = _recorder(procs, bag, storage, f"{name}-{attempt}")
+        probe.last.clear()
+        if ctx.spin_until(
+            lambda: probe.value("bag_recorder", "messages motor/current_ab") > 0, 60.0
+        ):
+            return rec, bag
+        rec.stop()
+        print(f"{name}: recorder unmatched for 60 s (DDS discovery), started again")
+        bag = bag.with_name(f"{bag.name}_again")
+    pytest.fail(f"{name}: no recorder matched the simulator in two starts: {rec.output()[-2000:]}")
+
+
 def _validated_samples(bag, capsys) -> int:
     out = bag.parent / f"{bag.name}.json"
     code = speed_validate.main([str(bag), "--method", "frequency", "--json", str(out)])
@@ -104,7 +125,7 @@ def test_sigkill_mid_recording_loses_at_most_one_checkpoint_period(procs, domain
         ]
         for k, (storage, n) in enumerate(cases):
             bag = tmp_path / f"{storage}_{n}"
-            rec = _recorder(procs, bag, storage, f"rec{k}")
+            rec, bag = _recording(ctx, probe, procs, bag, storage, f"rec{k}")
             received = _kill_when_recorded(ctx, probe, rec, n)
             assert received >= n
             samples = _validated_samples(bag, capsys)

@@ -55,7 +55,7 @@ def _damaged(clean: Path, dest: Path, nbytes: int, seed: int) -> tuple[Path, lis
 def _lost_said(warning: str | None) -> int:
     """The messages the reader's warning line says are lost: the records it stepped
     over, or what it read short of what metadata.yaml declares; 0 without a warning."""
-    m = re.search(r"read (\d+) messages of the (\d+)", warning or "")
+    m = re.search(r"read (\d+) (?:complete )?messages of the (\d+)", warning or "")
     if m:
         return int(m.group(2)) - int(m.group(1))
     m = re.search(r"(\d+) messages lost", warning or "")

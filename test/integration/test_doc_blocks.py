@@ -21,6 +21,9 @@ COMMANDS = {
     "make bags",
     "python -m sensorless_speed.methods",
     "python test/bench/bench_fleet.py",
+    "python -m sensorless_speed.tracking",
+    "python test/bench/bench_identify.py",
+    "make bench",
 }
 
 
@@ -45,6 +48,19 @@ def test_the_methods_table_is_what_its_command_prints():
     # one row a declared method, in the table's order
     rows = [line.split("|")[1].strip(" `") for line in block.content.splitlines()[2:]]
     assert rows == list(METHODS)
+
+
+def test_the_constants_table_is_what_its_command_prints():
+    from sensorless_speed.tracking import constants
+
+    text = (ROOT / "docs" / "tracking.md").read_text()
+    (block,) = [b for b in blocks(text) if b.command == "python -m sensorless_speed.tracking"]
+    assert block.content == constants.markdown_table()
+    # every constant of the declaration is the module's value the laws (and numba) use
+    from dataclasses import fields
+
+    for f in fields(constants.TrackingConstants):
+        assert getattr(constants, f.name.upper()) == getattr(constants.TRACKING, f.name)
 
 
 def test_replace_block_rewrites_only_its_block():

@@ -17,13 +17,14 @@ import pytest
 from helpers import ROOT
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
+from sensorless_speed.methods import names
 from sensorless_speed.params import MotorParams
 
 # the README and the pages it links to (the tables live in docs/validation.md, docs/results.md)
 README = "\n".join(
     p.read_text() for p in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 )
-UNBIASED = ("frequency", "frequency_rls", "flux_pll")
+UNBIASED = names(law="tracking")
 TYPES = get_typestore(Stores.ROS2_JAZZY)
 
 

@@ -1,4 +1,9 @@
-"""speed_validate on each shipped bag reproduces bags/results.json (docs/validation.md's table)."""
+"""speed_validate on each shipped bag reproduces bags/results.json (docs/validation.md's table).
+
+A regression guard: bags/results.json is what ``make bags`` wrote with this code, so it
+detects a change, it proves nothing. The proof of the table's numbers is
+test_readme_numbers.py (the bags' own truth and the paper's closed-form fixed point).
+"""
 
 from __future__ import annotations
 
@@ -14,7 +19,7 @@ RESULTS = json.loads((ROOT / "bags" / "results.json").read_text())
 
 
 @pytest.mark.parametrize("name", sorted(RESULTS))
-def test_shipped_bag_reproduces_results(name):
+def test_shipped_bag_reproduces_results_regression_guard(name):
     bag = ROOT / "bags" / name
     motor, params, changes = load_settings(ROOT / "config" / f"{name}.yaml")
     rows, *_ = validate(read_samples(bag), motor, params, list(ESTIMATORS), changes)

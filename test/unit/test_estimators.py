@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from reference_loops import paper_loop
 from sensorless_speed.estimators import estimate, make_estimator
+from sensorless_speed.methods import names
 from sensorless_speed.params import EstimatorParams, MotorParams
 from sensorless_speed.recurrence import linear_recurrence
 from synthetic import aligned_signals
@@ -159,7 +160,7 @@ def test_streaming_equals_array(motor, short_step, method):
     np.testing.assert_allclose(ones, whole[:3000], rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("method", ["paper", "frequency", "paper_rls", "frequency_rls"])
+@pytest.mark.parametrize("method", names(has_angle=False))
 def test_zero_current_is_counted_not_nan(motor, method):
     t = np.arange(100) * 1e-3
     z = np.zeros((100, 2))
@@ -176,7 +177,7 @@ def test_zero_current_is_counted_not_nan(motor, method):
         assert np.all(np.isfinite(r.residual)) and np.all(np.isfinite(r.variance))
 
 
-@pytest.mark.parametrize("method", ["frequency", "frequency_rls"])
+@pytest.mark.parametrize("method", names(kernel_step="frequency"))
 def test_frequency_reads_a_standing_voltage_as_zero_speed(motor, method):
     # Zero current, a constant (non-rotating) voltage: the voltage alone says 0.
     t = np.arange(2000) * 1e-3

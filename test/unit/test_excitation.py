@@ -14,6 +14,7 @@ from records import simulated
 from sensorless_speed.config import load_params_file
 from sensorless_speed.estimators import estimate, make_estimator
 from sensorless_speed.excitation import NoiseFloor
+from sensorless_speed.methods import names
 from sensorless_speed.params import EstimatorParams, MotorParams
 from sensorless_speed.scenarios import scenario_from_mapping
 
@@ -47,7 +48,7 @@ def test_a_burst_moves_the_noise_floor_by_a_bounded_factor():
     assert out[-1] == pytest.approx(before, rel=0.3)
 
 
-@pytest.mark.parametrize("method", ["paper", "frequency", "paper_rls", "frequency_rls"])
+@pytest.mark.parametrize("method", names(has_angle=False))
 def test_estimate_never_moves_on_signals_below_the_floor(method):
     # Pure noise on both signals, at the scale of a small drive and of a large one.
     m = MotorParams()
@@ -67,7 +68,7 @@ def _rotating(t, omega, n_p=3, theta0=0.2):
     return np.column_stack((np.cos(phase), np.sin(phase)))
 
 
-@pytest.mark.parametrize("method", ["frequency", "frequency_rls"])
+@pytest.mark.parametrize("method", names(kernel_step="frequency"))
 def test_bandwidth_is_the_same_after_a_100_to_1_amplitude_drop(method):
     # Current only (a drive that publishes no voltage): 5 A, then 0.05 A, then 5 A;
     # speed steps 20 -> 25 rad/s at 1 s (high amplitude), 25 -> 30 at 3 s (low).
@@ -176,7 +177,7 @@ MARGIN = 1.5
 FINAL_FLOOR = 2e-6
 
 
-@pytest.mark.parametrize("method", ["frequency", "frequency_rls"])
+@pytest.mark.parametrize("method", names(kernel_step="frequency"))
 def test_frequency_methods_hold_through_idle_load_and_speed_steps(foc_run, method):
     """Default configuration, on the Table 1 motor (ZOH, and PWM with dead time) and the
     salient IPM (PWM, and ZOH): every sample of the idle period and from 0.5 s after the
@@ -233,7 +234,7 @@ def test_flux_pll_with_active_flux_on_the_salient_motor():
     # before the active flux: the shipped-bag results of flux_pll are unchanged
 
 
-@pytest.mark.parametrize("method", ["frequency", "frequency_rls"])
+@pytest.mark.parametrize("method", names(kernel_step="frequency"))
 def test_paper_step_stays_exact(motor, short_step, method):
     _, s = short_step
     r = estimate(s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method=method))

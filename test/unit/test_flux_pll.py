@@ -31,9 +31,13 @@ def test_flux_pll_tracks_speed_and_rotor_angle(motor, steady_60):
     assert angle_err < 0.01  # rad: eta points along the magnet
 
 
-def test_flux_pll_is_sensitive_to_r(motor, steady_60):
-    # Steady-state speed stays right (the observed vector still turns at omega_e),
-    # but the rotor angle estimate degrades with a wrong resistance.
+def test_flux_pll_is_sensitive_to_r_regression_guard(motor, steady_60):
+    """A regression guard, not a proof: the angle errors with R x0.5 and x1.5 are the
+    code's own earlier outputs (0.22 and 1.23 rad, beyond the linear closed form that
+    test_angle_error_of_a_voltage_error_along_the_current_closed_form checks for small
+    errors).
+    What is proved here: the speed stays right (the observed vector still turns at
+    omega_e) and either error moves the angle by far more than the true R's."""
     _, _, err_true = _run(motor, steady_60)
     assert err_true < 0.005  # rad
     # the README quotes 0.22 and 1.23 rad for R x0.5 and x1.5 (a regression guard of
@@ -205,6 +209,9 @@ def test_flux_pll_through_zero_on_the_ipm_ramps_given_the_dead_time_voltage():
         r = make_estimator(m, p).update(s.t, s.i_ab, s.v_ab)
         return window_errors(s.t, r.omega_hat, s.omega, windows, floor)["ramp 3 pu/s through 0"]
 
+    # a regression guard: 0.307 is this code's own earlier output without u_dt (no
+    # flux observer holds the crossing without it, docs/tracking.md); given it, the
+    # issue's 1 % is the claim
     assert crossing(0.0) == pytest.approx(0.307, abs=0.02)
     assert crossing(u_dt) < 0.01
 

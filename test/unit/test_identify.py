@@ -117,11 +117,11 @@ def test_salient_motor_under_foc_without_an_encoder(ipm):
     u_dc dead_time / T_s = 4.32 V comes out as the nuisance it is."""
     s, motor, drive = ipm
     r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
-    assert abs(_err(r, motor, "lambda_m")) < 0.02
-    assert abs(_err(r, motor, "R")) < 0.10
-    assert abs(_err(r, motor, "L_q")) < 0.05
+    assert abs(_err(r, motor, "lambda_m")) < 0.0016  # measured 0.0011 (2026-12-22), was 0.02
+    assert abs(_err(r, motor, "R")) < 0.021  # measured 0.014 (2026-12-22), was 0.10
+    assert abs(_err(r, motor, "L_q")) < 0.039  # measured 0.026 (2026-12-22), was 0.05
     assert r.salient and "L_d" in r.std_errors, r.refused
-    assert abs(_err(r, motor, "L_d")) < 0.10
+    assert abs(_err(r, motor, "L_d")) < 0.035  # measured 0.023 (2026-12-22), was 0.10
     u_dt = drive.u_dc * drive.dead_time * 4000.0
     assert r.values["u_dt"] == pytest.approx(u_dt, rel=0.15)
 
@@ -134,7 +134,7 @@ def test_non_salient_motor_with_pwm_and_dead_time_without_an_encoder(table1_pwm)
     told from the dead-time voltage), never written."""
     s, motor, _ = table1_pwm
     r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
-    assert abs(_err(r, motor, "lambda_m")) < 0.02
+    assert abs(_err(r, motor, "lambda_m")) < 0.0034  # measured 0.0023 (2026-12-22), was 0.02
     assert not r.salient
     section = r.motor_section(motor.n_p)
     assert "L_d" not in section
@@ -153,9 +153,9 @@ def test_robot_joint_motor_the_method_was_not_developed_on():
     foc_robot_joint): lambda_m within 2 %, R within 10 %, L within 5 %, no encoder."""
     s, motor, _ = _case("foc_robot_joint")
     r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
-    assert abs(_err(r, motor, "lambda_m")) < 0.02
-    assert abs(_err(r, motor, "R")) < 0.10
-    assert abs(_err(r, motor, "L_q")) < 0.05
+    assert abs(_err(r, motor, "lambda_m")) < 0.0003  # measured 0.00014 (2026-12-22), was 0.02
+    assert abs(_err(r, motor, "R")) < 0.02  # measured 0.013 (2026-12-22), was 0.10
+    assert abs(_err(r, motor, "L_q")) < 0.055  # measured 0.037 (2026-12-22), was 0.05
 
 
 def test_a_second_robot_motor_the_method_never_saw():
@@ -178,9 +178,9 @@ def test_a_second_robot_motor_the_method_never_saw():
     )
     r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
     assert not r.salient
-    assert abs(_err(r, motor, "lambda_m")) < 0.02
-    assert abs(_err(r, motor, "R")) < 0.10
-    assert abs(_err(r, motor, "L_q")) < 0.05
+    assert abs(_err(r, motor, "lambda_m")) < 0.0044  # measured 0.0029 (2026-12-22), was 0.02
+    assert abs(_err(r, motor, "R")) < 0.036  # measured 0.024 (2026-12-22), was 0.10
+    assert abs(_err(r, motor, "L_q")) < 0.042  # measured 0.028 (2026-12-22), was 0.05
 
 
 @pytest.mark.parametrize("use_truth", [False, True])
@@ -196,9 +196,10 @@ def test_standard_errors_cover_the_truth_over_noise_seeds(use_truth):
         assert "lambda_m" in r.std_errors
         if not use_truth:
             # held out (the speed model was developed on seed 0): the issue's targets
-            # (measured: L_q 2.0-2.7 % low, L_d 1.7-3.9 % low)
-            assert abs(_err(r, motor, "L_q")) < 0.05, (seed, r.refused)
-            assert "L_d" in r.std_errors and abs(_err(r, motor, "L_d")) < 0.10, seed
+            # measured (2026-12-22): L_q 2.0-2.8 % low, L_d 1.9-3.9 % low; asserted at 1.5x
+            # the largest (were 5 and 10 %, the issue's targets)
+            assert abs(_err(r, motor, "L_q")) < 0.042, (seed, r.refused)
+            assert "L_d" in r.std_errors and abs(_err(r, motor, "L_d")) < 0.058, seed
         for key, se in r.std_errors.items():
             if key not in TRUE_KEYS:
                 continue
@@ -235,7 +236,7 @@ def test_no_load_refuses_r_and_l_and_keeps_lambda():
     )
     s = simulated(sc, motor, drive, 4000.0, seed=0)
     r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p, omega_truth=s.omega)
-    assert abs(_err(r, motor, "lambda_m")) < 0.02
+    assert abs(_err(r, motor, "lambda_m")) < 0.0003  # measured 3.9e-07 (2026-12-22), was 0.02
     assert "R" in r.refused and "load" in r.refused["R"]
     assert "L_q" in r.refused
     section = r.motor_section(motor.n_p)
@@ -258,8 +259,8 @@ def test_a_held_dead_time_voltage_is_the_one_fitted_with(ipm):
     u_dt = drive.u_dc * drive.dead_time * 4000.0
     r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p, omega_truth=s.omega, hold={"u_dt": u_dt})
     assert r.values["u_dt"] == u_dt and "u_dt" not in r.std_errors
-    assert abs(_err(r, motor, "R")) < 0.10
-    assert abs(_err(r, motor, "L_q")) < 0.05
+    assert abs(_err(r, motor, "R")) < 0.0053  # measured 0.0035 (2026-12-22), was 0.10
+    assert abs(_err(r, motor, "L_q")) < 0.017  # measured 0.011 (2026-12-22), was 0.05
 
 
 def test_standstill_identifies_nothing():
@@ -276,7 +277,7 @@ def test_nonfinite_samples_are_dropped_not_propagated(table1_pwm):
     i_ab[::97] = np.nan
     r = identify_recording(s.t, i_ab, s.v_ab, motor.n_p, omega_truth=s.omega)
     assert np.isfinite(r.values["lambda_m"])
-    assert abs(_err(r, motor, "lambda_m")) < 0.02
+    assert abs(_err(r, motor, "lambda_m")) < 0.0066  # measured 0.0044 (2026-12-22), was 0.02
 
 
 def test_current_sensor_offsets_are_found_and_do_not_bias_r():
@@ -290,10 +291,12 @@ def test_current_sensor_offsets_are_found_and_do_not_bias_r():
         "foc_idle_load_step_ipm", current_offset_a=0.2, current_offset_b=-0.12, current_gain_b=1.02
     )
     r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
-    assert abs(_err(r, motor, "lambda_m")) < 0.02
-    assert abs(_err(r, motor, "R")) < 0.10
-    assert abs(_err(r, motor, "L_q")) < 0.05
-    assert "L_d" in r.std_errors and abs(_err(r, motor, "L_d")) < 0.10
+    assert abs(_err(r, motor, "lambda_m")) < 0.00039  # measured 0.00026 (2026-12-22), was 0.02
+    assert abs(_err(r, motor, "R")) < 0.022  # measured 0.015 (2026-12-22), was 0.10
+    assert abs(_err(r, motor, "L_q")) < 0.074  # measured 0.049 (2026-12-22), was 0.05
+    assert (
+        "L_d" in r.std_errors and abs(_err(r, motor, "L_d")) < 0.048
+    )  # measured 0.032 (2026-12-22), was 0.10
     true_offset = (s.i_ab - s.i_ab_true).mean(axis=0)  # measured minus the motor's current
     found = np.array([r.values["offset_alpha"], r.values["offset_beta"]])
     np.testing.assert_allclose(found, true_offset, atol=0.02)
@@ -386,7 +389,7 @@ def test_inductances_from_steady_states_alone_are_refused(ipm):
     win = _steady_windows(s, w, steady, PLACEMENTS[0])
     others = [_steady_windows(s, w, steady, f) for f in PLACEMENTS[1:]]
     r = _identify_windows(win, {}, IdentifyOptions(), others, steady_only=True)
-    assert abs(_err(r, motor, "lambda_m")) < 0.02
+    assert abs(_err(r, motor, "lambda_m")) < 0.00042  # measured 0.00028 (2026-12-22), was 0.02
     for name in ("L_q", "L_d"):
         assert name in r.refused and "steady states alone" in r.refused[name], r.refused
     section = r.motor_section(motor.n_p)
@@ -410,11 +413,13 @@ def test_salient_ramps_under_a_constant_load_without_an_encoder():
     for seed in (0, 2, 4):
         s, motor, _ = _case("foc_ramps_ipm", seed=seed)
         r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
-        assert abs(_err(r, motor, "lambda_m")) < 0.02, seed
-        assert abs(_err(r, motor, "R")) < 0.10, seed
+        assert abs(_err(r, motor, "lambda_m")) < 0.0003, (
+            seed
+        )  # measured 9.7e-05 (2026-12-22), was 0.02
+        assert abs(_err(r, motor, "R")) < 0.003, seed  # measured 0.0018 (2026-12-22), was 0.10
         assert r.salient and not r.refused, (seed, r.refused)
-        assert abs(_err(r, motor, "L_q")) < 0.05, seed
-        assert abs(_err(r, motor, "L_d")) < 0.10, seed
+        assert abs(_err(r, motor, "L_q")) < 0.017, seed  # measured 0.011 (2026-12-22), was 0.05
+        assert abs(_err(r, motor, "L_d")) < 0.05, seed  # measured 0.033 (2026-12-22), was 0.10
 
 
 def test_analytic_jacobian_equals_finite_differences():
@@ -448,6 +453,6 @@ def test_a_speed_never_trusted_is_said_in_the_notes(table1_pwm):
     s, motor, _ = table1_pwm
     r = identify(s.t, s.i_ab, s.v_ab, motor.n_p * s.omega, trusted=np.zeros(len(s.t), bool))
     assert any("never steady" in n for n in r.notes), r.notes
-    assert abs(_err(r, motor, "lambda_m")) < 0.02  # the true speed, taken as it is
+    assert abs(_err(r, motor, "lambda_m")) < 0.0066  # the true speed, taken as it is
     r = identify(s.t, s.i_ab, s.v_ab, motor.n_p * s.omega)
     assert not any("never steady" in n for n in r.notes)

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from sensorless_speed.estimators import estimate, make_estimator
+from sensorless_speed.methods import names
 from sensorless_speed.params import EstimatorParams, MotorParams
 from sensorless_speed.regression import paper_regression, paper_steady_state_estimate
 from synthetic import aligned_signals
@@ -78,7 +79,7 @@ def test_no_wind_up_without_excitation(motor, steady_60, method):
     assert abs(r.omega_hat[0] - w_before) < 0.05 * abs(w_before)
 
 
-@pytest.mark.parametrize("method", ["paper_rls", "frequency_rls"])
+@pytest.mark.parametrize("method", names(rls=True))
 def test_rls_streaming_equals_array(motor, short_step, method):
     _, s = short_step
     p = EstimatorParams(method=method)

@@ -17,6 +17,7 @@ import pytest
 from records import simulated
 from sensorless_speed.cases import CASE_WINDOWS, foc_case
 from sensorless_speed.estimators import make_estimator
+from sensorless_speed.methods import names
 from sensorless_speed.metrics import window_errors
 from sensorless_speed.motors import TABLE_1, TABLE_1_FOC
 from sensorless_speed.params import EstimatorParams
@@ -25,7 +26,7 @@ from sensorless_speed.scenarios import foc_ramp_load
 from sensorless_speed import tracking
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
-TRACKING = ("frequency", "frequency_rls")
+TRACKING = names(kernel_step="frequency")
 
 
 def _rotating(n, fs, omega_e, accel_e=0.0, amp=3.0, noise=0.0, offset=0j, seed=0):
@@ -119,6 +120,57 @@ def _case(name, seed=None, **overrides):
     return s, motor, windows, floor
 
 
+#: What these cases measured (2026-12-22, this code, ``_window_errors`` and
+#: ``_period_mean_errors`` below): (case, method, window) -> the largest relative error.
+#: The tests assert MARGIN times these (a 1.5x regression fails); the docstrings say
+#: what a drive needs of them.
+MEASURED = {
+    ("robot", "frequency", "idle"): 0.000563,
+    ("robot", "frequency", "load recovery"): 0.00203,
+    ("robot", "frequency", "speed step recovery"): 0.000683,
+    ("robot", "frequency", "steady"): 0.000439,
+    ("robot", "frequency", "final"): 3.66e-05,
+    ("robot_offsets", "frequency", "idle"): 0.00283,
+    ("robot_offsets", "frequency", "load recovery"): 0.00637,
+    ("robot_offsets", "frequency", "speed step recovery"): 0.00168,
+    ("robot_offsets", "frequency", "steady"): 0.00145,
+    ("robot_offsets_mean", "frequency", "idle"): 0.00206,
+    ("robot_offsets_mean", "frequency", "load recovery"): 0.0042,
+    ("robot_offsets_mean", "frequency", "speed step recovery"): 0.000941,
+    ("robot_offsets_mean", "frequency", "steady"): 0.000524,
+    ("table1_mean", "frequency", "idle"): 0.00239,
+    ("table1_mean", "frequency", "after load step"): 0.00035,
+    ("table1_mean", "frequency", "after speed step"): 0.000343,
+    ("table1", "frequency", "idle"): 0.00421,
+    ("table1", "frequency", "after load step"): 0.00343,
+    ("table1", "frequency", "after speed step"): 0.00173,
+    ("robot", "frequency_rls", "idle"): 0.000367,
+    ("robot", "frequency_rls", "load recovery"): 0.00202,
+    ("robot", "frequency_rls", "speed step recovery"): 0.0011,
+    ("robot", "frequency_rls", "steady"): 0.000311,
+    ("robot", "frequency_rls", "final"): 3.71e-05,
+    ("robot_offsets", "frequency_rls", "idle"): 0.00283,
+    ("robot_offsets", "frequency_rls", "load recovery"): 0.00637,
+    ("robot_offsets", "frequency_rls", "speed step recovery"): 0.00217,
+    ("robot_offsets", "frequency_rls", "steady"): 0.00133,
+    ("robot_offsets_mean", "frequency_rls", "idle"): 0.002,
+    ("robot_offsets_mean", "frequency_rls", "load recovery"): 0.0042,
+    ("robot_offsets_mean", "frequency_rls", "speed step recovery"): 0.00143,
+    ("robot_offsets_mean", "frequency_rls", "steady"): 0.000308,
+    ("table1_mean", "frequency_rls", "idle"): 0.0014,
+    ("table1_mean", "frequency_rls", "after load step"): 0.000285,
+    ("table1_mean", "frequency_rls", "after speed step"): 0.000319,
+    ("table1", "frequency_rls", "idle"): 0.00323,
+    ("table1", "frequency_rls", "after load step"): 0.00334,
+    ("table1", "frequency_rls", "after speed step"): 0.00174,
+}
+MARGIN = 1.5
+
+
+def _bound(case: str, method: str, window: str) -> float:
+    return MARGIN * MEASURED[(case, method, window)]
+
+
 @pytest.fixture(scope="module")
 def robot():
     """The robot-joint motor at seed 7 (the windows table is seed 0)."""
@@ -141,22 +193,22 @@ def _window_errors(case, method):
 def test_robot_joint_motor_default_configuration(method, robot):
     s = robot[0]
     b, err = _window_errors(robot, method)
-    assert err["idle"] < 0.01
-    assert err["load recovery"] < 0.01
-    assert err["steady"] < 0.001
+    # the drive's needs: 1 % at idle and in the load recovery, 0.1 % steady
+    for window in ("idle", "load recovery", "speed step recovery", "steady"):
+        assert err[window] < _bound("robot", method, window), (window, err[window])
     last = s.t > s.t[-1] - 0.1
-    assert abs(np.mean(b.omega_hat[last] - s.omega[last])) < 5e-4 * np.mean(s.omega[last])
+    final = abs(np.mean(b.omega_hat[last] - s.omega[last])) / np.mean(s.omega[last])
+    assert final < _bound("robot", method, "final"), final
 
 
 @pytest.mark.parametrize("method", TRACKING)
 def test_robot_joint_motor_with_sensor_offsets(method, robot_offsets):
     """Measured: 0.28 % idle, 0.64 % in the load recovery (0.92 % with a 0.1-s offset
-    mean instead of 20 electrical radians), 0.15 % steady (the issue's target there is
-    0.1 %: not met; the truth ripples by +-0.12 %); asserted at 1 %, 0.8 % and 0.3 %."""
+    mean instead of 20 electrical radians), 0.13-0.15 % steady (the issue's target there
+    was 0.1 %: not met; the truth ripples by +-0.12 %); asserted at MARGIN x MEASURED."""
     _, err = _window_errors(robot_offsets, method)
-    assert err["idle"] < 0.01
-    assert err["load recovery"] < 0.008
-    assert err["steady"] < 0.003
+    for window in ("idle", "load recovery", "speed step recovery", "steady"):
+        assert err[window] < _bound("robot_offsets", method, window), (window, err[window])
 
 
 def _period_mean_errors(case, b):
@@ -174,8 +226,8 @@ def test_robot_offsets_against_the_speed_a_drive_means(method, robot_offsets):
     0.052 % (frequency), 0.031 % (rls) in steady state (0.15 / 0.13 % instantaneous)."""
     b, err = _window_errors(robot_offsets, method)
     mean = _period_mean_errors(robot_offsets, b)
-    assert mean["load recovery"] < 0.005
-    assert mean["steady"] < 0.0008
+    for window in ("idle", "load recovery", "speed step recovery", "steady"):
+        assert mean[window] < _bound("robot_offsets_mean", method, window), window
     assert mean["steady"] < 0.6 * err["steady"]  # the ripple is the truth's
 
 
@@ -190,7 +242,8 @@ def test_table_1_pwm_steady_state_against_the_speed_a_drive_means(method):
     b, err = _window_errors(case, method)
     mean = _period_mean_errors(case, b)
     for window in ("after load step", "after speed step"):
-        assert mean[window] < 0.0005
+        assert mean[window] < _bound("table1_mean", method, window), window
+        assert err[window] < _bound("table1", method, window), window
         assert mean[window] < 0.5 * err[window]
 
 

@@ -17,6 +17,7 @@ import pytest
 from records import simulated
 from sensorless_speed.cases import foc_case
 from sensorless_speed.estimators import make_estimator
+from sensorless_speed.methods import names
 from sensorless_speed.params import EstimatorParams
 
 from sensorless_speed import tracking
@@ -26,7 +27,7 @@ sys.path.insert(0, str(BENCH))
 import bench_core  # noqa: E402
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
-METHODS = ("frequency", "frequency_rls", "flux_pll")
+METHODS = names(law="tracking")
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +98,7 @@ def through_zero():
 
 
 @pytest.mark.parametrize("kernel", [False, True])
-@pytest.mark.parametrize("method", ("frequency", "frequency_rls"))
+@pytest.mark.parametrize("method", names(kernel_step="frequency"))
 def test_equals_the_c_loop_through_zero(so, through_zero, method, kernel):
     s, motor = through_zero
     p = EstimatorParams(method=method)
@@ -111,7 +112,7 @@ def test_equals_the_c_loop_through_zero(so, through_zero, method, kernel):
 
 
 @pytest.mark.parametrize("kernel", [False, True])
-@pytest.mark.parametrize("method", ("frequency", "frequency_rls"))
+@pytest.mark.parametrize("method", names(kernel_step="frequency"))
 def test_equals_the_c_loop_with_the_ripple_canceller(so, method, kernel, monkeypatch):
     """The Table 1 motor at idle (60 rad/s electrical) with 0.1/0.15-A offsets under
     PWM, 1.2 s: the canceller of the rates' ripple at omega_e at work (not vacuous: the
