@@ -31,7 +31,7 @@ import numpy as np
 
 from . import tracking
 from .methods import METHODS
-from .tracking import MAX_SPEED
+from .tracking import FX_THETA, FX_X_HAVE, MAX_SPEED
 from .tracking import flux_pll_step as _flux_pll
 from .tracking import frequency_step as _frequency
 from .tracking import noise_step as _noise
@@ -235,15 +235,16 @@ def _law(omega, info_r, info_i, log_s, rls, gain, forget, dt, psi, phi, floor):
 def _run(t, i_ab, v_ab, st, p, out, flags):
     """The per-sample loop; returns (n_nonfinite, n_bad_stamp, n_excited).
 
-    ``out`` (4, n) receives omega, psi, phi and the variance after each
-    sample, ``flags`` (2, n) accepted and excited (psi, phi and the flags
+    ``out`` (5, n) receives omega, psi, phi, the variance and the rotor's electrical
+    angle (flux_pll; NaN for the others) after each sample, ``flags`` (2, n) accepted
+    and excited (psi, phi and the flags
     zero where a sample is rejected); two arrays, not six, as the
     dispatcher's cost grows with the arguments. The state lives in local
     variables for the whole loop (written back at the end), so that the
     compiler keeps it in registers.
     """
     n = t.shape[0]
-    omega, psi, phi, var_series = out[0], out[1], out[2], out[3]
+    omega, psi, phi, var_series, angle = out[0], out[1], out[2], out[3], out[4]
     accepted, excited = flags[0], flags[1]
     n_nonfinite = 0
     n_bad = 0
@@ -276,6 +277,8 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     fx_b = (st[o + 7], st[o + 8], st[o + 9], st[o + 10], st[o + 11], st[o + 12], st[o + 13])
     fx_c = (st[o + 14], st[o + 15], st[o + 16], st[o + 17], st[o + 18], st[o + 19])
     fx = fx_a + fx_b + fx_c + (st[o + 20], st[o + 21])
+    # the rotor angle the method holds (flux_pll's PLL, once its flux is there)
+    ang = fx[FX_THETA] if method == FLUX_PLL and fx[FX_X_HAVE] != 0.0 else math.nan
     for k in range(n):
         tk = t[k]
         a, b = i_ab[k, 0], i_ab[k, 1]
@@ -348,6 +351,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
                 )
                 ph = 1.0 if exc else 0.0  # psi is 0 where the PLL gave no rate
                 target = ps
+                ang = fx[FX_THETA] if fx[FX_X_HAVE] != 0.0 else math.nan
             else:
                 ps, ph, fl, na, nb = _paper_regress(
                     na, nb, dt, a, b, c, d, lambda_m, L, n_p, thr, ntau, fl_i2, fl_v2
@@ -369,6 +373,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
             excited[k] = exc
         omega[k] = w_hat
         var_series[k] = var
+        angle[k] = ang
     st[OMEGA], st[VAR], st[LAST_T] = w_hat, var, last
     for j in range(N_NOISE):
         st[NOISE_A + j] = na[j]
@@ -470,9 +475,9 @@ def _drop_stale_cache() -> bool:
 
 def run(t, i_ab, v_ab, st, p):
     """Run the kernel over samples; (omega, psi, phi, accepted, excited, variance,
-    n_nonfinite, n_bad_stamp, n_excited). ``st`` is updated in place."""
+    angle, n_nonfinite, n_bad_stamp, n_excited). ``st`` is updated in place."""
     n = t.shape[0]
-    out = np.zeros((4, n))
+    out = np.zeros((5, n))
     flags = np.zeros((2, n), dtype=np.bool_)
     counts = kernel()(
         np.ascontiguousarray(t, dtype=np.float64),
@@ -483,7 +488,7 @@ def run(t, i_ab, v_ab, st, p):
         out,
         flags,
     )
-    return out[0], out[1], out[2], flags[0], flags[1], out[3], *counts
+    return out[0], out[1], out[2], flags[0], flags[1], out[3], out[4], *counts
 
 
 def warm_up() -> bool:

@@ -43,6 +43,7 @@ import numpy as np
 
 from .. import kernels as _kernels
 from ..kernels import MAX_INPUT, MAX_STEP
+from ..methods import METHODS
 from ..params import EstimatorParams, MotorParams
 from ..recurrence import linear_recurrence
 from ..tracking import MAX_SPEED
@@ -87,6 +88,10 @@ class EstimateBatch:
     variance_series : ndarray (n,) or None
         The running variance after each sample, when the estimator's
         ``track_variance`` is set (offline tools); None otherwise.
+    angle : ndarray (n,) or None
+        The rotor's electrical angle after each sample [rad], for the methods that have
+        one (``methods.METHODS[m].has_angle``; NaN before the method has one); None for
+        the others.
     """
 
     t: np.ndarray
@@ -101,6 +106,7 @@ class EstimateBatch:
     n_bad_stamp: int
     n_excited: int
     variance_series: np.ndarray | None = None
+    angle: np.ndarray | None = None
 
     @property
     def n_in(self) -> int:
@@ -185,6 +191,15 @@ class SpeedEstimator(ABC):
         """The rotor's electrical angle at the newest sample [rad], where the method has one."""
         return None
 
+    @property
+    def has_angle(self) -> bool:
+        """The method gives the rotor's angle (EstimateBatch.angle per sample)."""
+        return METHODS[self.method].has_angle
+
+    def _angle_now(self) -> float:
+        a = self.rotor_angle()
+        return math.nan if a is None else a
+
     def set_params(self, params: EstimatorParams) -> None:
         """Change gain or other settings on the fly; the estimate is kept."""
         if params.method != self.method:
@@ -267,6 +282,7 @@ class SpeedEstimator(ABC):
             variance_series=(
                 np.concatenate([p.variance_series for p in parts]) if self.track_variance else None
             ),
+            angle=np.concatenate([p.angle for p in parts]) if self.has_angle else None,
         )
 
     def _update_chunk(self, t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray) -> EstimateBatch:
@@ -379,13 +395,15 @@ class SpeedEstimator(ABC):
         if getattr(self, "_kparams_key", None) != key:
             self._kparams = _kernels.params_vector(self.motor, self.params, self.method)
             self._kparams_key = key
-        om, ps, ph, acc, exc, var, n_nf, n_bad, n_exc = _kernels.run(
+        om, ps, ph, acc, exc, var, ang, n_nf, n_bad, n_exc = _kernels.run(
             t, i_ab, v_ab, st, self._kparams
         )
         self._unpack(st)
-        return self._batch(t, om, ps, ph, acc, exc, var, n_nf, n_bad, n_exc)
+        return self._batch(t, om, ps, ph, acc, exc, var, n_nf, n_bad, n_exc, ang)
 
-    def _batch(self, t, om, ps, ph, acc, exc, var, n_nf, n_bad, n_exc) -> EstimateBatch:
+    def _batch(
+        self, t, om, ps, ph, acc, exc, var, n_nf, n_bad, n_exc, angle=None
+    ) -> EstimateBatch:
         """The EstimateBatch of a group (every path); the counters updated."""
         self.counters.add(t.shape[0], n_nf, n_bad, n_exc)
         return EstimateBatch(
@@ -401,6 +419,7 @@ class SpeedEstimator(ABC):
             n_bad_stamp=n_bad,
             n_excited=n_exc,
             variance_series=var if self.track_variance else None,
+            angle=angle if self.has_angle else None,
         )
 
     def _update_small(self, t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray) -> EstimateBatch:
@@ -418,6 +437,9 @@ class SpeedEstimator(ABC):
         accepted = [False] * n
         excited = [False] * n
         var_series = [0.0] * n
+        track_angle = self.has_angle
+        angle = [math.nan] * n if track_angle else None
+        ang = self._angle_now() if track_angle else math.nan
         n_nonfinite = n_bad = n_exc = 0
         tau = self.params.variance_tau
         for k in range(n):
@@ -447,8 +469,12 @@ class SpeedEstimator(ABC):
                 self.omega_hat = w
                 self.last_t = tk
                 psi[k], phi[k], accepted[k], excited[k] = ps, ph, True, exc
+                if track_angle:
+                    ang = self._angle_now()
             omega[k] = self.omega_hat
             var_series[k] = self.variance
+            if track_angle:
+                angle[k] = ang
         return self._batch(
             t,
             np.array(omega),
@@ -460,6 +486,7 @@ class SpeedEstimator(ABC):
             n_nonfinite,
             n_bad,
             n_exc,
+            np.array(angle) if track_angle else None,
         )
 
     def _law_step(

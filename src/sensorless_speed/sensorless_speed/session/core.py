@@ -384,6 +384,7 @@ def _join(a: Output | None, b: Output | None) -> Output | None:
             if ba.variance_series is None or bb.variance_series is None
             else cat((ba.variance_series, bb.variance_series))
         ),
+        angle=None if ba.angle is None or bb.angle is None else cat((ba.angle, bb.angle)),
     )
     return Output(
         stamp_ns=b.stamp_ns if b.stamp_ns is not None else a.stamp_ns,
