@@ -31,7 +31,7 @@ def test_csv_has_one_row_per_sample_and_agrees_with_the_json(tmp_path):
     assert methods == ["paper", "frequency", "flux_pll"]
     assert list(rows[0]) == ["t", "omega"] + [
         f"{k}_{m}" for m in methods for k in ("omega_hat", "variance")
-    ]
+    ] + ["angle_error_flux_pll"]
     assert len(rows) == summary[0]["samples"] == 14001
     t = np.array([float(r["t"]) for r in rows])
     assert t[0] == 0.0 and np.all(np.diff(t) > 0)
@@ -55,3 +55,49 @@ def test_method_takes_several_names_and_repeats(tmp_path):
     _, summary = _run(tmp_path, "paper", "frequency_rls")
     assert [r["method"] for r in summary] == ["paper", "frequency_rls"]
     assert main([str(BAG), "--method", "nope"]) == 2
+
+
+def test_angle_error_against_the_bags_own_positions(tmp_path):
+    """flux_pll's angle error in the CSV and the JSON against an independent computation:
+    the bag decoded by rosbags' own deserializer, the core estimate's angle at the samples
+    whose stamps are the truth's, n_p times the recorded position, wrapped."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    from sensorless_speed.cases import foc_case
+    from sensorless_speed.estimators import make_estimator
+    from sensorless_speed.params import EstimatorParams
+
+    rows, summary = _run(tmp_path, "frequency", "flux_pll")
+    types = get_typestore(Stores.ROS2_JAZZY)
+    batches, truth = [], []
+    with Reader(BAG) as r:
+        for c, _, raw in r.messages():
+            msg = types.deserialize_cdr(raw, c.msgtype)
+            if c.topic.endswith("motor/samples_ab"):
+                batches.append(np.asarray(msg.data).reshape(-1, 5))
+            elif c.topic.endswith("motor/joint_state"):
+                ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+                truth.append((ns, float(msg.position[0])))
+    x = np.concatenate(batches)
+    motor = foc_case(PARAMS, {})[2]
+    est = make_estimator(motor, EstimatorParams(method="flux_pll"))
+    angle = est.update(x[:, 0], x[:, 1:3], x[:, 3:5]).angle
+    ns = np.round(x[:, 0] * 1e9).astype(np.int64)
+    t_ns = np.array([a for a, _ in truth])
+    k = np.searchsorted(ns, t_ns)
+    assert np.array_equal(ns[k], t_ns)  # the truth is stamped at samples
+    want = np.degrees(
+        np.angle(np.exp(1j * (angle[k] - motor.n_p * np.array([b for _, b in truth]))))
+    )
+    got = np.array([float(rows[j]["angle_error_flux_pll"]) for j in k])
+    np.testing.assert_allclose(got, want, atol=1e-6)
+    flux = next(r for r in summary if r["method"] == "flux_pll")
+    settle = flux["settling_times_s"][0]
+    after = x[k, 0] >= settle
+    rms = float(np.sqrt(np.mean(want[after] ** 2)))
+    assert flux["angle_error_rms_deg"] == pytest.approx(rms, rel=0.02)
+    assert flux["angle_error_max_deg"] == pytest.approx(np.abs(want[after]).max(), rel=0.05)
+    # measured 9.8 degrees RMS (2026-12-22): about 1.5 samples of omega_e, the delay the
+    # drive's voltage reference carries (docs/validation.md)
+    assert 8.0 < flux["angle_error_rms_deg"] < 12.0
+    assert next(r for r in summary if r["method"] == "frequency")["angle_error_rms_deg"] is None

@@ -357,3 +357,16 @@ def window_errors(t, w_hat, omega, windows, floor: float = 0.0, n_p: int | None 
         err = np.abs(w_hat[sel] - ref[sel]) / den
         out[label] = float(np.max(err)) if err.size else float("nan")
     return out
+
+
+#: The angle-error table's columns (speed_validate prints it where a method has an angle).
+ANGLE_COLUMNS = (
+    ("angle error RMS [deg el.]", "angle_error_rms_deg", ".2f"),
+    ("angle error worst [deg el.]", "angle_error_max_deg", ".2f"),
+)
+
+
+def angle_table(rows: list[dict], first: str = "method") -> str | None:
+    """The rows that have an angle error, as a table; None when none has one."""
+    have = [r for r in rows if r.get("angle_error_rms_deg") is not None]
+    return format_table(have, first=first, columns=ANGLE_COLUMNS) if have else None

@@ -18,6 +18,15 @@ ends); a sample is "inside" when its stamp lies within its truth run's span.
 Metrics (:func:`~.metrics.summarize_chunks`) are computed on each method's last
 run (after its last reset), with the run's first sample as time origin, over
 the samples inside the truth when there is one.
+
+Angle error, for the methods that give the rotor's angle (``methods.METHODS[m]
+.has_angle``) where the truth has a position: the estimate's electrical angle minus
+n_p times the truth's mechanical position (interpolated like the speed, unwrapped
+within each window), wrapped to (-180, 180] electrical degrees, so that the pole
+pitch the estimate started in does not count; its RMS and worst absolute value
+(``angle_error_rms_deg``, ``angle_error_max_deg``) over the samples from the first
+settling on (the first set-point change plus the first segment's settling time),
+None where there is no angle or no position.
 """
 
 from __future__ import annotations
@@ -31,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from .columns import CHUNK, Columns
+from .methods import METHODS
 from .metrics import summarize_chunks
 from .params import EstimatorParams, MotorParams
 from .session import EstimationSession
@@ -51,11 +61,14 @@ class TruthRun:
 
 
 class TruthStore:
-    """Truth stamps [ns] and speeds [rad/s] as they come, split into runs."""
+    """Truth stamps [ns], speeds [rad/s] and positions [rad, NaN: none] as they come,
+    split into runs."""
 
     def __init__(self, jump_ns: int, directory: str | Path | None = None):
         self.jump_ns = int(jump_ns)
-        self.cols = Columns({"ns": np.int64, "w": np.float64}, directory)
+        self.cols = Columns({"ns": np.int64, "w": np.float64, "theta": np.float64}, directory)
+        #: a truth sample with a finite position has arrived
+        self.has_position = False
         self.runs: list[TruthRun] = []
         self._last: int | None = None
         self._sorted: list[Columns] = []  # runs sorted in memory, closed with the store
@@ -63,12 +76,14 @@ class TruthStore:
     def __len__(self) -> int:
         return len(self.cols)
 
-    def add(self, ns: np.ndarray, w: np.ndarray) -> None:
+    def add(self, ns: np.ndarray, w: np.ndarray, theta: np.ndarray | None = None) -> None:
         ns = np.asarray(ns, dtype=np.int64)
         if ns.shape[0] == 0:
             return
+        theta = np.full(ns.shape[0], np.nan) if theta is None else np.asarray(theta, float)
+        self.has_position = self.has_position or bool(np.isfinite(theta).any())
         base = len(self.cols)
-        self.cols.append(ns=ns, w=w)
+        self.cols.append(ns=ns, w=w, theta=theta)
         if self._last is None:
             cuts = [0, *(np.flatnonzero(np.diff(ns) < -self.jump_ns) + 1).tolist()]
         else:
@@ -101,14 +116,17 @@ class TruthStore:
             )
         ]
 
-    def interpolator(self, run: TruthRun, t0_ns: int) -> Callable[[np.ndarray], np.ndarray]:
-        """omega(x_ns) of one run: np.interp onto the run's stamps in stamp order."""
+    def interpolator(
+        self, run: TruthRun, t0_ns: int, column: str = "w"
+    ) -> Callable[[np.ndarray], np.ndarray]:
+        """omega(x_ns) of one run (or the position, ``column="theta"``, unwrapped within
+        each window read): np.interp onto the run's stamps in stamp order."""
         cols, start, stop = self.cols, run.start, run.stop
         if not run.ordered:  # sorted in memory: the one case that holds a run whole
             part = cols.read(start, stop)
             order = np.argsort((part["ns"] - t0_ns) / 1e9, kind="stable")
-            cols = Columns({"ns": np.int64, "w": np.float64})
-            cols.append(ns=part["ns"][order], w=part["w"][order])
+            cols = Columns({"ns": np.int64, "w": np.float64, "theta": np.float64})
+            cols.append(ns=part["ns"][order], w=part["w"][order], theta=part["theta"][order])
             start, stop = 0, len(cols)
             self._sorted.append(cols)
         n = stop - start
@@ -130,9 +148,19 @@ class TruthStore:
                     todo += [(a, m), (m, b)]
                     continue
                 win = cols.read(start + lo, start + hi + 1)
-                out[order[a:b]] = np.interp(
-                    (xs[a:b] - t0_ns) / 1e9, (win["ns"] - t0_ns) / 1e9, win["w"]
-                )
+                y = win[column]
+                if column == "theta":
+                    good = np.isfinite(y)
+                    y = (
+                        np.interp(
+                            (win["ns"] - t0_ns) / 1e9,
+                            (win["ns"][good] - t0_ns) / 1e9,
+                            np.unwrap(y[good]),
+                        )
+                        if good.any()
+                        else y
+                    )
+                out[order[a:b]] = np.interp((xs[a:b] - t0_ns) / 1e9, (win["ns"] - t0_ns) / 1e9, y)
             return out
 
         return omega
@@ -160,6 +188,21 @@ class Validation:
     truth_span: tuple[int, int] | None
     variances: bool
     truth: TruthStore = field(repr=False)
+    #: pole pairs (the truth's mechanical position times n_p is its electrical angle)
+    n_p: int = 1
+
+    @property
+    def angle_methods(self) -> list[str]:
+        """The methods whose angle error can be measured: they give an angle, and the
+        truth has a position."""
+        if self.truth_cols is None or "theta" not in self.truth_cols.dtypes:
+            return []
+        return [m for m in self.methods if METHODS[m].has_angle]
+
+    def angle_error_deg(self, method: str, c: dict, tc: dict) -> np.ndarray:
+        """Electrical angle error [deg] of ``method`` on a chunk (module docstring)."""
+        e = c[f"th_{method}"] - self.n_p * tc["theta"]
+        return np.degrees(np.angle(np.exp(1j * e)))
 
     @property
     def samples(self) -> int:
@@ -184,24 +227,32 @@ class Validation:
 
     def write_csv(self, path: str | Path) -> int:
         """One row per sample: t, omega (empty outside the truth's span), omega_hat_<m>,
-        variance_<m> (empty without variances); returns the number of rows."""
+        variance_<m> (empty without variances), then angle_error_<m> [deg electrical]
+        for the methods with an angle where the truth has a position (empty outside
+        the truth); returns the number of rows."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         head = ["t", "omega"]
         for m in self.methods:
             head += [f"omega_hat_{m}", f"variance_{m}"]
+        angled = self.angle_methods
+        head += [f"angle_error_{m}" for m in angled]
         with open(path, "w") as f:
             f.write(",".join(head) + "\n")
-            for t, c, om in self.chunks():
-                if om is None:
+            for a, c in self.cols.chunks():
+                t = (c["ns"] - self.t0_ns) / 1e9
+                if self.truth_cols is None:
                     om = np.full(t.shape, np.nan)
                 else:
+                    tc = self.truth_cols.read(a, a + t.shape[0])
                     lo, hi = self.truth_span
-                    om = np.where((c["ns"] >= lo) & (c["ns"] <= hi), om, np.nan)
+                    om = np.where((c["ns"] >= lo) & (c["ns"] <= hi), tc["omega"], np.nan)
                 cols = [t, om]
                 for m in self.methods:
                     var = c[f"var_{m}"] if self.variances else np.full(t.shape, np.nan)
                     cols += [c[f"w_{m}"], var]
+                for m in angled:
+                    cols.append(np.where(tc["inside"], self.angle_error_deg(m, c, tc), np.nan))
                 text = [np.where(np.isnan(x), "", np.char.mod("%.17g", x)).tolist() for x in cols]
                 f.write("".join(",".join(r) + "\n" for r in zip(*text)))
         return self.samples
@@ -328,13 +379,15 @@ def validate_stream(
         dtypes[f"w_{m}"] = dtypes[f"phi_{m}"] = np.float64
         if variances:
             dtypes[f"var_{m}"] = np.float64
+        if METHODS[m].has_angle:
+            dtypes[f"th_{m}"] = np.float64
     cols = Columns(dtypes, directory)
     truth = TruthStore(jump_ns, directory)
     cpu = dict.fromkeys(methods, 0.0)
     try:
         for item in _rechunk(items, CHUNK):
             if item[0] == "truth":
-                truth.add(item[1], item[2])
+                truth.add(item[1], item[2], item[3] if len(item) > 3 else None)
                 continue
             _, ns, i_ab, v_ab = item
             row: dict[str, np.ndarray] = {"ns": ns}
@@ -345,6 +398,8 @@ def validate_stream(
                 row[f"w_{m}"], row[f"phi_{m}"] = b.omega_hat, b.phi
                 if variances:
                     row[f"var_{m}"] = b.variance_series
+                if METHODS[m].has_angle:
+                    row[f"th_{m}"] = b.angle
             cols.append(**row)
             if progress is not None:
                 progress(len(cols))
@@ -356,11 +411,17 @@ def validate_stream(
         raise
     t0_ns = int(cols.read(0, 1, ["ns"])["ns"][0])
     truth_cols, span = _truth_on(cols, truth, sessions[methods[0]], t0_ns, directory)
-    out = Validation(methods, [], cols, truth_cols, t0_ns, span, variances, truth)
+    out = Validation(methods, [], cols, truth_cols, t0_ns, span, variances, truth, motor.n_p)
     for m, s in sessions.items():
         starts = [0, *s.reset_at]
         metrics = summarize_chunks(lambda m=m, a=starts[-1]: _run_chunks(out, m, a), change_times)
         row = {"method": m, **metrics.as_dict()}
+        first = (sorted(change_times)[0] if change_times else 0.0) + (
+            (metrics.settling_times_s or [None])[0] or 0.0
+        )
+        row["angle_error_rms_deg"], row["angle_error_max_deg"] = _angle_errors(
+            out, m, starts[-1], first
+        )
         row.update(
             {
                 "samples": len(cols),
@@ -384,14 +445,42 @@ def _truth_on(cols: Columns, truth: TruthStore, session, t0_ns: int, directory):
     if len(runs) == 1:
         starts = [0]
     bounds = [*starts, len(cols)]
-    out = Columns({"omega": np.float64, "inside": np.bool_}, directory)
+    dtypes = {"omega": np.float64, "inside": np.bool_}
+    if truth.has_position:
+        dtypes["theta"] = np.float64
+    out = Columns(dtypes, directory)
     for k, run in enumerate(runs):
         omega = truth.interpolator(run, t0_ns)
+        theta = truth.interpolator(run, t0_ns, "theta") if truth.has_position else None
         for _a, c in cols.chunks(bounds[k], bounds[k + 1], names=["ns"]):
             ns = c["ns"]
-            out.append(omega=omega(ns), inside=(ns >= run.ns_min) & (ns <= run.ns_max))
+            more = {} if theta is None else {"theta": theta(ns)}
+            out.append(omega=omega(ns), inside=(ns >= run.ns_min) & (ns <= run.ns_max), **more)
     span = (min(r.ns_min for r in truth.runs), max(r.ns_max for r in truth.runs))
     return out, span
+
+
+def _angle_errors(v: Validation, method: str, start: int, first_s: float):
+    """(RMS, worst) electrical angle error [deg] of ``method``'s last run from ``first_s``
+    [s from the run's first sample] on, inside the truth; (None, None) without an angle
+    or a position."""
+    if method not in v.angle_methods:
+        return None, None
+    ns0 = None
+    n, sq, worst = 0, 0.0, 0.0
+    for a, c in v.cols.chunks(start, names=["ns", f"th_{method}"]):
+        if ns0 is None:
+            ns0 = int(c["ns"][0])
+        tc = v.truth_cols.read(a, a + c["ns"].shape[0])
+        e = v.angle_error_deg(method, c, tc)
+        keep = tc["inside"] & ((c["ns"] - ns0) / 1e9 >= first_s) & np.isfinite(e)
+        e = e[keep]
+        n += e.shape[0]
+        sq += float(np.sum(np.square(e)))
+        worst = max(worst, float(np.max(np.abs(e)))) if e.shape[0] else worst
+    if n == 0:
+        return None, None
+    return float(np.sqrt(sq / n)), worst
 
 
 def _run_chunks(v: Validation, method: str, start: int):

@@ -401,9 +401,7 @@ class SpeedEstimator(ABC):
         self._unpack(st)
         return self._batch(t, om, ps, ph, acc, exc, var, n_nf, n_bad, n_exc, ang)
 
-    def _batch(
-        self, t, om, ps, ph, acc, exc, var, n_nf, n_bad, n_exc, angle=None
-    ) -> EstimateBatch:
+    def _batch(self, t, om, ps, ph, acc, exc, var, n_nf, n_bad, n_exc, angle=None) -> EstimateBatch:
         """The EstimateBatch of a group (every path); the counters updated."""
         self.counters.add(t.shape[0], n_nf, n_bad, n_exc)
         return EstimateBatch(

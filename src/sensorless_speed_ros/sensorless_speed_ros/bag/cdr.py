@@ -24,11 +24,13 @@ def _header_stamps(rows: np.ndarray) -> np.ndarray:
     return sec * 1_000_000_000 + nsec
 
 
-def _joint_layout(raw: bytes) -> tuple[np.ndarray, int, int] | None:
-    """Where a serialized JointState keeps what fixes its layout, and its velocities.
+def _joint_layout(raw: bytes) -> tuple[np.ndarray, int, int, int, int] | None:
+    """Where a serialized JointState keeps what fixes its layout, its velocities and
+    positions.
 
     Returns (indices of the structure bytes: encapsulation, frame_id, names and
-    the sequence counts; offset of velocity[0]; number of velocities), or None
+    the sequence counts; offset of velocity[0]; number of velocities; offset of
+    position[0]; number of positions), or None
     for an encoding this reader does not take apart. Messages whose structure
     bytes equal share every offset (padding bytes, which writers leave
     uninitialised, are not part of the structure).
@@ -53,7 +55,9 @@ def _joint_layout(raw: bytes) -> tuple[np.ndarray, int, int] | None:
         (n_pos,) = _U32.unpack_from(raw, pos)
         ranges.append((pos, pos + 4))
         pos += 4
-        pos += (-(pos - 4) % 8 if n_pos else 0) + 8 * n_pos
+        pos += -(pos - 4) % 8 if n_pos else 0
+        p_data = pos
+        pos += 8 * n_pos
         pos += -pos % 4
         (n_vel,) = _U32.unpack_from(raw, pos)
         ranges.append((pos, pos + 4))
@@ -66,7 +70,7 @@ def _joint_layout(raw: bytes) -> tuple[np.ndarray, int, int] | None:
     idx = np.concatenate([np.arange(a, b) for a, b in ranges])
     if idx.shape[0] and idx.max() >= len(raw):
         return None
-    return idx, pos, n_vel
+    return idx, pos, n_vel, p_data, n_pos
 
 
 def truth_arrays(
@@ -75,8 +79,10 @@ def truth_arrays(
     path: Path,
     index: int | None = None,
     bad: list[int] | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Stamps [ns] and rotor speeds of serialized JointState messages, in their order.
+    positions: bool = False,
+) -> tuple[np.ndarray, ...]:
+    """Stamps [ns] and rotor speeds of serialized JointState messages, in their order;
+    with ``positions`` also the rotor's positions [rad] (NaN where a message has none).
 
     The rotor's entry is ``index``, else chosen from the first message's names
     (see :func:`_joint_index`); entries without a finite velocity are left out.
@@ -87,8 +93,9 @@ def truth_arrays(
     n = len(raws)
     ns = np.zeros(n, dtype=np.int64)
     w = np.full(n, np.nan)
+    theta = np.full(n, np.nan)
     if n == 0:
-        return ns, w
+        return (ns, w, theta) if positions else (ns, w)
     if index is None:
         index = _joint_index(_first_names(raws), joint, path)
     lengths = np.fromiter((len(r) for r in raws), dtype=np.int64, count=n)
@@ -100,7 +107,7 @@ def truth_arrays(
         if lay is None or index >= lay[2]:
             slow.extend(idx.tolist())
             continue
-        structure, v_data, _ = lay
+        structure, v_data, _, p_data, n_pos = lay
         buf = _rows_of(raws, idx, length)
         same = np.all(buf[:, structure] == buf[0, structure], axis=1)
         rows = buf[same]
@@ -108,6 +115,9 @@ def truth_arrays(
         ns[k] = _header_stamps(rows)
         off = v_data + 8 * index
         w[k] = rows[:, off : off + 8].copy().view("<f8")[:, 0]
+        if index < n_pos:
+            off = p_data + 8 * index
+            theta[k] = rows[:, off : off + 8].copy().view("<f8")[:, 0]
         slow.extend(idx[~same].tolist())
     for k in slow:
         try:
@@ -119,7 +129,11 @@ def truth_arrays(
         if len(msg.velocity) > index:
             ns[k] = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
             w[k] = float(msg.velocity[index])
+            if len(msg.position) > index:
+                theta[k] = float(msg.position[index])
     keep = np.isfinite(w)
+    if positions:
+        return ns[keep], w[keep], theta[keep]
     return ns[keep], w[keep]
 
 

@@ -33,6 +33,8 @@ class BagSamples:
     truth_ns: np.ndarray
     truth_omega: np.ndarray
     source: str
+    #: the rotor's position [rad] at truth_ns (NaN where the truth has none)
+    truth_theta: np.ndarray | None = None
     unpaired: int = 0
     malformed: int = 0
     ignored_topics: list[str] = field(default_factory=list)
@@ -230,11 +232,12 @@ def read_samples(
 
 def _collect(stream: SampleStream) -> BagSamples:
     parts: list[tuple] = []
-    t_ns, t_w = [], []
+    t_ns, t_w, t_th = [], [], []
     for item in stream.items():
         if item[0] == "truth":
             t_ns.append(item[1])
             t_w.append(item[2])
+            t_th.append(item[3])
         else:
             parts.append(item[1:])
     ns, i_ab, v_ab = (np.concatenate(x) for x in zip(*parts))
@@ -247,6 +250,7 @@ def _collect(stream: SampleStream) -> BagSamples:
         v_ab=v_ab,
         truth_ns=np.concatenate(t_ns) if t_ns else np.zeros(0, np.int64),
         truth_omega=np.concatenate(t_w) if t_w else np.zeros(0),
+        truth_theta=np.concatenate(t_th) if t_th else np.zeros(0),
         **stream.summary(),
     )
 
@@ -416,7 +420,7 @@ class SampleStream:
             if self._index is None:
                 self._index = _joint_index(_first_names(raws), self.joint, self.path)
             bad = [0]
-            truth = INPUTS["truth"].decode_bag(raws, self.joint, self.path, self._index, bad)
+            truth = INPUTS["truth"].decode_bag(raws, self.joint, self.path, self._index, bad, True)
             yield ("truth", *truth)
             self.undecodable += bad[0]
         vec = {}

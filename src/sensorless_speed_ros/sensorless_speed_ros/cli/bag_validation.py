@@ -37,7 +37,10 @@ def load_settings(path: Path | None) -> tuple[MotorParams, EstimatorParams, list
 
 
 def _items(samples: BagSamples):
-    yield "truth", samples.truth_ns, samples.truth_omega
+    theta = samples.truth_theta
+    if theta is None:
+        theta = np.full(samples.truth_ns.shape, np.nan)
+    yield "truth", samples.truth_ns, samples.truth_omega, theta
     yield "samples", samples.ns, samples.i_ab, samples.v_ab
 
 

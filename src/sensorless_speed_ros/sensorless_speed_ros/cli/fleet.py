@@ -37,6 +37,8 @@ ROW_KEYS = (
     "stamps_outlier",
     "resets",
     "runs",
+    "angle_error_rms_deg",
+    "angle_error_max_deg",
 )
 
 

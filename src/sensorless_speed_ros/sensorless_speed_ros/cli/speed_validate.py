@@ -51,7 +51,7 @@ import sys
 from pathlib import Path
 
 from sensorless_speed.estimators import ESTIMATORS
-from sensorless_speed.metrics import format_table
+from sensorless_speed.metrics import angle_table, format_table
 from sensorless_speed.params import ParameterError
 
 from ..bag import BagError
@@ -150,6 +150,9 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         print(format_table(rows))
+        angles = angle_table(rows)
+        if angles:
+            print("\n" + angles)
         if args.json:
             from .fleet import ROW_KEYS
 
@@ -217,6 +220,9 @@ def _fleet(args: argparse.Namespace, bags: list[str], roles: dict[str, str]) -> 
             rows += [{"bag": res.bag, **r} for r in res.rows]
     if rows:
         print(format_table(rows, first="bag,method"))
+        angles = angle_table(rows, first="bag,method")
+        if angles:
+            print("\n" + angles)
     for res in failed:
         print(f"{res.bag}: error: {res.error.removeprefix(res.bag + ': ')}")
     if args.json:
