@@ -36,6 +36,7 @@ setup(
             "speed_compare = sensorless_speed_ros.cli.compare:main",
             "bag_reindex = sensorless_speed_ros.cli.bag_reindex:main",
             "motor_identify = sensorless_speed_ros.cli.motor_identify:main",
+            "encoder_guard = sensorless_speed_ros.nodes.encoder_guard:main",
         ],
     },
 )

@@ -128,18 +128,34 @@ def test_each_fault_is_classified_and_detected_in_time(fault):
 
 
 @pytest.mark.parametrize("fault", ["stuck", "jump", "flip", "dropout"])
-def test_the_switch_makes_no_step_and_follows_the_rotor(fault):
+def test_the_switch_carries_on_from_the_last_agreed_state(fault):
+    """Against the rotor: the published position's error after the switch equals its
+    error at the last sample both agreed on (the estimate's motion since is added to
+    the encoder's position then), within the estimate's noise, and stays so."""
     _, log = _run("steady", fault=fault)
     t = np.array([x[0] for x in log])
     pos = np.array([x[3] for x in log])
+    err = pos - _theta(t, "steady")
     k = next(i for i, x in enumerate(log) if x[1] == "estimate")
-    # the step at the switch: the rotor's motion over that event plus the estimate's noise
-    assert abs(pos[k] - pos[k - 1]) < 0.05  # rad mechanical
-    truth = _theta(t, "steady")
-    # after the switch the published position follows the rotor (offset by what the
-    # encoder's last good sample and the estimate's noise leave)
-    err = (pos - truth)[k:]
-    assert np.abs(err - err[0]).max() < 0.05
+    good = (t < T_FAULT) & (t > T_FAULT - 0.01)  # the encoder's error before the fault
+    before = float(np.median(err[good]))
+    after = err[k:]
+    # quantisation (1.5 mrad) and the estimate's noise (0.02 / 3 rad mechanical)
+    assert np.abs(after - before).max() < 0.05, np.abs(after - before).max()
+
+
+def test_a_converging_estimate_raises_nothing_until_it_agrees():
+    """At start-up the estimate's angle wanders (a PLL acquiring lock); the guard learns
+    the offset afresh until both agree for `hold`, and raises no fault meanwhile."""
+    g = EncoderGuard(GuardConfig(n_p=N_P))
+    w = 50.0
+    for k in range(1500):
+        t = k / ENC_RATE
+        wander = 2.0 * math.exp(-t / 0.1) * math.sin(40 * t)  # rad electrical, dies out
+        g.estimate(t, N_P * w * t + OFFSET + wander, w)
+        g.encoder(t, w * t)
+        assert g.fault == "", t
+    assert g.armed
 
 
 def test_fail_back_after_hold_once_the_encoder_is_healthy_again():
@@ -166,9 +182,9 @@ def test_fail_back_after_hold_once_the_encoder_is_healthy_again():
 
 def test_speed_residual_from_the_encoders_velocity():
     g = EncoderGuard(GuardConfig(n_p=N_P))
-    for k in range(200):
+    for k in range(1000):  # armed after `hold` (0.5 s) of agreement
         t = k / ENC_RATE
         g.estimate(t, N_P * 50.0 * t + OFFSET, 50.0)
-        g.encoder(t, 50.0 * t, velocity=50.0 if k < 100 else 60.0)
-    assert g.fault == "speed" and g.speed_residual == pytest.approx(0.2)
+        g.encoder(t, 50.0 * t, velocity=50.0 if k < 700 else 60.0)
+    assert g.armed and g.fault == "speed" and g.speed_residual == pytest.approx(0.2)
     assert math.isclose(g.velocity, 50.0)  # the estimate's, published

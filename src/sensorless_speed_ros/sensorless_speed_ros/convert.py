@@ -22,6 +22,9 @@ TOPIC_CURRENT = "motor/current_ab"
 TOPIC_VOLTAGE = "motor/voltage_ab"
 TOPIC_SAMPLES = "motor/samples_ab"
 TOPIC_TRUTH = "motor/joint_state"
+#: The drive's encoder (motor_sim's simulated one), and what the encoder guard publishes.
+TOPIC_ENCODER = "encoder/joint_state"
+TOPIC_JOINT_STATES = "joint_states"
 TOPIC_SPEED = "estimator/speed"
 TOPIC_REGRESSION = "estimator/regression"
 TOPIC_JOINT_ESTIMATE = "estimator/joint_state"
@@ -183,6 +186,16 @@ def encoder_msg(
         msg.name = [name]
     msg.velocity = [float(omega_hat)]
     msg.position = [] if position is None else [float(position)]
+    return msg
+
+
+def encoder_reading_msg(ns: int, position: float, velocity: float, name: str = "rotor"):
+    """An encoder reading -> encoder/joint_state (one joint; NaN position: disconnected)."""
+    msg = JointState()
+    msg.header.stamp = time_msg(ns)
+    msg.name = [name]
+    msg.position = [float(position)]
+    msg.velocity = [float(velocity)]
     return msg
 
 

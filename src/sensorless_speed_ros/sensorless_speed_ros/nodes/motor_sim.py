@@ -34,6 +34,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rosgraph_msgs.msg import Clock as ClockMsg
+from sensorless_speed.encoder_model import EncoderModel, SimulatedEncoder
 from sensorless_speed.params import DriveParams, MotorParams, ParameterError, field_defaults
 from sensorless_speed.scenarios import scenario_from_mapping
 from sensorless_speed.simulate import drive_mode, make_simulator
@@ -67,6 +68,11 @@ DEFAULTS: dict[str, Any] = {
     "qos_depth": 1000,
     "truth_every": 10,
     "wait_for_subscribers": True,
+    "encoder.counts": 4096,
+    "encoder.rate": 0.0,
+    "encoder.latency": 0.0,
+    "encoder.fault": "none",
+    "encoder.fault_at": 0.0,
 }
 
 
@@ -107,6 +113,20 @@ def build(tree: dict[str, Any]) -> dict[str, Any]:
             f"time_origin must be 'zero' or 'now', got {tree.get('time_origin')!r}"
         )
     out["time_origin"] = tree["time_origin"]
+    enc = tree.get("encoder") or {}
+    try:
+        out["encoder"] = EncoderModel(
+            counts=enc.get("counts", 4096),
+            rate=float(enc.get("rate", 0.0)),
+            latency=float(enc.get("latency", 0.0)),
+            fault=str(enc.get("fault", "none")),
+            fault_at=float(enc.get("fault_at", 0.0)),
+            seed=out["seed"],
+        )
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, ParameterError):
+            raise
+        raise ParameterError(f"encoder: {exc}") from None
     return out
 
 
@@ -138,6 +158,13 @@ class MotorSimNode(SuiteNode):
             self.pub_i = self.create_publisher(cv.Vector3Stamped, cv.TOPIC_CURRENT, qos)
             self.pub_v = self.create_publisher(cv.Vector3Stamped, cv.TOPIC_VOLTAGE, qos)
         self.pub_truth = self.create_publisher(cv.JointState, cv.TOPIC_TRUTH, qos)
+        # the drive's encoder (encoder.rate > 0), faults and all; the truth stays as it is
+        self.encoder = SimulatedEncoder(cfg["encoder"])
+        self.pub_encoder = (
+            self.create_publisher(cv.JointState, cv.TOPIC_ENCODER, qos)
+            if cfg["encoder"].rate > 0
+            else None
+        )
         self.pub_diag = self.create_publisher(DiagnosticArray, cv.TOPIC_DIAGNOSTICS, 10)
         self.pub_clock = (
             self.create_publisher(ClockMsg, cv.TOPIC_CLOCK, 10) if cfg["publish_clock"] else None
@@ -233,6 +260,10 @@ class MotorSimNode(SuiteNode):
         truth_idx = [k for k in range(len(ns)) if (self.published + k) % te == 0]
         for k in truth_idx:
             self.pub_truth.publish(cv.joint_state_msg(ns[k], s.theta[k], s.omega[k], s.tau_e[k]))
+        if self.pub_encoder is not None:
+            for t_read, pos, vel in self.encoder.readings(s.t, s.theta):
+                stamp = self.origin_ns + cv.sec_to_ns(t_read)
+                self.pub_encoder.publish(cv.encoder_reading_msg(stamp, pos, vel))
         self.published += len(ns)
         if self.pub_clock is not None:
             msg = ClockMsg()
