@@ -175,3 +175,41 @@ def test_bad_messages_are_counted_never_fatal(ros_single):
         lambda: guard.counts["bad_encoder"] == 3 and guard.counts["bad_estimate"] == 2, 30.0
     ), guard.counts
     assert guard.guard.switches == 0
+
+
+def test_the_demo_shows_the_switch(tmp_path):
+    """sensorless_demo --encoder-fault: the live pipeline with the guard prints the switch."""
+    import subprocess
+    import sys
+
+    from helpers import new_domain_id, release_domain_id
+
+    domain = new_domain_id()
+    try:
+        out = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "sensorless_speed_ros.cli.sensorless_demo",
+                "--scenario",
+                "foc_idle_load_step_ipm",
+                "--encoder-fault",
+                "stuck",
+                "--rtf",
+                "1",
+                "--no-record",
+                "--out",
+                str(tmp_path / "demo"),
+                "--domain-id",
+                str(domain),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=240,
+            cwd=ROOT,
+        )
+    finally:
+        release_domain_id(domain)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    section = out.stdout.split("encoder_guard:", 1)[1]
+    assert "encoder fault 'stuck'" in section, out.stdout[-3000:]

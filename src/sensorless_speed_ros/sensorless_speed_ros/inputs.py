@@ -51,8 +51,8 @@ class Transport:
         A message object -> its values (:mod:`.convert`).
     bag : str
         The function of :mod:`.bag.cdr` that decodes a list of its serialized messages
-        into arrays (:meth:`decode_bag`; named, so that the bag package, which reads
-        this table, is imported only where bags are read).
+        into arrays (named: the bag reader resolves it, so this table imports nothing
+        of the bag package, which reads it).
     measurement : bool
         A measurement (current, voltage, samples), not the truth.
     """
@@ -63,12 +63,6 @@ class Transport:
     live: Callable[..., Any]
     bag: str
     measurement: bool = True
-
-    def decode_bag(self, raws: list, *args: Any) -> Any:
-        """Serialized messages of this transport -> arrays (:attr:`bag`)."""
-        from .bag import cdr
-
-        return getattr(cdr, self.bag)(raws, *args)
 
     def message_class(self) -> type:
         """The rclpy message class of :attr:`msgtype`."""

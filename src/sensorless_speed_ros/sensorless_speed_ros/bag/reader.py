@@ -13,6 +13,7 @@ from rosbags.rosbag2 import Reader
 
 from .. import convert as cv
 from ..inputs import INPUT_TOPICS, INPUTS, ROLES
+from . import cdr
 from . import recovery as rc
 from .cdr import (
     _fill_columns,
@@ -21,6 +22,9 @@ from .cdr import (
 )
 from .pairing import WindowPairer
 from .topics import SUITE_TOPICS, BagError, bag_name
+
+#: role -> the decoder of its serialized messages, as the input seam names it
+_DECODE = {role: getattr(cdr, t.bag) for role, t in INPUTS.items()}
 
 
 @dataclass
@@ -420,14 +424,14 @@ class SampleStream:
             if self._index is None:
                 self._index = _joint_index(_first_names(raws), self.joint, self.path)
             bad = [0]
-            truth = INPUTS["truth"].decode_bag(raws, self.joint, self.path, self._index, bad, True)
+            truth = _DECODE["truth"](raws, self.joint, self.path, self._index, bad, True)
             yield ("truth", *truth)
             self.undecodable += bad[0]
         vec = {}
         for role in ("current", "voltage"):
             topic = INPUTS[role].topic
             raws = pending.get(topic, [])
-            ns, xy, zero, bad = INPUTS[role].decode_bag(raws)
+            ns, xy, zero, bad = _DECODE[role](raws)
             self.undecodable += bad
             self.counts[topic] += ns.shape[0]
             if zero is not None:
@@ -447,7 +451,7 @@ class SampleStream:
             for raw in pending[cv.TOPIC_SAMPLES]:
                 try:
                     # views on the messages: no copy yet
-                    tables.append(INPUTS["samples"].decode_bag(raw))
+                    tables.append(_DECODE["samples"](raw))
                 except cv.MalformedMessage:
                     self.malformed += 1
             if tables:

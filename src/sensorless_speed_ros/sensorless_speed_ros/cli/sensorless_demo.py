@@ -23,6 +23,9 @@ import time
 from collections import deque
 from pathlib import Path
 
+from sensorless_speed.config import load_params_file
+from sensorless_speed.encoder_model import FAULTS
+
 CONFIG_NAMES = ("paper_step", "paper_sine", "paper_noise", "constant_matched")
 
 
@@ -174,6 +177,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder")
     ap.add_argument("--no-record", action="store_true", help="do not record a bag")
     ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: from the pid)")
+    ap.add_argument(
+        "--encoder-fault",
+        choices=[f for f in FAULTS if f != "none"],
+        help="give motor_sim an encoder (1 kHz) that fails this way halfway through, and run "
+        "encoder_guard with flux_pll's virtual encoder beside it",
+    )
     args = ap.parse_args(argv)
 
     params = args.params or find_config(args.scenario)
@@ -198,6 +207,9 @@ def main(argv: list[str] | None = None) -> int:
         "-p",
         "publish_regression:=false",
     ]
+    if args.encoder_fault:
+        # the guard needs an angle: flux_pll's virtual encoder
+        args.method = "flux_pll"
     if args.method:
         est_args += ["-p", f"estimator.method:={args.method}"]
     sim_args = [
@@ -212,6 +224,14 @@ def main(argv: list[str] | None = None) -> int:
     ]
     if args.duration is not None:
         sim_args += ["-p", f"scenario.duration:={args.duration}"]
+    guard_args = None
+    if args.encoder_fault:
+        sim_tree = load_params_file(params, "motor_sim")
+        duration = args.duration or float(sim_tree.get("scenario", {}).get("duration", 10.0))
+        sim_args += ["-p", "encoder.rate:=1000.0", "-p", f"encoder.fault:={args.encoder_fault}"]
+        sim_args += ["-p", f"encoder.fault_at:={0.5 * duration}"]
+        n_p = load_params_file(params, "speed_estimator").get("motor", {}).get("n_p", 3)
+        guard_args = ["sensorless_speed_ros.nodes.encoder_guard", "--ros-args", "-p", f"n_p:={n_p}"]
     record = not args.no_record and _has_recorder()
     if record and bag.exists():
         import shutil
@@ -245,6 +265,8 @@ def main(argv: list[str] | None = None) -> int:
                     out / "logs",
                 )
             )
+        if guard_args is not None:
+            children.append(Child("encoder_guard", guard_args, env, out / "logs"))
         # the monitor must see the estimator before any sample flows
         waited = ["speed_estimator"] + (["bag_recorder"] if record else [])
         if not monitor.ready(waited):
@@ -278,6 +300,16 @@ def main(argv: list[str] | None = None) -> int:
             codes[c.name] = c.stop()
         monitor.close()
     _progress(monitor, None)
+    if guard_args is not None:
+        guard_log = next(c for c in children if c.name == "encoder_guard").log_path
+        switches = [
+            line.strip()
+            for line in guard_log.read_text(errors="replace").splitlines()
+            if "encoder fault" in line or "from the encoder again" in line
+        ]
+        print("\nencoder_guard:")
+        for line in switches or ["no switch (the fault was not detected)"]:
+            print(f"  {line}")
     w, w_hat = final_mean(monitor.truth), final_mean(monitor.speed)
     print("\nlive result (mean over the last second):")
     print(f"  omega      {_f(w)} rad/s (truth)")
