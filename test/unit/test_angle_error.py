@@ -72,3 +72,40 @@ def test_no_position_no_angle_error(motor, steady_60, tmp_path):
     assert rows["flux_pll"]["angle_error_rms_deg"] is None
     assert rows["flux_pll"]["angle_error_max_deg"] is None
     assert not [h for h in head if h.startswith("angle_error")]
+
+
+#: flux_pll's electrical angle error [deg RMS] above 0.1 pu, from 0.5 s on, given the
+#: recorded voltage's delay (1.5 periods: the suite's drive computes its reference a
+#: period ahead and holds it over the next) and the inverter's dead-time voltage;
+#: measured 2026-12-22 (without the delay: 5.8, 1.6, 12.3, 6.5 degrees).
+ANGLE_RMS_DEG = {
+    ("foc_idle_load_step_ipm", True): 1.13,
+    ("foc_idle_load_step", False): 0.21,
+    ("foc_robot_joint", True): 0.46,
+    ("foc_ramps_ipm", True): 0.76,
+}
+
+
+@pytest.mark.parametrize(("config", "pwm"), list(ANGLE_RMS_DEG))
+def test_the_virtual_encoders_angle_given_the_voltages_delay(config, pwm):
+    from records import foc_record
+    from sensorless_speed.estimators import make_estimator
+
+    s, motor, plant, drive, _, fs = foc_record(config)
+    assert (drive.converter == "pwm") == pwm
+    u_dt = drive.u_dc * drive.dead_time * fs
+    rms = {}
+    for delay in (0.0, 1.5 / fs):
+        p = EstimatorParams(method="flux_pll", voltage_delay=delay, dead_time_voltage=u_dt)
+        b = make_estimator(motor, p).update(s.t, s.i_ab, s.v_ab)
+        w_e = plant.n_p * s.omega
+        e = np.degrees(np.angle(np.exp(1j * (b.angle - plant.n_p * s.theta))))
+        sel = (s.t > 0.5) & (np.abs(w_e) > 0.1 * np.abs(w_e).max())
+        rms[delay] = float(np.sqrt(np.mean(e[sel] ** 2)))
+        # the speed is the same whatever the delay: only the angle moves
+        if delay == 0.0:
+            w0 = b.omega_hat
+        else:
+            np.testing.assert_array_equal(b.omega_hat, w0)
+    assert rms[1.5 / fs] < 1.5 * ANGLE_RMS_DEG[(config, pwm)], rms
+    assert rms[1.5 / fs] < 0.5 * rms[0.0], rms  # the delay is most of what was left

@@ -101,8 +101,9 @@ del _name, _n, _at
     P_BUDGET,
     P_BW_MIN,
     P_DEAD_TIME,
-) = range(22)
-PARAM = 22
+    P_VOLTAGE_DELAY,
+) = range(23)
+PARAM = 23
 #: The per-sample steps the loop dispatches on (numba needs integer codes).
 PAPER, FREQUENCY, FLUX_PLL = 0, 1, 2
 KERNEL_STEPS = {"paper": PAPER, "frequency": FREQUENCY, "flux_pll": FLUX_PLL}
@@ -160,6 +161,7 @@ def params_vector(motor, params, method: str) -> np.ndarray:
     p[P_BUDGET] = params.noise_budget
     p[P_BW_MIN] = params.min_bandwidth
     p[P_DEAD_TIME] = params.dead_time_voltage
+    p[P_VOLTAGE_DELAY] = params.voltage_delay
     p[P_OBS_RATE] = params.observer_rate
     p[P_PLL_BW] = params.pll_bandwidth
     p[P_RLS] = rls
@@ -278,7 +280,8 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     fx_c = (st[o + 14], st[o + 15], st[o + 16], st[o + 17], st[o + 18], st[o + 19])
     fx = fx_a + fx_b + fx_c + (st[o + 20], st[o + 21])
     # the rotor angle the method holds (flux_pll's PLL, once its flux is there)
-    ang = fx[FX_THETA] if method == FLUX_PLL and fx[FX_X_HAVE] != 0.0 else math.nan
+    lead = n_p * p[P_VOLTAGE_DELAY]  # the angle leads by omega_e x voltage_delay
+    ang = fx[FX_THETA] - lead * w_hat if method == FLUX_PLL and fx[FX_X_HAVE] != 0.0 else math.nan
     for k in range(n):
         tk = t[k]
         a, b = i_ab[k, 0], i_ab[k, 1]
@@ -351,7 +354,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
                 )
                 ph = 1.0 if exc else 0.0  # psi is 0 where the PLL gave no rate
                 target = ps
-                ang = fx[FX_THETA] if fx[FX_X_HAVE] != 0.0 else math.nan
+                ang = fx[FX_THETA] - lead * w if fx[FX_X_HAVE] != 0.0 else math.nan
             else:
                 ps, ph, fl, na, nb = _paper_regress(
                     na, nb, dt, a, b, c, d, lambda_m, L, n_p, thr, ntau, fl_i2, fl_v2

@@ -365,6 +365,14 @@ class EstimatorParams:
         Clarke transform of the phase currents' signs (a reference voltage is
         off by that much), faded out as the current falls into its noise
         (``tracking.dead_time_sign``). 0 (the default): none. ``motor_identify`` estimates it.
+    voltage_delay : float
+        How long the recorded voltage takes to act on the motor [s]: a drive that records
+        its reference computes it a period ahead and holds it over the next period, 1.5
+        periods in all (1.5 / f_s with one period of computational delay and a ZOH). The
+        flux observer integrates the voltage when it is recorded, so its angle leads the
+        rotor's by omega_e times this; the angle the methods give (the virtual encoder's,
+        the angle error offline) has it taken out. It moves no speed. 0 (the default):
+        none.
     """
 
     method: str = "paper"
@@ -384,6 +392,7 @@ class EstimatorParams:
     noise_budget: float = 1e-4
     min_bandwidth: float = 2.0
     dead_time_voltage: float = 0.0
+    voltage_delay: float = 0.0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:  # the table of sensorless_speed.methods
@@ -406,6 +415,7 @@ class EstimatorParams:
         _positive("estimator.observer_rate", self.observer_rate)
         _non_negative("estimator.pll_bandwidth", self.pll_bandwidth)
         _non_negative("estimator.dead_time_voltage", self.dead_time_voltage)
+        _non_negative("estimator.voltage_delay", self.voltage_delay)
 
     @property
     def auto_bandwidth(self) -> bool:

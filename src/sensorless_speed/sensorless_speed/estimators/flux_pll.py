@@ -105,7 +105,11 @@ class FluxPLLEstimator(TrackedEstimator):
 
     def rotor_angle(self) -> float | None:
         """The PLL's angle: the active flux's, i.e. the rotor d axis (electrical, rad)."""
-        return self._fx[tracking.FX_THETA] if self._fx[tracking.FX_X_HAVE] != 0.0 else None
+        if self._fx[tracking.FX_X_HAVE] == 0.0:
+            return None
+        # the observer leads by the recorded voltage's delay (params.voltage_delay)
+        lead = self.motor.n_p * self.params.voltage_delay * self.omega_hat
+        return self._fx[tracking.FX_THETA] - lead
 
     def _pack(self, st) -> None:
         super()._pack(st)
