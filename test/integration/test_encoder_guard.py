@@ -123,13 +123,15 @@ def test_a_stuck_encoder_is_replaced_by_the_estimate_without_a_step(ros_single):
     pos = np.array([x[1] for x in states])
     vel = np.array([x[2] for x in states])
     tt = np.array([x[0] for x in truth])
-    # the step at the switch: what the stuck encoder was published as until the fault was
-    # detected (the rotor's motion over the detection delay: 78.5 rad/s x 4.75 ms here)
-    # and at most 0.05 rad more. The target (0.05 rad whatever the delay) needs
-    # the encoder published only once judged: not done yet.
+    # no step at the switch (readings are published once judged: what the stuck encoder
+    # said after the last agreed state never is): consecutive positions differ by the
+    # rotor's motion over the interval (at most 78.5 rad/s x its length), 0.05 rad more
     steps = np.abs(np.diff(pos)) - 80.0 * np.diff(t)
     around = (t[1:] > FAULT_AT - 0.05) & (t[1:] < FAULT_AT + 0.1)
-    assert steps[around].max() < 0.05 + 80.0 * (g.since - FAULT_AT), steps[around].max()
+    assert steps[around].max() < 0.05, steps[around].max()
+    # and the speed makes no step of more than 1 % there
+    dv = np.abs(np.diff(vel))[around & (t[1:] > FAULT_AT)]
+    assert dv.max() < 0.01 * 78.5 or dv.max() == 0.0, dv.max()
     # the speed from 20 ms after the switch within 1 % of the truth
     after = t > g.since + 0.02
     w_true = np.interp(t[after], tt, [x[2] for x in truth])
@@ -191,8 +193,8 @@ def test_the_demo_shows_the_switch(tmp_path):
                 sys.executable,
                 "-m",
                 "sensorless_speed_ros.cli.sensorless_demo",
-                "--scenario",
-                "foc_idle_load_step_ipm",
+                "--params",
+                str(CONFIG),
                 "--encoder-fault",
                 "stuck",
                 "--rtf",

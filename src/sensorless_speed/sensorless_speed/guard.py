@@ -139,6 +139,10 @@ class EncoderGuard:
         self._agree_since: float | None = None
         self._departed = 0  # samples since the residual was last within half the limit
         self._good: tuple[float, float] | None = None  # (encoder, estimate) last agreed
+        self._good_t = -math.inf  # its stamp
+        #: the stamp up to which the encoder's readings have been judged
+        self.judged_until = -math.inf
+        self._to_release: deque = deque(maxlen=4096)  # readings not yet judged
         self._anchor = None  # encoder position [rad mech] when the estimate took over
         self._anchor_phi = None  # the estimate's unwrapped angle then
 
@@ -180,6 +184,7 @@ class EncoderGuard:
         if self._readings and t <= self._readings[-1][0]:
             return  # out of order: the readings are kept in stamp order
         self._readings.append((t, position, vel))
+        self._to_release.append((t, position, vel))
         self._judge_pending()
         if self.source == "encoder":
             self._enc_theta = position
@@ -192,6 +197,22 @@ class EncoderGuard:
             at = self._encoder_at(est[0])
             if at is not None:
                 self._judge(est, *at)
+            self.judged_until = max(self.judged_until, est[0])
+
+    def released(self) -> list[tuple[float, float, float]]:
+        """The readings judged since the last call, as they are to be published: (stamp,
+        position, velocity) of the encoder where the estimate agreed with it, of the
+        estimate (carried on from the last agreed state) from where it stopped agreeing.
+        A reading waits until an estimate at or after its stamp has been judged: the
+        published position then never shows what a failing encoder said (one estimate
+        period of latency, the price of no step at the switch)."""
+        out = []
+        while self._to_release and self._to_release[0][0] <= self.judged_until:
+            t, pos, vel = self._to_release.popleft()
+            if self.source == "estimate" and t > self._good_t:
+                pos, vel = self.position_at(t), self._out[1]
+            out.append((t, pos, vel if vel is not None else math.nan))
+        return out
 
     def _encoder_at(self, t: float) -> tuple[float, float | None] | None:
         """The encoder's position at t (linear between the readings around it) and its
@@ -252,6 +273,7 @@ class EncoderGuard:
             self._learn(d, r, t)
             if abs(r) <= 0.25 * limit:
                 self._good = (position, unwrapped)  # the last state both agreed on
+                self._good_t = t
         if fault:
             self._fail(t, fault)
         elif self.source == "estimate":

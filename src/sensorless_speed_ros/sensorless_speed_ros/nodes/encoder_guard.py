@@ -21,8 +21,11 @@ position from the drive's encoder for ``timeout`` seconds is a disconnect.
 
 Parameters: ``n_p`` (0: ``motor.n_p`` of the params file's motor section), ``joint_name``,
 ``encoder_joint``, ``angle_limit`` [rad electrical], ``speed_limit`` [-], ``timeout`` [s],
-``hold`` [s], ``diagnostics_period`` [s]; every ``motor.*`` key is accepted, so the
-speed_estimator section's motor can be copied as it is.
+``hold`` [s], ``diagnostics_period`` [s], ``validated`` (true: each encoder reading is
+published once an estimate after it was judged, so a failing encoder's readings are
+never published and the switch makes no step, at the cost of one estimate period of
+latency; false: at once); every ``motor.*`` key is accepted, so the speed_estimator
+section's motor can be copied as it is.
 """
 
 from __future__ import annotations
@@ -38,7 +41,17 @@ from sensorless_speed.guard import EncoderGuard, GuardConfig
 from sensorless_speed.params import ParameterError
 
 from .. import convert as cv
-from .common import OK, WARN, SuiteNode, data_qos, diagnostic_array, input_qos, number, run
+from .common import (
+    OK,
+    WARN,
+    SuiteNode,
+    data_qos,
+    diagnostic_array,
+    flag,
+    input_qos,
+    number,
+    run,
+)
 
 DEFAULTS: dict[str, Any] = {
     "n_p": 0,
@@ -51,6 +64,7 @@ DEFAULTS: dict[str, Any] = {
     "hold": GuardConfig.__dataclass_fields__["hold"].default,
     "diagnostics_period": 1.0,
     "qos_depth": 100,
+    "validated": True,
 }
 
 
@@ -77,6 +91,7 @@ def build(tree: dict[str, Any]) -> dict[str, Any]:
         "encoder_joint": tree["encoder_joint"],
         "diagnostics_period": number(tree, "diagnostics_period", float, 0, True),
         "qos_depth": number(tree, "qos_depth", int, 1),
+        "validated": flag(tree, "validated"),
     }
 
 
@@ -182,19 +197,29 @@ class EncoderGuardNode(SuiteNode):
                     "encoder again"
                 )
             self._source = g.source
-        # published at the encoder's rate (its stamps, whichever source is in use), and at
-        # the estimate's while the encoder is silent or sends no position
+        # published at the encoder's rate (its stamps, whichever source is in use): with
+        # ``validated`` each reading once an estimate after it was judged (no step at a
+        # switch, an estimate period later), else at once; at the estimate's while the
+        # encoder is silent or sends no position
         silent = g.fault in ("dropout", "disconnect")
-        if came == "encoder" or (came == "estimate" and g.source == "estimate" and silent):
-            pos = g.position_at(t)
-            if math.isfinite(pos):
-                out = JointState()
-                out.header.stamp = stamp
-                out.name = [self.cfg["joint_name"]]
-                out.position = [pos]
-                out.velocity = [g.velocity if math.isfinite(g.velocity) else 0.0]
-                self.pub.publish(out)
-                self.published[came] += 1
+        if self.cfg["validated"]:
+            out = g.released()
+            if came == "estimate" and g.source == "estimate" and silent:
+                out.append((t, g.position_at(t), g.velocity))
+        elif came == "encoder" or (came == "estimate" and g.source == "estimate" and silent):
+            out = [(t, g.position_at(t), g.velocity)]
+        else:
+            out = []
+        for t_out, pos, vel in out:
+            if not math.isfinite(pos):
+                continue
+            js = JointState()
+            js.header.stamp = cv.time_msg(round(t_out * 1e9))
+            js.name = [self.cfg["joint_name"]]
+            js.position = [pos]
+            js.velocity = [vel if math.isfinite(vel) else 0.0]
+            self.pub.publish(js)
+            self.published[came or "estimate"] += 1
         self._last_stamp = t
 
     # -- diagnostics ----------------------------------------------------------------------
