@@ -22,6 +22,7 @@ MODULES = [
     "bench_identify",
     "bench_fleet",
     "bench_held_out",
+    "bench_guard",
 ]
 
 

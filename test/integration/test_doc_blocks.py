@@ -24,6 +24,7 @@ COMMANDS = {
     "python -m sensorless_speed.tracking",
     "python test/bench/bench_identify.py",
     "make bench",
+    "python test/bench/bench_guard.py",
 }
 
 

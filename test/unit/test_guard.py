@@ -167,6 +167,7 @@ def test_fail_back_after_hold_once_the_encoder_is_healthy_again():
     t_enc = np.arange(0.0, 3.0, 1 / ENC_RATE)
     events = sorted([(t, 0) for t in t_est] + [(t, 1) for t in t_enc])
     back = None
+    err = []  # the published position against the rotor's, with the source
     for t, kind in events:
         if kind == 0:
             g.estimate(t, N_P * w * t + OFFSET + rng.normal(0, 0.02), w)
@@ -175,7 +176,16 @@ def test_fail_back_after_hold_once_the_encoder_is_healthy_again():
             g.encoder(t, w * t)
         if back is None and g.switches == 2:
             back = t
+        err.append((g.source, g.position_at(t) - w * t))
     assert g.source == "encoder" and g.fault == "" and g.switches == 2
+    # no step at the fail-back: the estimate's position (carried on from the last agreed
+    # state) and the encoder's agree within the estimate's noise there
+    k = next(
+        i
+        for i in range(1, len(err))
+        if err[i][0] == "encoder" and err[i - 1][0] != "encoder" and i > 10
+    )
+    assert abs(err[k][1] - err[k - 1][1]) < 0.05
     # healthy again from 1.2 s: back after `hold`
     assert 1.2 + cfg.hold <= back <= 1.2 + cfg.hold + 2 / ENC_RATE
 
