@@ -13,7 +13,7 @@ import pytest
 from helpers import ROOT
 from sensorless_speed.estimators import ESTIMATORS
 from sensorless_speed_ros.bag import read_samples
-from sensorless_speed_ros.cli.speed_validate import load_settings, validate
+from sensorless_speed_ros.cli.bag_validation import load_settings, validate
 
 RESULTS = json.loads((ROOT / "bags" / "results.json").read_text())
 

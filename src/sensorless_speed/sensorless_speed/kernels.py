@@ -299,7 +299,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
         else:
             dt = 0.0 if math.isnan(last) else tk - last
             h = min(dt, MAX_STEP)
-            if method == FREQUENCY:  # regression and law in one step (tracking.py)
+            if method == FREQUENCY:  # regression and law in one step (tracking/frontend.py)
                 w, exc, ps, _, _, ch_i, ch_v, na, nb, trk, cb = _frequency(
                     ch_i,
                     ch_v,
