@@ -55,6 +55,8 @@ FOC_CASES = {
     ),
     "foc_ramps_ipm": ("foc_ramps_ipm", {}),
     "foc_robot_joint": ("foc_robot_joint", {}),
+    # issue 39: a synchronous reluctance motor (no magnet), for the parameter-free methods
+    "foc_synrm": ("foc_synrm", {}),
     "foc_robot_joint_offsets": (
         "foc_robot_joint",
         {"current_offset_a": 0.5, "current_offset_b": -0.3, "current_gain_b": 0.98},
@@ -130,6 +132,7 @@ CASE_WINDOWS = {
     "foc_idle_load_step_ipm_zoh": (FOC_WINDOWS, 0.0),
     "foc_idle_load_step_ipm_offsets": (FOC_WINDOWS, 0.0),
     "foc_idle_load_step_pwm_offsets": (FOC_WINDOWS, 0.0),
+    "foc_synrm": (FOC_WINDOWS, 0.0),
     # 0.2 s after each ramp starts and ends; 1 pu = 157.1 rad/s, floor 0.1 pu
     "foc_ramps_ipm": (
         (

@@ -57,11 +57,16 @@ def torque(i_d: float, i_q: float, motor: MotorParams) -> float:
 def mtpa_currents(tau: float, motor: MotorParams) -> tuple[float, float]:
     """(i_d, i_q) on the MTPA curve that give the torque tau [N m] (Newton's method)."""
     kt = motor.torque_factor * motor.n_p
-    i_q = tau / (kt * motor.lambda_m)
-    if motor.Ld == motor.Lq or tau == 0.0:
-        return 0.0, i_q
+    if tau == 0.0:
+        return 0.0, 0.0
     dL = motor.Lq - motor.Ld
     lam = motor.lambda_m
+    if lam > 0.0:
+        i_q = tau / (kt * lam)
+    else:  # a reluctance motor: i_d = |i_q| on MTPA, tau = kt (L_d - L_q) i_q^2
+        i_q = math.copysign(math.sqrt(abs(tau) / (kt * abs(dL))), tau)
+    if motor.Ld == motor.Lq:
+        return 0.0, i_q
     for _ in range(30):
         root = math.sqrt(lam * lam + 4.0 * dL * dL * i_q * i_q)
         i_d = mtpa_d_current(i_q, motor)
@@ -131,6 +136,9 @@ class FocController:
             self.int_w += self.Ts * self.ki_w * e_w + (tau_lim - tau)
             self.tau_ref = tau_lim
             id_ref, iq_ref = mtpa_currents(tau_lim, m)
+            i_mag = self.drive.magnetizing_current
+            if i_mag > 0.0 and id_ref < i_mag:
+                id_ref = i_mag  # a reluctance motor's flux at light load
         else:
             id_ref, iq_ref = self.current_override
         self.i_ref = (id_ref, iq_ref)

@@ -154,7 +154,8 @@ class MotorParams:
             object.__setattr__(self, "L", float(self.L_q))
         _positive("motor.R", self.R)
         _positive("motor.j", self.j)
-        _positive("motor.lambda_m", self.lambda_m)
+        # 0: a synchronous reluctance motor (the parameter-free methods need only n_p)
+        _non_negative("motor.lambda_m", self.lambda_m)
         _non_negative("motor.f", self.f)
         _finite("motor.tau_l", self.tau_l)
         if (
@@ -243,6 +244,10 @@ class DriveParams:
         residual a drive's offset calibration leaves (0.5-1 % of the range).
     current_gain_b : float
         Gain of the phase-b sensor relative to phase a [-] (1.02: 2 % mismatch).
+    magnetizing_current : float
+        Least d-axis current reference [A] (FOC): a reluctance motor (no magnet,
+        L_d > L_q) has no flux, hence no voltage to estimate from, at zero current;
+        its drives keep a magnetizing current. 0 (the default): MTPA alone.
     """
 
     mode: str = "auto"
@@ -261,6 +266,7 @@ class DriveParams:
     current_offset_a: float = 0.0
     current_offset_b: float = 0.0
     current_gain_b: float = 1.0
+    magnetizing_current: float = 0.0
 
     def __post_init__(self) -> None:
         if self.mode not in DRIVE_MODES:
@@ -276,7 +282,7 @@ class DriveParams:
         _positive("drive.lambda2", self.lambda2)
         for key in ("current_bandwidth", "speed_bandwidth", "u_dc", "i_max"):
             _positive(f"drive.{key}", getattr(self, key))
-        for key in ("dead_time", "current_lsb", "current_noise_std"):
+        for key in ("dead_time", "current_lsb", "current_noise_std", "magnetizing_current"):
             _non_negative(f"drive.{key}", getattr(self, key))
         _finite("drive.current_offset_a", self.current_offset_a)
         _finite("drive.current_offset_b", self.current_offset_b)

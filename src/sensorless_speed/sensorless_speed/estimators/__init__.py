@@ -46,6 +46,11 @@ def make_estimator(motor: MotorParams, params: EstimatorParams) -> SpeedEstimato
         raise ParameterError(
             f"estimator.method must be one of {', '.join(ESTIMATORS)}, got {params.method!r}"
         ) from None
+    if METHODS[params.method].model_based and motor.lambda_m <= 0.0:
+        raise ParameterError(
+            f"estimator.method {params.method} needs the magnet's flux (motor.lambda_m > 0); "
+            "a reluctance motor has none: use frequency or frequency_rls (n_p only)"
+        )
     return cls(motor, params)
 
 
