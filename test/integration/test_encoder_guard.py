@@ -49,12 +49,12 @@ def test_a_stuck_encoder_is_replaced_by_the_estimate_without_a_step(ros_single):
         ),
         data_qos(100000),
     )
-    # motor_sim faster than real time sends in bursts of up to 50 ms of wall clock (its
-    # bounded work per tick): the dropout timeout is on the node's clock, so longer here
+    # the dropout timeout is on the node's clock, and one process runs all four nodes on a
+    # loaded machine (CI: a stall of 0.5 s seen at start-up): not what this test is about
     guard = ctx.add(
         EncoderGuardNode(
             context=ctx.context,
-            parameter_overrides=[Parameter("n_p", value=3), Parameter("timeout", value=0.5)],
+            parameter_overrides=[Parameter("n_p", value=3), Parameter("timeout", value=5.0)],
         )
     )
     ctx.add(
@@ -85,36 +85,8 @@ def test_a_stuck_encoder_is_replaced_by_the_estimate_without_a_step(ros_single):
         )
     )
     ok = ctx.spin_until(lambda: sim.done and states and states[-1][0] > 1.99, timeout=60.0)
-    import json
-
-    open("/tmp/dbg2.json", "w").write(
-        json.dumps([(x[0], x[1]) for x in states if x[0] > 1.57][:40] + [(len(states),)])
-    )
-    open("/tmp/dbg.json", "w").write(
-        json.dumps(
-            dict(
-                done=sim.done,
-                n=len(states),
-                last=states[-3:],
-                src=guard.guard.source,
-                fault=guard.guard.fault,
-                since=guard.guard.since,
-                sw=guard.guard.switches,
-                armed=guard.guard.armed,
-                est=guard.guard._est,
-                pend=len(guard.guard._pending),
-                rd=guard.guard._readings[-1],
-                counts=guard.counts,
-                pub=guard.published,
-                pos=guard.guard.position,
-                res=guard.guard.angle_residual,
-                lim=guard.guard.angle_limit,
-            ),
-            default=str,
-        )
-    )
-    assert ok
     g = guard.guard
+    assert ok, (sim.done, states[-1:], g.source, g.fault, g.switches, guard.counts)
     assert g.fault == "stuck" and g.source == "estimate" and g.switches == 1
     # detected within the residual's crossing (0.35 rad / 235 rad/s = 1.5 ms) + 2
     # encoder samples, and the estimate's period (a batch of 20 at 4 kHz: 5 ms)

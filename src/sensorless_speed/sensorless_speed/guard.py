@@ -42,7 +42,7 @@ Arming. Until the estimate has agreed with the encoder (above ``min_speed``, wit
 the limit) for ``hold`` seconds, the offset is learnt afresh at every disagreement and
 no angle or speed fault is raised: an estimate that is still converging (a PLL
 acquiring lock at start-up) is not yet a second opinion. Dropouts and disconnects are
-judged from the start.
+said from the start, and switch the source once the guard is armed.
 
 Source. The encoder while it is healthy; from a fault on, the estimate, converted to a
 continuous mechanical position that carries on from the encoder's last good one
@@ -351,7 +351,9 @@ class EncoderGuard:
 
     def _fail(self, t: float, fault: str) -> None:
         self._healthy_since = None
-        if self.source == "encoder":
+        # before the estimate is armed it is no second opinion: the fault is said, the
+        # source stays (a dropout at start-up is an encoder silent, not an estimate in use)
+        if self.source == "encoder" and self.armed:
             self.source = "estimate"
             self.switches += 1
             self.since = t
