@@ -53,7 +53,7 @@ def test_summarize_final_rms_and_truth_optional():
         (lambda: MotorParams(R=float("nan")), "motor.R"),
         (lambda: MotorParams(n_p=2.5), "motor.n_p"),
         (lambda: MotorParams(n_p=0), "motor.n_p"),
-        (lambda: MotorParams(lambda_m=0), "motor.lambda_m"),
+        (lambda: MotorParams(lambda_m=-0.1), "motor.lambda_m"),  # 0: a reluctance motor
         (lambda: MotorParams(j=0), "motor.j"),
         (lambda: MotorParams(f=-1), "motor.f"),
         (lambda: DriveParams(lambda1=0), "drive.lambda1"),

@@ -231,7 +231,9 @@ def main(argv: list[str] | None = None) -> int:
         sim_args += ["-p", "encoder.rate:=1000.0", "-p", f"encoder.fault:={args.encoder_fault}"]
         sim_args += ["-p", f"encoder.fault_at:={0.5 * duration}"]
         n_p = load_params_file(params, "speed_estimator").get("motor", {}).get("n_p", 3)
+        # a dropout on the node's clock: 1 s, so a busy machine's stall is not one
         guard_args = ["sensorless_speed_ros.nodes.encoder_guard", "--ros-args", "-p", f"n_p:={n_p}"]
+        guard_args += ["-p", "timeout:=1.0"]
     record = not args.no_record and _has_recorder()
     if record and bag.exists():
         import shutil

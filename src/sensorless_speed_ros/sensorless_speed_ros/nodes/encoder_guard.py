@@ -135,6 +135,7 @@ class EncoderGuardNode(SuiteNode):
         self._last_estimate_stamp = None
         self._encoder_arrival: float | None = None
         self._source = self.guard.source
+        self._fault = self.guard.fault
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(cfg["diagnostics_period"], self._diagnostics, clock=steady)
         self.create_timer(min(cfg["guard"].timeout / 4, 0.01), self._check_dropout, clock=steady)
@@ -184,6 +185,11 @@ class EncoderGuardNode(SuiteNode):
 
     def _after(self, t: float, came: str, stamp) -> None:
         g = self.guard
+        if g.source == self._source == "estimate" and g.fault != self._fault and g.fault:
+            self.get_logger().warning(
+                f"encoder fault '{g.fault}' at t = {t:.4f} s (still on the estimate)"
+            )
+        self._fault = g.fault
         if g.source != self._source:
             if g.source == "estimate":
                 self.get_logger().warning(
