@@ -292,13 +292,20 @@ def test_unpaired_samples_are_bounded_and_counted(ros_single):
         if k % 20 == 0:
             ctx.spin_for(0.01)
     s = est.session
+
+    def halves() -> int:  # every half accounted for: paired (2 a sample), dropped, pending
+        return 2 * s.samples_in + s.pairer.dropped + s.pairer.pending
+
     # every message taken (under load the diagnostics may report before that)
-    assert ctx.spin_until(lambda: s.samples_in + s.pairer.dropped + s.pairer.pending >= 300, 10.0)
+    assert ctx.spin_until(lambda: halves() >= 500, 10.0)
     ok, seen = _wait_status(ctx, probe, lambda d: "unpaired" in d[1])
     assert ok, seen
     assert s.pairer.pending <= 50
-    assert s.samples_in == 200
-    assert s.pairer.dropped + s.pairer.pending == 100
+    # 300 currents and 200 voltages: each half paired, dropped or waiting, exactly. Every
+    # voltage pairs when its current is still in the bounded buffer (200 of 200 on a quiet
+    # machine; under load a voltage may come after its current was dropped: 193 seen in CI)
+    assert halves() == 500
+    assert 150 <= s.samples_in <= 200
 
 
 def test_many_nan_samples_raise_error_level(injected):
