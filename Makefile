@@ -15,10 +15,10 @@ export RMW_IMPLEMENTATION := rmw_fastrtps_cpp
 export MPLBACKEND := Agg
 
 ENV := source env.sh &&
-# Test processes side by side: most of the suite's time is real time (processes
+# Test processes side by side (3: four gave timing flakes on a loaded 2-core CI): most of the suite's time is real time (processes
 # killed and restarted, recordings), so more workers than the 2 cores pay off;
 # each test claims a DDS domain of its own (test/integration/helpers.py).
-TEST_WORKERS ?= 4
+TEST_WORKERS ?= 3
 
 .PHONY: setup build demo reproduce test bench lint clean distclean bags soak compare docs
 
