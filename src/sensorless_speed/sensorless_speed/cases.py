@@ -57,6 +57,9 @@ FOC_CASES = {
     "foc_robot_joint": ("foc_robot_joint", {}),
     # issue 39: a synchronous reluctance motor (no magnet), for the parameter-free methods
     "foc_synrm": ("foc_synrm", {}),
+    # a traction-class IPMSM on a dynamometer: ramp corners, torque steps and ramps,
+    # idle at 0.1 pu under dead time as large as the back-EMF
+    "foc_traction": ("foc_traction", {}),
     "foc_robot_joint_offsets": (
         "foc_robot_joint",
         {"current_offset_a": 0.5, "current_offset_b": -0.3, "current_gain_b": 0.98},
@@ -155,5 +158,27 @@ CASE_WINDOWS = {
         0.0,
     ),
 }
+
+#: Windows of the traction bench (config/foc_traction.yaml; 1 pu = 314.16 rad/s, floor
+#: 0.1 pu): from 20 ms and from 100 ms after each torque step and ramp corner, the
+#: ramps from 0.2 s after they start, the torque ramp and the idles.
+TRACTION_WINDOWS = (
+    ("idle 0.2 pu", 0.15, 0.3),
+    ("step 0.2 pu +20 ms", 0.32, 0.4),
+    ("step 0.2 pu +100 ms", 0.4, 0.7),
+    ("ramp 1 pu/s", 0.9, 1.5),
+    ("corner 1 pu +20 ms", 1.52, 1.6),
+    ("corner 1 pu +100 ms", 1.6, 1.8),
+    ("ramp -3 pu/s", 1.9, 2.1),
+    ("corner 0.1 pu +20 ms", 2.12, 2.2),
+    ("corner 0.1 pu +100 ms", 2.2, 2.4),
+    ("torque ramp 0.1 pu", 2.4, 2.9),
+    ("idle 0.1 pu", 3.0, 3.4),
+    ("step 0.1 pu +20 ms", 3.42, 3.5),
+    ("step 0.1 pu +100 ms", 3.5, 3.8),
+    ("step down 0.1 pu +20 ms", 3.82, 3.9),
+    ("step down 0.1 pu +100 ms", 3.9, None),
+)
+CASE_WINDOWS["foc_traction"] = (TRACTION_WINDOWS, 31.42)
 
 CASE_WINDOWS["foc_robot_joint_offsets"] = CASE_WINDOWS["foc_robot_joint"]

@@ -49,6 +49,12 @@ def mtpa_d_current_of_magnitude(i_s: float, motor: MotorParams) -> float:
     return (lam - math.sqrt(lam * lam + 8.0 * dL * dL * i_s * i_s)) / (4.0 * dL)
 
 
+def mtpa_currents_of_magnitude(i_s: float, motor: MotorParams) -> tuple[float, float]:
+    """(i_d, i_q) [A] on the MTPA curve for the current magnitude i_s [A] (motoring)."""
+    i_d = mtpa_d_current_of_magnitude(i_s, motor)
+    return i_d, math.sqrt(max(i_s * i_s - i_d * i_d, 0.0))
+
+
 def torque(i_d: float, i_q: float, motor: MotorParams) -> float:
     """Electrical torque [N m] of rotor-frame currents."""
     return motor.torque_factor * motor.n_p * i_q * (motor.lambda_m + (motor.Ld - motor.Lq) * i_d)
@@ -81,9 +87,7 @@ def mtpa_currents(tau: float, motor: MotorParams) -> tuple[float, float]:
 
 def mtpa_max_torque(i_max: float, motor: MotorParams) -> float:
     """Largest torque [N m] on the MTPA curve within the current limit i_max [A]."""
-    i_d = mtpa_d_current_of_magnitude(i_max, motor)
-    i_q = math.sqrt(max(i_max * i_max - i_d * i_d, 0.0))
-    return torque(i_d, i_q, motor)
+    return torque(*mtpa_currents_of_magnitude(i_max, motor), motor)
 
 
 class FocController:
@@ -124,6 +128,16 @@ class FocController:
         self.i_ref = (0.0, 0.0)
         self.tau_ref = 0.0
 
+    def _magnetized(self, id_ref: float, iq_ref: float) -> tuple[float, float]:
+        i_mag = self.drive.magnetizing_current
+        if i_mag > 0.0 and id_ref < i_mag:
+            id_ref = i_mag  # a reluctance motor's flux at light load
+        return id_ref, iq_ref
+
+    def torque_control(self, i_s: float) -> None:
+        """Follow the current magnitude i_s [A] on the MTPA curve (no speed loop)."""
+        self.current_override = self._magnetized(*mtpa_currents_of_magnitude(i_s, self.motor))
+
     def step(
         self, i1: float, i2: float, theta: float, omega: float, omega_ref: float
     ) -> tuple[float, float]:
@@ -135,10 +149,7 @@ class FocController:
             tau_lim = min(max(tau, -self.tau_max), self.tau_max)
             self.int_w += self.Ts * self.ki_w * e_w + (tau_lim - tau)
             self.tau_ref = tau_lim
-            id_ref, iq_ref = mtpa_currents(tau_lim, m)
-            i_mag = self.drive.magnetizing_current
-            if i_mag > 0.0 and id_ref < i_mag:
-                id_ref = i_mag  # a reluctance motor's flux at light load
+            id_ref, iq_ref = self._magnetized(*mtpa_currents(tau_lim, m))
         else:
             id_ref, iq_ref = self.current_override
         self.i_ref = (id_ref, iq_ref)

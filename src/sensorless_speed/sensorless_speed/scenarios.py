@@ -26,6 +26,8 @@ foc_reversal        20 rad/s, ramp through zero to -20 rad/s from 1 s to 2 s,
                     constant load 0.2 N m; 3 s
 foc_ramp_load       5 rad/s, ramp to 30 rad/s from 0.5 s to 2.5 s while the load
                     ramps from 0 to 1 N m; 3.5 s
+foc_dynamometer     the speed imposed by a load machine (20 rad/s), torque
+                    control: current magnitude on MTPA 0 -> 2 A at 0.5 s; 1.5 s
 ==================  ===========================================================
 """
 
@@ -58,6 +60,15 @@ def profile_at(times: tuple[float, ...], values: tuple[float, ...], t: float) ->
         return values[lo]
     t0, t1 = times[lo], times[lo + 1]
     return values[lo] + (values[lo + 1] - values[lo]) * (t - t0) / (t1 - t0)
+
+
+def profile_slope(times: tuple[float, ...], values: tuple[float, ...], t: float) -> float:
+    """Slope of :func:`profile_at` at t (per second); 0 outside the profile and at steps."""
+    for k in range(len(times) - 1):
+        t0, t1 = times[k], times[k + 1]
+        if t0 <= t < t1:
+            return (values[k + 1] - values[k]) / (t1 - t0)
+    return 0.0
 
 
 @dataclass(frozen=True)
@@ -97,6 +108,14 @@ class Scenario:
         [rad/s mechanical]; a repeated time is a step.
     load_times, load_values : tuple of float
         Load torque profile [s], [N m]; when given it replaces ``motor.tau_l``.
+    current_times, current_values : tuple of float
+        Torque control: the stator current magnitude |i| [A] on the MTPA curve, a
+        profile [s], [A] (a repeated time is a step); when given it replaces the
+        speed loop (the drive follows this current, not the speed reference).
+    dynamometer : bool
+        The rotor's speed is imposed by a load machine: it follows
+        ``speed_times/speed_values`` exactly, whatever the torque (a test bench
+        whose dynamometer holds the speed); no steps in that profile then.
     """
 
     name: str = "constant"
@@ -119,11 +138,14 @@ class Scenario:
     speed_values: tuple = ()
     load_times: tuple = ()
     load_values: tuple = ()
+    current_times: tuple = ()
+    current_values: tuple = ()
+    dynamometer: bool = False
 
     def __post_init__(self) -> None:
         if self.drive not in ("open_loop", "foc"):
             raise ParameterError(f"scenario.drive must be open_loop or foc, got {self.drive!r}")
-        for kind in ("speed", "load"):
+        for kind in ("speed", "load", "current"):
             times = tuple(float(x) for x in getattr(self, f"{kind}_times"))
             values = tuple(float(x) for x in getattr(self, f"{kind}_values"))
             object.__setattr__(self, f"{kind}_times", times)
@@ -139,6 +161,16 @@ class Scenario:
                 raise ParameterError(f"scenario.{kind}_times must not decrease, got {times}")
         if self.drive == "foc" and not self.speed_times:
             raise ParameterError("scenario.speed_times/speed_values: a FOC scenario needs them")
+        if any(v < 0.0 for v in self.current_values):
+            raise ParameterError(
+                "scenario.current_values are current magnitudes [A], >= 0, got "
+                f"{self.current_values}"
+            )
+        if self.dynamometer and any(b == a for a, b in zip(self.speed_times, self.speed_times[1:])):
+            raise ParameterError(
+                "scenario.dynamometer: the imposed speed profile cannot step (a repeated time in "
+                f"scenario.speed_times {self.speed_times}); give the ramp a duration"
+            )
         for key in ("duration", "noise_power"):
             value = getattr(self, key)
             if not (math.isfinite(value) and value >= 0):
@@ -169,6 +201,17 @@ class Scenario:
         """Speed reference of the FOC drive at time t [rad/s, mechanical]."""
         return profile_at(self.speed_times, self.speed_values, t)
 
+    def current_at(self, t: float) -> float | None:
+        """Stator current magnitude |i| [A] of a torque-controlled drive at time t; None:
+        the speed loop sets the current."""
+        if not self.current_times:
+            return None
+        return profile_at(self.current_times, self.current_values, t)
+
+    def imposed_acceleration(self, t: float) -> float:
+        """d omega / dt [rad/s^2] the dynamometer imposes at time t (``dynamometer``)."""
+        return profile_slope(self.speed_times, self.speed_values, t)
+
     def change_times(self) -> list[float]:
         """Times at which a set-point or the load changes, starting with 0."""
         times = [0.0]
@@ -180,7 +223,8 @@ class Scenario:
             times.append(self.load_step_time)
         if self.ramp_rate != 0.0:
             times += [t for t in (self.ramp_start, self.ramp_stop) if t > 0]
-        times += [t for t in self.speed_times + self.load_times if 0 < t < self.duration]
+        profiles = self.speed_times + self.load_times + self.current_times
+        times += [t for t in profiles if 0 < t < self.duration]
         return sorted(set(times))
 
     def synchronous_speed(self, n_p: int, t: float) -> float:
@@ -275,6 +319,24 @@ def foc_ramp_load(**overrides: Any) -> Scenario:
     )
 
 
+def foc_dynamometer(**overrides: Any) -> Scenario:
+    """FOC on a test bench: the speed imposed by a dynamometer, the drive in torque control
+    (current magnitude on MTPA); by default 20 rad/s and a current step 0 -> 2 A at 0.5 s."""
+    return replace(
+        Scenario(
+            name="foc_dynamometer",
+            duration=1.5,
+            drive="foc",
+            dynamometer=True,
+            speed_times=(0.0,),
+            speed_values=(20.0,),
+            current_times=(0.0, 0.5, 0.5),
+            current_values=(0.0, 0.0, 2.0),
+        ),
+        **overrides,
+    )
+
+
 SCENARIOS = {
     "paper_step": paper_step,
     "paper_sine": paper_sine,
@@ -283,9 +345,10 @@ SCENARIOS = {
     "foc_idle_load_step": foc_idle_load_step,
     "foc_reversal": foc_reversal,
     "foc_ramp_load": foc_ramp_load,
+    "foc_dynamometer": foc_dynamometer,
 }
 
-FOC_SCENARIOS = ("foc_idle_load_step", "foc_reversal", "foc_ramp_load")
+FOC_SCENARIOS = ("foc_idle_load_step", "foc_reversal", "foc_ramp_load", "foc_dynamometer")
 
 PAPER_SCENARIOS = ("paper_step", "paper_sine", "paper_noise")
 

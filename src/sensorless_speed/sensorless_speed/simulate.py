@@ -207,7 +207,9 @@ class FocSimulator(_SimulatorBase):
     held (``zoh``) or switched (``pwm``, one RK4 step per switching segment).
     The published voltage of sample k is the controller's voltage for that
     period: its reference within the linear range, what a drive knows; the
-    dead-time error is in the plant only. Parameters as :class:`Simulator`.
+    dead-time error is in the plant only. A scenario with ``current_times``
+    controls the current magnitude on MTPA instead of the speed; with
+    ``dynamometer`` the speed follows its profile. Parameters as :class:`Simulator`.
     """
 
     def __init__(
@@ -229,10 +231,16 @@ class FocSimulator(_SimulatorBase):
         self.controller = FocController(motor, drive, self.Ts)
         self._rng = np.random.default_rng(seed + 1_000_003)
         self.u_next = (0.0, 0.0)  # voltage of the coming period
+        if scenario.dynamometer:
+            self.x[2] = scenario.speed_ref_at(0.0)
 
     def _rhs(self, t: float, x: list[float], u1: float, u2: float) -> list[float]:
-        tau_l = self.scenario.tau_l_at(t, self.motor.tau_l)
-        return list(motor_derivatives(x[0], x[1], x[2], x[3], u1, u2, tau_l, self.motor))
+        sc = self.scenario
+        tau_l = sc.tau_l_at(t, self.motor.tau_l)
+        d = list(motor_derivatives(x[0], x[1], x[2], x[3], u1, u2, tau_l, self.motor))
+        if sc.dynamometer:  # the load machine holds the speed on its profile
+            d[2] = sc.imposed_acceleration(t)
+        return d
 
     def _rk4(self, t: float, x: list[float], h: float, u1: float, u2: float) -> list[float]:
         return rk4_step(lambda tt, xx: self._rhs(tt, xx, u1, u2), t, x, h)
@@ -277,6 +285,9 @@ class FocSimulator(_SimulatorBase):
             i2 += shaped[m, 1]
             i_meas[m] = (i1, i2)
             w_ref[m] = sc.speed_ref_at(t0)
+            i_s = sc.current_at(t0)
+            if i_s is not None:
+                ctl.torque_control(i_s)
             u_new = ctl.step(i1, i2, x[3], x[2], w_ref[m])
             if d.computational_delay:
                 u_now, self.u_next = self.u_next, u_new
