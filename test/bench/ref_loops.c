@@ -136,7 +136,6 @@ static double paper_core(long n, const double *t, const double *i_ab, const doub
 #define RLS_TIME_CONSTANTS 2.0
 #define TUBE 3.0
 #define NOISE_UP 10.0
-#define DROP2 0.25
 #define EXP_LOG_CHI2 3.5622757
 #define COMB_HARMONIC 6.0
 #define COMB_MAX 0.05
@@ -172,6 +171,7 @@ static double noise_rot(noise_t *n, double dt, double complex x, double rot) {
 typedef struct {
     double complex m, y;
     int have;
+    double evidence; /* that the signal is there (a CUSUM of log-likelihood ratios) */
     noise_t nz;
 } channel_t;
 
@@ -191,6 +191,7 @@ static double channel(channel_t *c, double dt, double safe_dt, double complex z,
     if (!c->have) {
         c->y = x;
         c->have = 1;
+        c->evidence = 0.0;
         return 0.0;
     }
     double T = fabs(w_c) * T0 > FILTER_RADIANS ? FILTER_RADIANS / fabs(w_c) : T0;
@@ -199,9 +200,15 @@ static double channel(channel_t *c, double dt, double safe_dt, double complex z,
     double complex prod = yn * conj(c->y);
     *rate = carg(prod) / (n_p * safe_dt);
     *a_out = a;
-    double snr = 0.0, x2 = creal(x) * creal(x) + cimag(x) * cimag(x);
-    double y2 = creal(c->y) * creal(c->y) + cimag(c->y) * cimag(c->y);
-    if (x2 > thr * noise && x2 > DROP2 * y2) snr = cabs(prod) / (noise * (1.0 - a) / (1.0 + a));
+    /* is x the signal y predicts, or noise alone? log p(signal) / p(noise) of this sample,
+     * accumulated as evidence for "signal" within [0, 2 thr] */
+    double complex pred = (cos(w_c * h) + I * sin(w_c * h)) * c->y;
+    double x2 = creal(x) * creal(x) + cimag(x) * cimag(x);
+    double e2 = creal(x - pred) * creal(x - pred) + cimag(x - pred) * cimag(x - pred);
+    double llr = noise > 0.0 ? (x2 - e2) / noise : (e2 < x2 ? INFINITY : (e2 > x2 ? -INFINITY : 0.0));
+    c->evidence = fmin(fmax(c->evidence + llr, 0.0), 2.0 * thr);
+    double snr = 0.0;
+    if (c->evidence >= thr && noise < INFINITY) snr = cabs(prod) / (noise * (1.0 - a) / (1.0 + a));
     c->y = yn;
     return snr;
 }
@@ -408,7 +415,9 @@ static double frequency_core(long n, const double *t, const double *i_ab, const 
         } else {
             double z = (s_i * r_i + s_v * r_v) / total, q = n_p * safe_dt;
             double vmod = (1.0 - a * a) / (2.0 * q * q * total);
-            double w_b = fmax(fabs(w_c), n_p * fabs(z)); /* the comb's speed */
+            /* the comb's speed: the fast law's, or the rate's where it stands out of its
+             * measured noise by TUBE standard deviations */
+            double w_b = fmax(fabs(w_c), n_p * (fabs(z) - TUBE * sqrt(k.r_bar)));
             double lag, zc = comb(&cmb, z, h, w_b, !(gain > 0.0), &lag);
             double delay = 0.5 * h + lag;
             zc = ripple(&cmb, zc, h, w_c, k.wf + k.af * (h - delay), !(gain > 0.0));

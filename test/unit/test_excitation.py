@@ -63,6 +63,39 @@ def test_estimate_never_moves_on_signals_below_the_floor(method):
         assert np.abs(r.omega_hat - 7.0).max() < 0.05 * 7.0 * (r.n_excited > 0) + 1e-12
 
 
+@pytest.mark.parametrize("method", names(kernel_step="frequency"))
+@pytest.mark.parametrize("rho, bias_max, turn_off_max", [(10.0, 0.025, 5), (1.0, 0.15, 50)])
+def test_a_signal_within_its_per_sample_noise_carries_the_speed_without_bias(
+    method, rho, bias_max, turn_off_max
+):
+    """The voltage alone at a per-sample SNR rho = |v|^2 / E|n|^2 of 10 and of 1 (the
+    reference of a drive idling at low speed under dead time is like this), the current
+    pure noise, 30 rad/s, seeds 11 and 12. Every sample carries a rate (the presence
+    test; a per-sample test |x|^2 > min_snr^2 N passed 1 % of them at rho = 10, none at
+    1), the estimate's mean over the fifth second is within bias_max [rad/s] of the
+    speed (measured at most 0.015 and 0.099; +0.73 and +5.5 when the comb's length
+    followed the noisy rate itself, a 2.4 % and an 18 % bias), and when the signal
+    vanishes at 5 s no more than turn_off_max samples still carry a rate (measured 3
+    and 33: the evidence falls by about rho a sample)."""
+    m = MotorParams()
+    t = np.arange(0, 6.0, 1 / FS)
+    n = len(t)
+    omega = 30.0
+    th = m.n_p * omega * t + 0.3
+    amp = np.where(t < 5.0, 1.0, 0.0)
+    sigma = np.sqrt(1.0 / (2.0 * rho))
+    for seed in (11, 12):
+        rng = np.random.default_rng(seed)
+        v = amp[:, None] * np.column_stack((np.cos(th), np.sin(th)))
+        v = v + sigma * rng.standard_normal((n, 2))
+        i = 0.01 * sigma * rng.standard_normal((n, 2))
+        r = estimate(t, i, v, m, EstimatorParams(method=method))
+        assert r.excited[(t > 0.1) & (t < 5.0)].all()
+        k = (t > 4.0) & (t < 5.0)
+        assert abs(np.mean(r.omega_hat[k]) - omega) < bias_max
+        assert np.count_nonzero(r.excited & (t >= 5.0)) <= turn_off_max
+
+
 def _rotating(t, omega, n_p=3, theta0=0.2):
     phase = n_p * np.concatenate(([0.0], np.cumsum(np.diff(t) * omega[1:]))) + theta0
     return np.column_stack((np.cos(phase), np.sin(phase)))

@@ -9,6 +9,7 @@ signals with closed-form answers.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -507,7 +508,10 @@ def _comb_run(z, dt, w_b, excited=None, auto=True):
     out, lag = np.zeros(len(z)), np.zeros(len(z))
     for k, x in enumerate(z):
         exc = True if excited is None else bool(excited[k])
-        out[k], lag[k], cb = tracking.comb_step(hist, cb, float(x), dt, w_b, exc, auto)
+        # n_p 1 and an infinite rate noise: the comb's speed is w_b as given
+        out[k], lag[k], cb = tracking.comb_step(
+            hist, cb, float(x), dt, w_b, 1.0, math.inf, exc, auto
+        )
     return out, lag
 
 

@@ -263,9 +263,9 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     o = NOISE_B
     nb = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5], st[o + 6], st[o + 7])
     o = CH_I
-    ch_i = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4])
+    ch_i = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5])
     o = CH_V
-    ch_v = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4])
+    ch_v = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5])
     o = TRK
     trk_a = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5], st[o + 6])
     trk_b = (st[o + 7], st[o + 8], st[o + 9], st[o + 10], st[o + 11], st[o + 12], st[o + 13])

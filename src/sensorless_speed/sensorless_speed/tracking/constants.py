@@ -36,11 +36,6 @@ class TrackingConstants:
         "-",
         "The channels' noise estimates rise this much faster than they fall [-].",
     )
-    drop2: float = _c(
-        0.25,
-        "-",
-        "A sample below sqrt(DROP2) |y| (the signal dropped) carries no rate.",
-    )
     bias_radians: float = _c(
         10.0,
         "rad",
@@ -159,7 +154,6 @@ TRACKING = TrackingConstants()
 
 OFFSET_RADIANS = TRACKING.offset_radians
 NOISE_UP = TRACKING.noise_up
-DROP2 = TRACKING.drop2
 BIAS_RADIANS = TRACKING.bias_radians
 DEAD_TIME_FADE = TRACKING.dead_time_fade
 OBSERVER_RADIANS = TRACKING.observer_radians

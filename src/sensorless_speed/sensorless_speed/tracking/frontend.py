@@ -51,8 +51,19 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
    filtered samples, angle(y[k] conj(y[k-1])) / (n_p dt) [rad/s mechanical],
    and its weight the SNR s = |y|^2 / (N (1 - a) / (1 + a)), N the noise
    power of x from its second differences taken along the rotation
-   (:func:`noise_step`); a sample within min_snr of N, or below half |y| (a
-   signal that has just dropped or vanished), has no weight. The tangential
+   (:func:`noise_step`); a sample within min_snr of that filtered noise has no
+   weight. Whether x still carries the signal y predicts (p = e^{j omega_c dt}
+   y[k-1]) or has vanished into noise is a sequential test (Page's CUSUM): the
+   log-likelihood ratio of "signal" over "noise alone" for complex Gaussian
+   noise of power N, (|x|^2 - |x - p|^2) / N, is summed into an evidence E held
+   within [0, 2 thr] (thr = min_snr^2), and a sample carries a rate only while
+   E >= thr. A signal with a per-sample SNR rho = |p|^2 / N turns on or off
+   within thr / rho samples: at once for a strong one, over a few milliseconds
+   for one below its per-sample noise (the voltage of a traction motor idling
+   at 0.1 pu under dead time, whose reference carries 6-V steps at every zero
+   crossing of a noisy zero current: a per-sample test |x|^2 > thr N passed
+   4 % of its samples, this one all), and never for pure noise, whose ratio has
+   a negative mean (-|p|^2 / N). The tangential
    noise of the new sample, (1 - a) n / |y|, gives the rate a variance of
    (1 - a^2) / (2 s (n_p dt)^2); rates fused by weights s have
 
@@ -80,9 +91,15 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
    with an explicit ``estimator.gain``, which fixes the law as it is). Kept as
    prefix sums in a ring (one subtraction a sample, rebased before they lose
    precision); a sample without a rate empties it. The speed that sets L and
-   beta is omega_b = max(|omega_c|, n_p |z|): in a fast start from standstill
-   the rates show the speed before the law does, and a comb set by the
-   lagging law (full, 50 ms long) would add its delay to that lag. For the
+   beta is omega_b = max(|omega_c|, n_p (|z| - TUBE sqrt(R_m))), R_m the rates'
+   measured noise: in a fast start from standstill the rates show the speed
+   before the law does, and a comb set by the lagging law (full, 50 ms long)
+   would add its delay to that lag; but only the part of |z| that stands out of
+   its noise counts, or the noise of each rate would set the length of its own
+   mean (a high rate shortens the mean it dominates): with omega_b =
+   max(|omega_c|, n_p |z|) a voltage at a per-sample SNR of 1 at 30 rad/s gave
+   +18 % (+2.4 % at an SNR of 10; now -0.3 % and -0.05 %), the traction motor
+   idling at 0.1 pu under dead time -1.4 % off its rates' mean. For the
    same reason the comb fades in, beta scaled by min(1, t_s FAST_MIN /
    COMB_SETTLE), over the first 0.2 s (t_s) of rates after the signals appear:
    while the law converges from omega0 (the IPM's start-up: whole-run RMS
@@ -136,7 +153,6 @@ from .constants import (
     COMB_HARMONIC,
     COMB_MAX,
     COMB_SETTLE,
-    DROP2,
     EXP_GAMMA,
     FAST_MIN,
     FILTER_RADIANS,
@@ -145,16 +161,18 @@ from .constants import (
     RIPPLE_BAND,
     RIPPLE_SETTLE,
     RIPPLE_WIDTH,
+    TUBE,
     WARM_UP,
 )
-from .speed_law import TR_FAST_ALPHA, TR_FAST_OMEGA, tracker_step
+from .speed_law import TR_FAST_ALPHA, TR_FAST_OMEGA, TR_RATE_NOISE, tracker_step
 
 #: A noise floor's state (:func:`noise_step`): the two samples before (re, im), how
 #: many are stored, the log-mean's accumulator (re, im), the count.
 NOISE = 8
-#: A channel's state, its slots in order: offset m [A or V], filtered fundamental y, have.
-CH_OFFSET_RE, CH_OFFSET_IM, CH_Y_RE, CH_Y_IM, CH_HAVE = range(5)
-CHANNEL = CH_HAVE + 1
+#: A channel's state, its slots in order: offset m [A or V], filtered fundamental y, have,
+#: the presence test's evidence E (step 3).
+CH_OFFSET_RE, CH_OFFSET_IM, CH_Y_RE, CH_Y_IM, CH_HAVE, CH_EVIDENCE = range(6)
+CHANNEL = CH_EVIDENCE + 1
 
 #: The comb's and canceller's state, its slots in order: where the newest prefix sum sits
 #: in the history, how many rates it holds; the canceller's angle [rad] and phasor c.
@@ -217,7 +235,7 @@ def fresh_noise() -> tuple:
 
 def fresh_channel() -> tuple:
     """Channel state before any sample."""
-    return (0.0, 0.0, 0.0, 0.0, 0.0)
+    return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def fresh_comb() -> tuple:
@@ -243,7 +261,7 @@ def filter_memory(filter_t, w_c):
 
 def channel_step(ch, ns, dt, safe_dt, zr, zi, w_c, filter_t, off_tau, n_p, thr, ntau, floor2):
     """One sample of one signal: (rate, SNR, a, channel state, noise state)."""
-    mr, mi, yr, yi, have = ch
+    mr, mi, yr, yi, have, evidence = ch
     h = min(dt, 1e6)
     if have != 0.0 and abs(w_c) * off_tau > OFFSET_RADIANS:
         # the mean of what the fundamental (y, turned by one step) leaves
@@ -255,7 +273,7 @@ def channel_step(ch, ns, dt, safe_dt, zr, zi, w_c, filter_t, off_tau, n_p, thr, 
     xi = zi - mi
     noise, ns = noise_step(ns, dt, zr, zi, ntau, floor2, w_c * h, NOISE_UP)
     if have == 0.0:
-        return 0.0, 0.0, 0.0, (mr, mi, xr, xi, 1.0), ns
+        return 0.0, 0.0, 0.0, (mr, mi, xr, xi, 1.0, 0.0), ns
     a = math.exp(-h / filter_memory(filter_t, w_c))
     c = a * math.cos(w_c * h)
     s = a * math.sin(w_c * h)
@@ -265,18 +283,26 @@ def channel_step(ch, ns, dt, safe_dt, zr, zi, w_c, filter_t, off_tau, n_p, thr, 
     wi = ni * yr - nr * yi
     rate = math.atan2(wi, wr) / (n_p * safe_dt)
     snr = 0.0
-    # The sample must stand out of its noise and of the filtered vector's decay: a
-    # signal that has just vanished leaves y turning on for several T while the
-    # noise estimate has not caught up yet.
+    # The presence test (module docstring, step 3): the evidence that x is the signal y
+    # predicts rather than noise alone, accumulated within [0, 2 thr].
+    cr, si = math.cos(w_c * h), math.sin(w_c * h)
+    er = xr - (cr * yr - si * yi)  # x minus the prediction e^{j w_c h} y[k-1]
+    ei = xi - (si * yr + cr * yi)
     x2 = xr * xr + xi * xi
-    if x2 > thr * noise and x2 > DROP2 * (yr * yr + yi * yi):
+    e2 = er * er + ei * ei
+    if noise > 0.0:
+        llr = (x2 - e2) / noise
+    else:
+        llr = math.inf if e2 < x2 else (-math.inf if e2 > x2 else 0.0)
+    evidence = min(max(evidence + llr, 0.0), 2.0 * thr)
+    if evidence >= thr and noise < math.inf:
         den = noise * ((1.0 - a) / (1.0 + a))
         mag = math.hypot(wr, wi)
         if den != 0.0:
             snr = mag / den
         else:
             snr = math.nan if mag == 0.0 else math.inf
-    return rate, snr, a, (mr, mi, nr, ni, 1.0), ns
+    return rate, snr, a, (mr, mi, nr, ni, 1.0, evidence), ns
 
 
 def fuse(rate_i, w_i, rate_v, w_v, a, n_p, safe_dt, thr):
@@ -291,10 +317,21 @@ def fuse(rate_i, w_i, rate_v, w_v, a, n_p, safe_dt, thr):
     return z, (1.0 - a * a) / (2.0 * q * q * total), True
 
 
-def comb_step(hist, cb, z, dt, w_b, excited, auto):
+def comb_span(w, dt, count, n_hist):
+    """The comb's length in rates at the electrical speed w [rad/s]: one period of the
+    COMB_HARMONIC-th harmonic, at most COMB_MAX, the rates held and the history."""
+    span = COMB_MAX
+    if abs(w) * COMB_MAX * COMB_HARMONIC > 2.0 * math.pi:
+        span = 2.0 * math.pi / (COMB_HARMONIC * abs(w))
+    return min(math.floor(span / dt + 0.5), count, n_hist - 1.0)
+
+
+def comb_step(hist, cb, z, dt, w_c, n_p, r, excited, auto):
     """One rate through the low-speed harmonic comb (module docstring, step 4):
     (rate, its extra delay [s], new comb state). ``hist`` (COMB_SAMPLES prefix
-    sums) is updated in place; ``w_b`` [rad/s electrical] sets its length and blend.
+    sums) is updated in place; its length and blend follow the speed omega_b =
+    max(|w_c|, n_p (|z| - TUBE sqrt(r))) [rad/s electrical]: the fast law's, or the
+    rate's where it stands out of its noise r [(rad/s)^2] (module docstring, step 4).
     Not ``auto`` (an explicit gain): the rate as it is."""
     head, count = cb[CB_NEWEST], cb[CB_HELD]
     rest = cb[2:]
@@ -302,6 +339,10 @@ def comb_step(hist, cb, z, dt, w_b, excited, auto):
         return z, 0.0, (head, 0.0) + rest
     n_hist = hist.shape[0]
     k = int(head)
+    # the rates lead the law in a fast start; the rate's own noise must not set the
+    # length of its own mean (a bias: +18 % at a per-sample SNR of 1), so only what
+    # stands out of that noise by TUBE of its standard deviations counts
+    w_b = max(abs(w_c), n_p * (abs(z) - TUBE * math.sqrt(r)))
     s_new = hist[k] + z
     k = (k + 1) % n_hist
     hist[k] = s_new
@@ -309,14 +350,11 @@ def comb_step(hist, cb, z, dt, w_b, excited, auto):
     if abs(s_new) > 1e8:  # rebase: the differences stay, the sums stay small
         for j in range(n_hist):
             hist[j] -= s_new
-    beta = min(max(2.0 - BW_FRACTION * abs(w_b) / FAST_MIN, 0.0), 1.0)
+    beta = min(max(2.0 - BW_FRACTION * w_b / FAST_MIN, 0.0), 1.0)
     beta *= min(count * dt * FAST_MIN / COMB_SETTLE, 1.0)  # count dt: the time t_s
     if beta == 0.0 or not dt > 0.0 or not auto:
         return z, 0.0, (float(k), count) + rest
-    span = COMB_MAX
-    if abs(w_b) * COMB_MAX * COMB_HARMONIC > 2.0 * math.pi:
-        span = 2.0 * math.pi / (COMB_HARMONIC * abs(w_b))
-    n = min(math.floor(span / dt + 0.5), count, n_hist - 1.0)
+    n = comb_span(w_b, dt, count, n_hist)
     if n < 2.0:
         return z, 0.0, (float(k), count) + rest
     mean = (hist[k] - hist[(k - int(n)) % n_hist]) / n
@@ -390,10 +428,8 @@ def frequency_step(
     )
     a = max(a_i, a_v)
     z, var, excited = fuse(r_i, s_i, r_v, s_v, a, n_p, safe_dt, thr)
-    # the comb's speed: in a fast start the rates show the speed before the law does
-    w_b = max(abs(w_c), n_p * abs(z))
     h = min(dt, 1e6)
-    zc, lag, cb = comb_step(hist, cb, z, h, w_b, excited, gain <= 0.0)
+    zc, lag, cb = comb_step(hist, cb, z, h, w_c, n_p, tr[TR_RATE_NOISE], excited, gain <= 0.0)
     # the phase increment over [t - dt, t] is the rate at t - dt/2
     delay = 0.5 * h + lag
     # the fast law's prediction of this rate (its residual is what the canceller sees)
@@ -413,6 +449,7 @@ COMPILED = (
     "filter_memory",
     "channel_step",
     "fuse",
+    "comb_span",
     "comb_step",
     "ripple_step",
     "frequency_step",
