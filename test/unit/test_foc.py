@@ -20,7 +20,7 @@ from sensorless_speed.inverter import duty_cycles, mean_voltage, pwm_segments
 from sensorless_speed.model import _salient_derivatives, motor_derivatives, power_balance
 from sensorless_speed.motors import IPM_2K2, IPM_2K2_FOC, TABLE_1, TABLE_1_FOC
 from sensorless_speed.params import DriveParams, MotorParams, ParameterError
-from sensorless_speed.scenarios import constant, foc_idle_load_step, foc_reversal
+from sensorless_speed.scenarios import constant, foc_dynamometer, foc_idle_load_step, foc_reversal
 from sensorless_speed.simulate import FocSimulator, simulate
 
 IPM_STEPS = dict(speed_values=(78.5, 78.5, 125.7), load_values=(0.0, 0.0, 7.0))
@@ -275,3 +275,70 @@ def test_invalid_drive_settings_name_the_parameter():
     assert (m.L, m.salient) == (0.051, True)
     assert MotorParams(L=0.002).Ld == MotorParams(L=0.002).Lq == 0.002
     assert replace(MotorParams(), L=0.005).Lq == 0.005  # L changes a non-salient motor
+
+
+# -- the test bench: a dynamometer holds the speed, the drive controls the current --------
+TRACTION = MotorParams(
+    R=0.018,
+    L_d=0.00037,
+    L_q=0.0012,
+    lambda_m=0.066,
+    n_p=3,
+    j=0.03883,
+    f=0.0,
+    scaling="amplitude_invariant",
+)  # Brosch et al., IEEE TPEL 36(1), 2021 (config/foc_traction.yaml)
+TRACTION_DRIVE = DriveParams(
+    mode="foc", u_dc=300.0, i_max=400.0, current_bandwidth=3141.6, speed_bandwidth=50.0
+)
+
+
+def test_the_dynamometer_imposes_the_speed_profile_whatever_the_torque():
+    """Closed form: under a current step of 0.6 pu the rotor keeps the profile (hold,
+    ramp at 300 rad/s^2, hold) and its angle is the profile's integral (piecewise
+    quadratic), to rounding."""
+    sc = foc_dynamometer(
+        duration=0.5,
+        speed_times=(0.0, 0.1, 0.3),
+        speed_values=(60.0, 60.0, 120.0),
+        current_times=(0.0, 0.05, 0.052),
+        current_values=(0.0, 0.0, 144.0),
+    )
+    s = simulate(sc, TRACTION, TRACTION_DRIVE, sample_rate=10000.0)
+    t = s.t
+    ramp = np.clip(t - 0.1, 0.0, 0.2)
+    omega = 60.0 + 300.0 * ramp
+    theta = 60.0 * t + 150.0 * ramp**2 + 60.0 * np.clip(t - 0.3, 0.0, None)
+    np.testing.assert_allclose(s.omega, omega, rtol=0, atol=1e-9 * 120)
+    np.testing.assert_allclose(s.theta, theta, rtol=0, atol=1e-8)
+    assert np.abs(s.tau_e[t > 0.06]).min() > 50.0  # the torque is there, the speed ignores it
+
+
+def test_torque_control_follows_the_mtpa_current_of_the_profile():
+    """Closed form: 5 current-loop time constants after a 2-ms rise to 144 A (and while
+    the magnitude ramps down at 288 A/s) the rotor-frame current sits on the MTPA curve
+    at the profile's magnitude, within 0.5 % (ZOH converter, no noise: the loop's own
+    tracking error of a ramp is about 288 / 3141.6 = 0.09 A)."""
+    sc = foc_dynamometer(
+        duration=0.6,
+        speed_times=(0.0,),
+        speed_values=(62.83,),
+        current_times=(0.0, 0.05, 0.052, 0.1, 0.6),
+        current_values=(0.0, 0.0, 144.0, 144.0, 0.0),
+    )
+    s = simulate(sc, TRACTION, TRACTION_DRIVE, sample_rate=10000.0)
+    i_dq = to_dq(s.i_ab_true, TRACTION.n_p * s.theta)
+    i_d, i_q = i_dq[:, 0], i_dq[:, 1]
+    for at in (0.052 + 5 / 3141.6, 0.09, 0.2, 0.4):
+        k = int(round(at * 10000.0))
+        i_s = np.interp(at, [0.0, 0.05, 0.052, 0.1, 0.6], [0.0, 0.0, 144.0, 144.0, 0.0])
+        want_d = mtpa_d_current_of_magnitude(i_s, TRACTION)
+        assert np.hypot(i_d[k], i_q[k]) == pytest.approx(i_s, rel=5e-3)
+        assert i_d[k] == pytest.approx(want_d, rel=5e-3)
+
+
+def test_a_dynamometer_profile_cannot_step_and_currents_are_magnitudes():
+    with pytest.raises(ParameterError, match="dynamometer"):
+        foc_dynamometer(speed_times=(0.0, 0.1, 0.1), speed_values=(10.0, 10.0, 20.0))
+    with pytest.raises(ParameterError, match="current_values"):
+        foc_dynamometer(current_times=(0.0,), current_values=(-1.0,))

@@ -270,6 +270,8 @@ class FocSimulator(_SimulatorBase):
             k = self.k + m
             t0 = k / fs
             t_out[m] = sample_time(k, fs)
+            if sc.dynamometer:  # on its profile at every sample (no drift at its corners)
+                x = [x[0], x[1], sc.speed_ref_at(t0), x[3]]
             state[m] = x
             i1, i2 = measure_current(
                 x[0],
