@@ -1,0 +1,50 @@
+"""The traction bench (config/foc_traction.yaml): a traction-class interior PMSM (Brosch
+et al., IEEE TPEL 36(1), 2021: 18 mOhm, L_q / L_d = 3.2, 144 A on MTPA at 0.6 pu) whose
+speed a dynamometer imposes, at 10 kHz with 2 us of dead time (6 V a phase, as large as
+the back-EMF at 0.1 pu), seed 3 (the config's is 0). Only n_p is given.
+
+What the presence test and the comb's noise-free length bought (issue 39, item 2): at
+idle the drive regulates a zero current whose noise flips the dead-time voltage at every
+sample, and the voltage reference is a signal within its per-sample noise. Measured on
+seed 3 (2026-12-22): every sample at 0.1 pu idle carries a rate (8 % before), and
+frequency's largest error is 0.52 % at 0.2 pu idle and 0.39 % at 0.1 pu (2.84 % and
+1.98 % before); the loaded ramp at 1 pu/s 0.24 % (unchanged). Asserted at 1.5x.
+What it does not do yet: the ramp corners and torque steps at 0.1-0.2 pu (the window
+table of docs/results.md; issue 39 is open).
+"""
+
+from __future__ import annotations
+
+import pytest
+from records import foc_record
+from sensorless_speed.cases import CASE_WINDOWS
+from sensorless_speed.estimators import estimate
+from sensorless_speed.methods import names
+from sensorless_speed.metrics import window_errors
+from sensorless_speed.params import EstimatorParams
+
+SEED = 3
+MEASURED = {"idle 0.2 pu": 0.00521, "idle 0.1 pu": 0.00392, "ramp 1 pu/s": 0.00241}
+
+
+@pytest.fixture(scope="module")
+def bench():
+    return foc_record("foc_traction", seed=SEED)
+
+
+@pytest.mark.parametrize("method", names(kernel_step="frequency"))
+def test_every_idle_sample_carries_a_rate_under_dead_time(bench, method):
+    s, motor, _plant, drive, _, fs = bench
+    assert drive.dead_time * drive.u_dc * fs == pytest.approx(6.0)  # the dead-time voltage
+    r = estimate(s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method=method))
+    idle = (s.t >= 2.95) & (s.t < 3.4)  # 0.1 pu, current zero
+    assert r.excited[idle].mean() > 0.99
+
+
+def test_frequency_at_idle_under_dead_time_and_on_the_loaded_ramp(bench):
+    s, motor, *_ = bench
+    r = estimate(s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method="frequency"))
+    windows, floor = CASE_WINDOWS["foc_traction"]
+    err = window_errors(s.t, r.omega_hat, s.omega, windows, floor)
+    for window, measured in MEASURED.items():
+        assert err[window] < 1.5 * measured, (window, err[window])
