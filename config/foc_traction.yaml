@@ -11,8 +11,8 @@
 # (1.8-2.1 s), torque ramp 0.6 -> 0 pu over 0.5 s at 0.1 pu (2.4-2.9 s), idle at 0.1 pu
 # under dead time, torque step 0 -> 0.6 pu at 3.4 s and back at 3.8 s. FOC at 10 kHz with
 # carrier-comparison PWM, 2 us dead time (2 % of the period: 6 V a phase, as large as the
-# back-EMF at 0.1 pu), current noise 0.1 % of 400 A and a 12-bit ADC over +-400 A. Only
-# n_p is given to the estimator (the default configuration).
+# back-EMF at 0.1 pu), current noise 0.1 % of 400 A and a 12-bit ADC over +-400 A. The
+# estimator is given the true model (the parameter-free methods read only n_p of it).
 motor_sim:
   ros__parameters:
     motor: {R: 0.018, L_d: 0.00037, L_q: 0.0012, lambda_m: 0.066, n_p: 3, j: 0.03883, f: 0.0,
@@ -34,5 +34,6 @@ motor_sim:
 
 speed_estimator:
   ros__parameters:
-    motor: {n_p: 3}
+    motor: {R: 0.018, L_d: 0.00037, L_q: 0.0012, lambda_m: 0.066, n_p: 3,
+            scaling: amplitude_invariant}
     estimator: {method: frequency, omega0: 0.0}

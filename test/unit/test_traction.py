@@ -1,7 +1,7 @@
 """The traction bench (config/foc_traction.yaml): a traction-class interior PMSM (Brosch
 et al., IEEE TPEL 36(1), 2021: 18 mOhm, L_q / L_d = 3.2, 144 A on MTPA at 0.6 pu) whose
 speed a dynamometer imposes, at 10 kHz with 2 us of dead time (6 V a phase, as large as
-the back-EMF at 0.1 pu), seed 3 (the config's is 0). Only n_p is given.
+the back-EMF at 0.1 pu), seed 3 (the config's is 0). The frequency methods read n_p only.
 
 What the presence test and the comb's noise-free length bought (issue 39, item 2): at
 idle the drive regulates a zero current whose noise flips the dead-time voltage at every

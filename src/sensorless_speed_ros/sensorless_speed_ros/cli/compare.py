@@ -372,7 +372,10 @@ def main(argv: list[str] | None = None) -> int:
         " 1.5-2 s after the load step at 1 s, 2.5 s to the end after the speed step at 2 s;"
         " ramps: from 0.2 s after each ramp starts and ends, floor 0.1 pu; robot joint: idle"
         " 0.2-0.5 s, from 15 ms after the load step (0.5 s) and the speed step (0.8 s), the"
-        " last 0.2 s. Rows `flux_pll, u_dt ... V`: flux_pll given the inverter's dead-time"
+        " last 0.2 s; traction bench (dynamometer, 1 pu 314.16 rad/s, floor 0.1 pu): from"
+        " 20 ms and 100 ms after each torque step and ramp corner, the ramps from 0.2 s after"
+        " they start, the torque ramp, the idles (windows named by label, cases.py)."
+        " Rows `flux_pll, u_dt ... V`: flux_pll given the inverter's dead-time"
         " voltage (estimator.dead_time_voltage, here u_dc t_dead f_s; motor_identify"
         " estimates it), on the FOC cases with dead time:\n\n" + windows_table(rows)
     )
