@@ -140,12 +140,18 @@ TRANSIENT = {
     "foc_ramp_load": 5e-3,
     # the last second holds the 3-pu/s ramp through zero and its end
     "foc_ramps_ipm": 1e-2,
+    # the last second holds two torque steps at 0.1 pu (0 -> 0.6 -> 0 pu): the parameter-free
+    # methods' transients there (docs/tracking.md; 1.2 % and 2.2 % measured)
+    "foc_traction": 3e-2,
 }
 #: Cases whose last second is no steady state (a ramp through zero; the 1.2-s robot run
 #: holds its load and speed steps): the paper methods' fixed point (33) does not apply
 #: there: their rows are printed for comparison, with nothing independent to check them
 #: against (``paper`` at k = 20 has not even followed the reversal: a wrong sign).
-NOT_STEADY = ("foc_ramps_ipm", "foc_robot_joint", "foc_robot_joint_offsets")
+NOT_STEADY = ("foc_ramps_ipm", "foc_robot_joint", "foc_robot_joint_offsets", "foc_traction")
+#: Cases where flux_pll, given the true model, loses the rotor (docs/tracking.md: the
+#: traction motor's L_q i is of the size of lambda_m after a torque step).
+FLUX_PLL_LOST = ("foc_traction",)
 #: flux_pll on the Table 1 motor with offsets (its rejection learns above 200 rad/s
 #: electrical, this case is below; the other offset cases have the FOC bound).
 FLUX_PLL_OFFSETS = 0.1
@@ -180,9 +186,12 @@ def test_comparison_rows(row):
     else:
         omega, i, v, motor = _compare_case(case)
     assert rel == pytest.approx(abs(err) / abs(omega), rel=0.06, abs=1e-12)
-    if method == "flux_pll" and case.startswith(("R_", "L_", "lambda_m_")):
+    if method == "flux_pll" and (
+        case.startswith(("R_", "L_", "lambda_m_")) or case in FLUX_PLL_LOST
+    ):
         # flux_pll needs the true R, L, lambda_m: with a wrong one it may lose lock
-        # (the losses quoted in the text are these rows); nothing to check it against
+        # (the losses quoted in the text are these rows), and it loses a strongly salient
+        # motor after a torque step; nothing to check it against
         return
     if method in UNBIASED:
         # the FOC cases: the 0.1 % of the last second that issue 10 set as target
