@@ -27,24 +27,16 @@ SEED = 3
 MEASURED = {"idle 0.2 pu": 0.00521, "idle 0.1 pu": 0.00392, "ramp 1 pu/s": 0.00241}
 
 
-@pytest.fixture(scope="module")
-def bench():
-    return foc_record("foc_traction", seed=SEED)
-
-
-@pytest.mark.parametrize("method", names(kernel_step="frequency"))
-def test_every_idle_sample_carries_a_rate_under_dead_time(bench, method):
-    s, motor, _plant, drive, _, fs = bench
+def test_frequency_methods_at_idle_under_dead_time_and_on_the_loaded_ramp():
+    # one test (one worker): the 4.2-s record at 10 kHz takes 11 s to simulate
+    s, motor, _plant, drive, _, fs = foc_record("foc_traction", seed=SEED)
     assert drive.dead_time * drive.u_dc * fs == pytest.approx(6.0)  # the dead-time voltage
-    r = estimate(s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method=method))
     idle = (s.t >= 2.95) & (s.t < 3.4)  # 0.1 pu, current zero
-    assert r.excited[idle].mean() > 0.99
-
-
-def test_frequency_at_idle_under_dead_time_and_on_the_loaded_ramp(bench):
-    s, motor, *_ = bench
-    r = estimate(s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method="frequency"))
     windows, floor = CASE_WINDOWS["foc_traction"]
-    err = window_errors(s.t, r.omega_hat, s.omega, windows, floor)
-    for window, measured in MEASURED.items():
-        assert err[window] < 1.5 * measured, (window, err[window])
+    for method in names(kernel_step="frequency"):
+        r = estimate(s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method=method))
+        assert r.excited[idle].mean() > 0.99, method
+        if method == "frequency":
+            err = window_errors(s.t, r.omega_hat, s.omega, windows, floor)
+            for window, measured in MEASURED.items():
+                assert err[window] < 1.5 * measured, (window, err[window])
