@@ -18,7 +18,14 @@ from sensorless_speed.foc import (
 from sensorless_speed.frames import SQRT3, clarke, inverse_clarke, to_dq
 from sensorless_speed.inverter import duty_cycles, mean_voltage, pwm_segments
 from sensorless_speed.model import _salient_derivatives, motor_derivatives, power_balance
-from sensorless_speed.motors import IPM_2K2, IPM_2K2_FOC, TABLE_1, TABLE_1_FOC
+from sensorless_speed.motors import (
+    IPM_2K2,
+    IPM_2K2_FOC,
+    TABLE_1,
+    TABLE_1_FOC,
+    TRACTION,
+    TRACTION_FOC,
+)
 from sensorless_speed.params import DriveParams, MotorParams, ParameterError
 from sensorless_speed.scenarios import constant, foc_dynamometer, foc_idle_load_step, foc_reversal
 from sensorless_speed.simulate import FocSimulator, simulate
@@ -278,21 +285,6 @@ def test_invalid_drive_settings_name_the_parameter():
 
 
 # -- the test bench: a dynamometer holds the speed, the drive controls the current --------
-TRACTION = MotorParams(
-    R=0.018,
-    L_d=0.00037,
-    L_q=0.0012,
-    lambda_m=0.066,
-    n_p=3,
-    j=0.03883,
-    f=0.0,
-    scaling="amplitude_invariant",
-)  # Brosch et al., IEEE TPEL 36(1), 2021 (config/foc_traction.yaml)
-TRACTION_DRIVE = DriveParams(
-    mode="foc", u_dc=300.0, i_max=400.0, current_bandwidth=3141.6, speed_bandwidth=50.0
-)
-
-
 def test_the_dynamometer_imposes_the_speed_profile_whatever_the_torque():
     """Closed form: under a current step of 0.6 pu the rotor keeps the profile (hold,
     ramp at 300 rad/s^2, hold) and its angle is the profile's integral (piecewise
@@ -304,7 +296,7 @@ def test_the_dynamometer_imposes_the_speed_profile_whatever_the_torque():
         current_times=(0.0, 0.05, 0.052),
         current_values=(0.0, 0.0, 144.0),
     )
-    s = simulate(sc, TRACTION, TRACTION_DRIVE, sample_rate=10000.0)
+    s = simulate(sc, TRACTION, TRACTION_FOC, sample_rate=10000.0)
     t = s.t
     ramp = np.clip(t - 0.1, 0.0, 0.2)
     omega = 60.0 + 300.0 * ramp
@@ -326,7 +318,7 @@ def test_torque_control_follows_the_mtpa_current_of_the_profile():
         current_times=(0.0, 0.05, 0.052, 0.1, 0.6),
         current_values=(0.0, 0.0, 144.0, 144.0, 0.0),
     )
-    s = simulate(sc, TRACTION, TRACTION_DRIVE, sample_rate=10000.0)
+    s = simulate(sc, TRACTION, TRACTION_FOC, sample_rate=10000.0)
     i_dq = to_dq(s.i_ab_true, TRACTION.n_p * s.theta)
     i_d, i_q = i_dq[:, 0], i_dq[:, 1]
     for at in (0.052 + 5 / 3141.6, 0.09, 0.2, 0.4):
@@ -342,3 +334,17 @@ def test_a_dynamometer_profile_cannot_step_and_currents_are_magnitudes():
         foc_dynamometer(speed_times=(0.0, 0.1, 0.1), speed_values=(10.0, 10.0, 20.0))
     with pytest.raises(ParameterError, match="current_values"):
         foc_dynamometer(current_times=(0.0,), current_values=(-1.0,))
+
+
+def test_the_traction_params_file_holds_the_published_motor():
+    """config/foc_traction.yaml's plant and estimator model are motors.TRACTION (the
+    published values, declared once in Python for the tests)."""
+    from pathlib import Path
+
+    from sensorless_speed.cases import foc_case
+
+    config = Path(__file__).resolve().parents[2] / "config" / "foc_traction.yaml"
+    _, drive, est, plant, _, _ = foc_case(config, {})
+    assert plant == TRACTION
+    assert (est.R, est.Ld, est.Lq, est.lambda_m, est.n_p) == (0.018, 0.00037, 0.0012, 0.066, 3)
+    assert (drive.u_dc, drive.i_max, drive.current_bandwidth) == (300.0, 400.0, 3141.6)

@@ -7,6 +7,11 @@
   nominal 370 V, 4.3 A, 75 Hz, 14 N m, u_dc = 540 V; motulator's space vectors
   are peak-value scaled, so ``scaling`` is ``amplitude_invariant``. Its current
   limit 9 A is motulator's 1.5 x nominal peak current.
+- ``TRACTION``: an automotive interior PMSM with L_q / L_d = 3.2, the motor of
+  Brosch, Hanke, Wallscheid and Boecker, IEEE Trans. Power Electron. 36(1), 2021
+  (gym-electric-motor's default PMSM): n_p = 3, R_s = 18 mOhm, L_d = 0.37 mH,
+  L_q = 1.2 mH, psi_p = 66 mVs, J = 0.03883 kg m^2, 240 A and 3000 rpm nominal,
+  400 A limit, u_dc = 300 V, peak-value space vectors (config/foc_traction.yaml).
 """
 
 from __future__ import annotations
@@ -27,6 +32,23 @@ IPM_2K2 = MotorParams(
     f=0.0,
     tau_l=0.0,
     scaling="amplitude_invariant",
+)
+
+TRACTION = MotorParams(
+    R=0.018,
+    L_d=0.00037,
+    L_q=0.0012,
+    lambda_m=0.066,
+    n_p=3,
+    j=0.03883,
+    f=0.0,
+    tau_l=0.0,
+    scaling="amplitude_invariant",
+)
+
+#: FOC settings of the traction motor (its test bench: the drive in torque control).
+TRACTION_FOC = DriveParams(
+    mode="foc", u_dc=300.0, i_max=400.0, current_bandwidth=3141.6, speed_bandwidth=50.0
 )
 
 #: FOC settings for the Table 1 motor (u_dc chosen so 30 rad/s is well inside the range).
