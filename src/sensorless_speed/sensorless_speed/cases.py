@@ -57,6 +57,8 @@ FOC_CASES = {
     "foc_robot_joint": ("foc_robot_joint", {}),
     # issue 39: a synchronous reluctance motor (no magnet), for the parameter-free methods
     "foc_synrm": ("foc_synrm", {}),
+    # a second reluctance motor, held out (Malekian et al. 2008)
+    "foc_synrm_small": ("foc_synrm_small", {}),
     # a traction-class IPMSM on a dynamometer: ramp corners, torque steps and ramps,
     # idle at 0.1 pu under dead time as large as the back-EMF
     "foc_traction": ("foc_traction", {}),
@@ -136,6 +138,7 @@ CASE_WINDOWS = {
     "foc_idle_load_step_ipm_offsets": (FOC_WINDOWS, 0.0),
     "foc_idle_load_step_pwm_offsets": (FOC_WINDOWS, 0.0),
     "foc_synrm": (FOC_WINDOWS, 0.0),
+    "foc_synrm_small": (FOC_WINDOWS, 0.0),
     # 0.2 s after each ramp starts and ends; 1 pu = 157.1 rad/s, floor 0.1 pu
     "foc_ramps_ipm": (
         (
