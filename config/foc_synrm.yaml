@@ -4,8 +4,9 @@
 # u_dc 540 V, amplitude-invariant space vectors. A 5-A magnetizing current at light
 # load (MTPA above it). Accelerate to 100 rad/s (0.3 pu), idle, 10 N m at 1 s,
 # 166 rad/s (0.5 pu) at 2 s. FOC at 4 kHz with carrier-comparison PWM, 2 us dead
-# time, current noise and a 12-bit ADC over +-40 A. Only n_p is given to the
-# estimator: the parameter-free methods' claim.
+# time, current noise and a 12-bit ADC over +-40 A. The estimator is given the motor
+# (no magnet: the model-based methods refuse it; the parameter-free ones read only n_p,
+# their claim).
 motor_sim:
   ros__parameters:
     motor: {R: 0.54, L_d: 0.0415, L_q: 0.0062, lambda_m: 0.0, n_p: 2, j: 0.015, f: 0.0,
@@ -27,5 +28,5 @@ motor_sim:
 
 speed_estimator:
   ros__parameters:
-    motor: {n_p: 2}
+    motor: {R: 0.54, L_d: 0.0415, L_q: 0.0062, lambda_m: 0.0, n_p: 2, scaling: amplitude_invariant}
     estimator: {method: frequency, omega0: 0.0}

@@ -6,7 +6,8 @@
 # light load (MTPA above it). Accelerate to 94.2 rad/s (0.3 pu), idle, 0.9 N m (half the
 # torque at 10 A on MTPA) at 1 s, 157.1 rad/s (0.5 pu) at 2 s. FOC at 8 kHz with
 # carrier-comparison PWM, 1 us dead time, current noise and a 12-bit ADC over +-18 A,
-# u_dc 140 V. Only n_p is given to the estimator.
+# u_dc 140 V. The estimator is given the motor (no magnet: the model-based methods refuse it;
+# the parameter-free ones read only n_p).
 motor_sim:
   ros__parameters:
     motor: {R: 0.57, L_d: 0.0101, L_q: 0.0041, lambda_m: 0.0, n_p: 4, j: 0.0008, f: 0.0,
@@ -28,5 +29,5 @@ motor_sim:
 
 speed_estimator:
   ros__parameters:
-    motor: {n_p: 4}
+    motor: {R: 0.57, L_d: 0.0101, L_q: 0.0041, lambda_m: 0.0, n_p: 4, scaling: amplitude_invariant}
     estimator: {method: frequency, omega0: 0.0}

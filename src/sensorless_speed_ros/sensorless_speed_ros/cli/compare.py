@@ -35,7 +35,7 @@ from sensorless_speed.cases import CASE_WINDOWS, FOC_CASES, TRUE, cases
 from sensorless_speed.docblocks import write_block
 from sensorless_speed.estimators import ESTIMATORS, estimate
 from sensorless_speed.metrics import format_table, summarize, window_errors
-from sensorless_speed.params import DriveParams, EstimatorParams
+from sensorless_speed.params import DriveParams, EstimatorParams, ParameterError
 from sensorless_speed.plots import plot_drive, plot_estimates
 from sensorless_speed.regression import paper_steady_state_estimate
 from sensorless_speed.scenarios import constant
@@ -93,7 +93,10 @@ def run_case(task: tuple[str, list[str], str, str | None]) -> list[dict]:
     tracked = {}
     for label, p in runs:
         c0 = time.perf_counter()
-        r = estimate(s.t, s.i_ab, s.v_ab, est_motor, p)
+        try:
+            r = estimate(s.t, s.i_ab, s.v_ab, est_motor, p)
+        except ParameterError:  # a model-based method on a motor without a magnet: no row
+            continue
         cpu = time.perf_counter() - c0
         rows.append(_row(name, label, s.t, r.omega_hat, s.omega, r.phi, sc.change_times(), cpu))
         if name in CASE_WINDOWS:
@@ -329,8 +332,9 @@ def bar_chart(rows: list[dict], path: Path) -> None:
     for k, m in enumerate(methods):
         vals = []
         for c in case_names:
-            r = next(x for x in rows if x["case"] == c and x["method"] == m)
-            vals.append(max(r["relative_error"] or 1e-12, 1e-12))
+            r = next((x for x in rows if x["case"] == c and x["method"] == m), None)
+            # no row: the method refused the case (a model-based one without a magnet)
+            vals.append(max(r["relative_error"] or 1e-12, 1e-12) if r else np.nan)
         ax.bar(np.arange(len(case_names)) + k * width, vals, width, label=m)
     ax.set_yscale("log")
     ax.set_xticks(np.arange(len(case_names)) + 0.4 - width / 2)
