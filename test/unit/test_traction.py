@@ -28,8 +28,9 @@ MEASURED = {"idle 0.2 pu": 0.00521, "idle 0.1 pu": 0.00392, "ramp 1 pu/s": 0.002
 
 
 def test_frequency_methods_at_idle_under_dead_time_and_on_the_loaded_ramp():
-    # one test (one worker): the 4.2-s record at 10 kHz takes 11 s to simulate
-    s, motor, _plant, drive, _, fs = foc_record("foc_traction", seed=SEED)
+    # one test (one worker), the record up to the end of the 0.1-pu idle (3.45 of 4.2 s at
+    # 10 kHz: 9 s to simulate)
+    s, motor, _plant, drive, _, fs = foc_record("foc_traction", seed=SEED, duration=3.45)
     assert drive.dead_time * drive.u_dc * fs == pytest.approx(6.0)  # the dead-time voltage
     idle = (s.t >= 2.95) & (s.t < 3.4)  # 0.1 pu, current zero
     windows, floor = CASE_WINDOWS["foc_traction"]
