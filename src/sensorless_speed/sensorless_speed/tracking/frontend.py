@@ -99,7 +99,7 @@ Measurement chain, per signal (current, voltage) x = alpha + j beta:
    mean (a high rate shortens the mean it dominates): with omega_b =
    max(|omega_c|, n_p |z|) a voltage at a per-sample SNR of 1 at 30 rad/s gave
    +18 % (+2.4 % at an SNR of 10; now -0.3 % and -0.05 %), the traction motor
-   idling at 0.1 pu under dead time -1.4 % off its rates' mean. For the
+   idling at 0.1 pu under dead time +1.4 % off its rates' mean. For the
    same reason the comb fades in, beta scaled by min(1, t_s FAST_MIN /
    COMB_SETTLE), over the first 0.2 s (t_s) of rates after the signals appear:
    while the law converges from omega0 (the IPM's start-up: whole-run RMS
