@@ -5,8 +5,7 @@
 # L_d 0.37 mH, L_q 1.2 mH (L_q/L_d 3.2), psi_p 66 mVs, 240 A and 3000 rpm nominal, 400 A
 # limit, 300 V DC link, amplitude-invariant space vectors. The speed is imposed by a
 # dynamometer (1 pu = 3000 rpm = 314.16 rad/s), the drive controls the current
-# magnitude on MTPA (0.6 pu = 144 A): idle at 0.2 pu, torque step 0 -> 0.6 pu at 0.3 s
-# (over 2 ms: L_q di/dt = 86 V, within the voltage limit, which a step would saturate),
+# magnitude on MTPA (0.6 pu = 144 A): idle at 0.2 pu, torque step 0 -> 0.6 pu at 0.3 s,
 # ramp 0.2 -> 1 pu at 1 pu/s (0.7-1.5 s) under load, ramp down to 0.1 pu at -3 pu/s
 # (1.8-2.1 s), torque ramp 0.6 -> 0 pu over 0.5 s at 0.1 pu (2.4-2.9 s), idle at 0.1 pu
 # under dead time, torque step 0 -> 0.6 pu at 3.4 s and back at 3.8 s. FOC at 10 kHz with
@@ -25,7 +24,7 @@ motor_sim:
       duration: 4.2
       speed_times: [0.0, 0.7, 1.5, 1.8, 2.1]
       speed_values: [62.83, 62.83, 314.16, 314.16, 31.42]
-      current_times: [0.0, 0.3, 0.302, 2.4, 2.9, 3.4, 3.402, 3.8, 3.802]
+      current_times: [0.0, 0.3, 0.3, 2.4, 2.9, 3.4, 3.4, 3.8, 3.8]
       current_values: [0.0, 0.0, 144.0, 144.0, 0.0, 0.0, 144.0, 144.0, 0.0]
     sample_rate: 10000.0
     batch_size: 50

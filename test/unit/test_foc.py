@@ -348,3 +348,26 @@ def test_the_traction_params_file_holds_the_published_motor():
     assert plant == TRACTION
     assert (est.R, est.Ld, est.Lq, est.lambda_m, est.n_p) == (0.018, 0.00037, 0.0012, 0.066, 3)
     assert (drive.u_dc, drive.i_max, drive.current_bandwidth) == (300.0, 400.0, 3141.6)
+
+
+def test_a_current_step_that_saturates_the_voltage_does_not_wind_up():
+    """A true step to 144 A on the traction motor needs L_q di/dt far beyond u_dc / sqrt 3
+    for the first samples: the current rises at the voltage limit and, with the
+    integrators fed the realizable error e + (u_lim - u) / k_p, settles within 1 % of
+    the reference from 2 ms after the step on, and stays (measured: 144.7 A 1.4 ms after
+    it, 144.0 A from 1.7 ms). With the integrators taking the whole excess u_lim - u (a
+    unit back-calculation) the 18-mOhm motor's current had reached 55 A after 1.6 ms
+    and crept for L/R."""
+    sc = foc_dynamometer(
+        duration=0.08,
+        speed_times=(0.0,),
+        speed_values=(62.83,),
+        current_times=(0.0, 0.05, 0.05),
+        current_values=(0.0, 0.0, 144.0),
+    )
+    s = simulate(sc, TRACTION, TRACTION_FOC, sample_rate=10000.0)
+    i_s = np.hypot(s.i_ab_true[:, 0], s.i_ab_true[:, 1])
+    u = np.hypot(s.v_ab[:, 0], s.v_ab[:, 1])
+    assert u[501:504].min() == pytest.approx(TRACTION_FOC.u_dc / np.sqrt(3.0))  # saturated
+    after = s.t >= 0.052
+    assert np.abs(i_s[after] - 144.0).max() < 0.01 * 144.0
