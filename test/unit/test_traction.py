@@ -7,8 +7,9 @@ What the presence test and the comb's noise-free length bought (issue 39, item 2
 idle the drive regulates a zero current whose noise flips the dead-time voltage at every
 sample, and the voltage reference is a signal within its per-sample noise. Measured on
 seed 3 (2026-12-22): every sample at 0.1 pu idle carries a rate (8 % before), and
-frequency's largest error is 0.52 % at 0.2 pu idle and 0.39 % at 0.1 pu (2.84 % and
-1.98 % before); the loaded ramp at 1 pu/s 0.24 % (unchanged). Asserted at 1.5x.
+frequency's largest error is 0.52 % at 0.2 pu idle and 0.42 % at 0.1 pu (2.84 % and
+1.98 % before, measured with the torque steps then rising over 2 ms); the loaded ramp at
+1 pu/s 0.25 % (unchanged). Asserted at 1.5x.
 What it does not do yet: the ramp corners and torque steps at 0.1-0.2 pu (the window
 table of docs/results.md; issue 39 is open).
 """
@@ -24,7 +25,7 @@ from sensorless_speed.metrics import window_errors
 from sensorless_speed.params import EstimatorParams
 
 SEED = 3
-MEASURED = {"idle 0.2 pu": 0.00521, "idle 0.1 pu": 0.00392, "ramp 1 pu/s": 0.00241}
+MEASURED = {"idle 0.2 pu": 0.00521, "idle 0.1 pu": 0.00421, "ramp 1 pu/s": 0.00247}
 
 
 def test_frequency_methods_at_idle_under_dead_time_and_on_the_loaded_ramp():
