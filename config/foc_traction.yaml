@@ -18,7 +18,7 @@ motor_sim:
             tau_l: 0.0, scaling: amplitude_invariant}
     drive: {mode: foc, u_dc: 300.0, i_max: 400.0, current_bandwidth: 3141.6,
             speed_bandwidth: 50.0, converter: pwm, dead_time: 2.0e-6, current_noise_std: 0.4,
-            current_lsb: 0.1953}
+            current_lsb: 0.1953, anti_windup: realizable}
     scenario:
       name: foc_dynamometer
       duration: 4.2

@@ -371,3 +371,9 @@ def test_a_current_step_that_saturates_the_voltage_does_not_wind_up():
     assert u[501:504].min() == pytest.approx(TRACTION_FOC.u_dc / np.sqrt(3.0))  # saturated
     after = s.t >= 0.052
     assert np.abs(i_s[after] - 144.0).max() < 0.01 * 144.0
+    # the other drive (drive.anti_windup excess, the default): the same step creeps
+    s = simulate(sc, TRACTION, replace(TRACTION_FOC, anti_windup="excess"), sample_rate=10000.0)
+    i_s = np.hypot(s.i_ab_true[:, 0], s.i_ab_true[:, 1])
+    assert i_s[np.searchsorted(s.t, 0.0516)] < 0.5 * 144.0
+    with pytest.raises(ParameterError, match="drive.anti_windup"):
+        replace(TRACTION_FOC, anti_windup="clamp")

@@ -110,6 +110,7 @@ class FocController:
             )
         self.motor = motor
         self.drive = drive
+        self.realizable = drive.anti_windup == "realizable"
         self.Ts = sample_time
         self.kp_d = a_c * motor.Ld
         self.kp_q = a_c * motor.Lq
@@ -165,10 +166,14 @@ class FocController:
         u_q = self.kp_q * e_q + self.int_q + w_e * (m.Ld * i_d + m.lambda_m)
         mag = math.hypot(u_d, u_q)
         scale = 1.0 if mag <= self.u_max else self.u_max / mag
-        # anti-windup by the realizable reference: the integrators see the error that the
-        # limited voltage realizes, e + (u_lim - u) / k_p (Harnefors and Nee 1998)
-        self.int_d += self.Ts * self.ki * (e_d + (scale - 1.0) * u_d / self.kp_d)
-        self.int_q += self.Ts * self.ki * (e_q + (scale - 1.0) * u_q / self.kp_q)
+        if self.realizable:
+            # the realizable reference: the integrators see the error that the limited
+            # voltage realizes, e + (u_lim - u) / k_p (Harnefors and Nee 1998)
+            self.int_d += self.Ts * self.ki * (e_d + (scale - 1.0) * u_d / self.kp_d)
+            self.int_q += self.Ts * self.ki * (e_q + (scale - 1.0) * u_q / self.kp_q)
+        else:  # the whole excess back to the integrators
+            self.int_d += self.Ts * self.ki * e_d + (scale - 1.0) * u_d
+            self.int_q += self.Ts * self.ki * e_q + (scale - 1.0) * u_q
         u_d *= scale
         u_q *= scale
         # rotate to the middle of the period in which the voltage acts

@@ -48,7 +48,12 @@ TRACTION = MotorParams(
 
 #: FOC settings of the traction motor (its test bench: the drive in torque control).
 TRACTION_FOC = DriveParams(
-    mode="foc", u_dc=300.0, i_max=400.0, current_bandwidth=3141.6, speed_bandwidth=50.0
+    mode="foc",
+    u_dc=300.0,
+    i_max=400.0,
+    current_bandwidth=3141.6,
+    speed_bandwidth=50.0,
+    anti_windup="realizable",
 )
 
 #: FOC settings for the Table 1 motor (u_dc chosen so 30 rad/s is well inside the range).

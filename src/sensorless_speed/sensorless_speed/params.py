@@ -198,6 +198,7 @@ class MotorParams:
 
 DRIVE_MODES = ("auto", "open_loop", "foc")
 CONVERTERS = ("zoh", "pwm")
+ANTI_WINDUPS = ("excess", "realizable")
 
 
 @dataclass(frozen=True)
@@ -248,6 +249,15 @@ class DriveParams:
         Least d-axis current reference [A] (FOC): a reluctance motor (no magnet,
         L_d > L_q) has no flux, hence no voltage to estimate from, at zero current;
         its drives keep a magnetizing current. 0 (the default): MTPA alone.
+    anti_windup : str
+        How the current controllers' integrators meet the voltage limit (FOC), as drives
+        differ: ``excess`` (the default) gives the whole excess u_lim - u back to the
+        integrators each period (a unit back-calculation: the integrator never holds
+        more than the limit realizes, but on a motor of small R / L a saturating step
+        creeps towards its reference for L / R); ``realizable``, the realizable
+        reference of Harnefors and Nee (IEEE Trans. Ind. Appl. 34(1), 1998): the
+        integrators see the error the limited voltage realizes, e + (u_lim - u) / k_p,
+        and a saturating step settles as soon as the limit allows.
     """
 
     mode: str = "auto"
@@ -267,8 +277,14 @@ class DriveParams:
     current_offset_b: float = 0.0
     current_gain_b: float = 1.0
     magnetizing_current: float = 0.0
+    anti_windup: str = "excess"
 
     def __post_init__(self) -> None:
+        if self.anti_windup not in ANTI_WINDUPS:
+            raise ParameterError(
+                f"drive.anti_windup must be one of {', '.join(ANTI_WINDUPS)}, "
+                f"got {self.anti_windup!r}"
+            )
         if self.mode not in DRIVE_MODES:
             raise ParameterError(
                 f"drive.mode must be one of {', '.join(DRIVE_MODES)}, got {self.mode!r}"
