@@ -124,7 +124,7 @@ def bench_estimators(n_samples: int = 2_000_000, n_loop: int = 200_000) -> list[
         p = EstimatorParams(method=method)
         # the frequency methods have no numpy array path: without numba they run the
         # per-sample steps of tracking.py in Python, which is their "Python loop"
-        per_sample = method in names(kernel_step="frequency")
+        per_sample = method in names(kernel_step="frequency") + names(kernel_step="hybrid")
         t_arr = None if per_sample else best(lambda p=p: run(p, False))
         t_ker = best(lambda p=p: run(p, True)) if kernels.enabled() else None
         t_loop = None
@@ -142,7 +142,8 @@ def bench_estimators(n_samples: int = 2_000_000, n_loop: int = 200_000) -> list[
 
             t_loop = best(loop, 2) * n_samples / n_loop
         t_c = None
-        if so is not None:
+        # hybrid's model observer has no C twin (its frequency half is frequency's)
+        if so is not None and method != "hybrid":
             out = np.empty(n_samples)
             res = np.empty(n_samples)
             name, args = _c_args(method, motor, p)

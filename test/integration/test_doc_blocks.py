@@ -100,7 +100,7 @@ def test_every_list_of_methods_derives_from_the_registry():
         assert EstimatorParams(method=name).law_gain() == (20.0 if m.law == "gradient" else 0.0)
         step, rls = kernels.METHOD_CODES[name]
         assert step == kernels.KERNEL_STEPS[m.kernel_step] and rls == float(m.rls)
-    assert set(names(law="tracking")) == {"frequency", "frequency_rls", "flux_pll"}
+    assert set(names(law="tracking")) == {"frequency", "frequency_rls", "flux_pll", "hybrid"}
     with pytest.raises(ParameterError, match="one of paper, frequency"):
         EstimatorParams(method="nope")
     from sensorless_speed_ros.cli import speed_validate

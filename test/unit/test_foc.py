@@ -375,5 +375,5 @@ def test_a_current_step_that_saturates_the_voltage_does_not_wind_up():
     s = simulate(sc, TRACTION, replace(TRACTION_FOC, anti_windup="excess"), sample_rate=10000.0)
     i_s = np.hypot(s.i_ab_true[:, 0], s.i_ab_true[:, 1])
     assert i_s[np.searchsorted(s.t, 0.0516)] < 0.5 * 144.0
-    with pytest.raises(ParameterError, match="drive.anti_windup"):
+    with pytest.raises(ParameterError, match=r"drive\.anti_windup"):
         replace(TRACTION_FOC, anti_windup="clamp")

@@ -27,7 +27,10 @@ sys.path.insert(0, str(BENCH))
 import bench_core  # noqa: E402
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
-METHODS = names(law="tracking")
+#: The tracking methods the C loops mirror (hybrid's model observer has no C twin; its
+#: parameter-free half is frequency's, checked here, and its fusion is tested on its own,
+#: test_hybrid.py).
+METHODS = tuple(m for m in names(law="tracking") if m != "hybrid")
 
 
 @pytest.fixture(scope="module")

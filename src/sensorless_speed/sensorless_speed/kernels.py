@@ -31,9 +31,10 @@ import numpy as np
 
 from . import tracking
 from .methods import METHODS
-from .tracking import FX_THETA, FX_X_HAVE, MAX_SPEED
+from .tracking import FX_THETA, FX_X_HAVE, MAX_SPEED, MO_HAVE, MO_THETA
 from .tracking import flux_pll_step as _flux_pll
 from .tracking import frequency_step as _frequency
+from .tracking import hybrid_step as _hybrid
 from .tracking import noise_step as _noise
 
 #: The kernel's state vector (float64), declared once: (block, length) in order; the
@@ -53,6 +54,7 @@ STATE_LAYOUT = (
     ("tracker", tracking.TRACKER),  # the speed law (tracking.speed_law)
     ("comb", tracking.COMB),  # the comb and canceller
     ("hist", tracking.COMB_SAMPLES),  # the comb's history
+    ("model", tracking.MODEL),  # hybrid's model observer and fusion (tracking.model_observer)
 )
 _offsets: dict[str, int] = {}
 _at = 0
@@ -64,16 +66,17 @@ OMEGA, VAR, LAST_T = _offsets["omega"], _offsets["var"], _offsets["last_t"]
 NOISE_A, NOISE_B = _offsets["noise_a"], _offsets["noise_b"]
 INFO, LOG_S, FLUX = _offsets["info"], _offsets["log_s"], _offsets["flux"]
 CH_I, CH_V, TRK = _offsets["ch_i"], _offsets["ch_v"], _offsets["tracker"]
-COMB, HIST = _offsets["comb"], _offsets["hist"]
+COMB, HIST, MODEL = _offsets["comb"], _offsets["hist"], _offsets["model"]
 #: Length of the state vector.
 STATE = _at
 #: Lengths of the blocks the loop writes back.
-N_NOISE, N_CHANNEL, N_TRACKER, N_COMB, N_FLUX = (
+N_NOISE, N_CHANNEL, N_TRACKER, N_COMB, N_FLUX, N_MODEL = (
     tracking.NOISE,
     tracking.CHANNEL,
     tracking.TRACKER,
     tracking.COMB,
     tracking.FLUX,
+    tracking.MODEL,
 )
 del _name, _n, _at
 
@@ -105,8 +108,8 @@ del _name, _n, _at
 ) = range(23)
 PARAM = 23
 #: The per-sample steps the loop dispatches on (numba needs integer codes).
-PAPER, FREQUENCY, FLUX_PLL = 0, 1, 2
-KERNEL_STEPS = {"paper": PAPER, "frequency": FREQUENCY, "flux_pll": FLUX_PLL}
+PAPER, FREQUENCY, FLUX_PLL, HYBRID = 0, 1, 2, 3
+KERNEL_STEPS = {"paper": PAPER, "frequency": FREQUENCY, "flux_pll": FLUX_PLL, "hybrid": HYBRID}
 #: method -> (step code, RLS flag), from the methods' declarations.
 METHOD_CODES = {
     m.name: (KERNEL_STEPS[m.kernel_step], 1.0 if m.rls else 0.0) for m in METHODS.values()
@@ -238,7 +241,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     """The per-sample loop; returns (n_nonfinite, n_bad_stamp, n_excited).
 
     ``out`` (5, n) receives omega, psi, phi, the variance and the rotor's electrical
-    angle (flux_pll; NaN for the others) after each sample, ``flags`` (2, n) accepted
+    angle (flux_pll, hybrid; NaN for the others) after each sample, ``flags`` (2, n) accepted
     and excited (psi, phi and the flags
     zero where a sample is rejected); two arrays, not six, as the
     dispatcher's cost grows with the arguments. The state lives in local
@@ -271,7 +274,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     trk_b = (st[o + 7], st[o + 8], st[o + 9], st[o + 10], st[o + 11], st[o + 12], st[o + 13])
     trk = trk_a + trk_b + (st[o + 14], st[o + 15])
     cb = (st[COMB], st[COMB + 1], st[COMB + 2], st[COMB + 3], st[COMB + 4])
-    hist = st[HIST:]  # a view: the comb writes its history in place
+    hist = st[HIST : HIST + tracking.COMB_SAMPLES]  # a view: the comb writes it in place
     off_tau, budget, bw_min, u_dt = p[P_OFF_TAU], p[P_BUDGET], p[P_BW_MIN], p[P_DEAD_TIME]
     info_r, info_i, log_s = st[INFO], st[INFO + 1], st[LOG_S]
     o = FLUX
@@ -279,9 +282,17 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     fx_b = (st[o + 7], st[o + 8], st[o + 9], st[o + 10], st[o + 11], st[o + 12], st[o + 13])
     fx_c = (st[o + 14], st[o + 15], st[o + 16], st[o + 17], st[o + 18], st[o + 19])
     fx = fx_a + fx_b + fx_c + (st[o + 20], st[o + 21])
+    o = MODEL
+    mo_a = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5], st[o + 6], st[o + 7])
+    mo_b = (st[o + 8], st[o + 9], st[o + 10], st[o + 11], st[o + 12], st[o + 13], st[o + 14])
+    mo_c = (st[o + 15], st[o + 16], st[o + 17], st[o + 18], st[o + 19], st[o + 20], st[o + 21])
+    mo_d = (st[o + 22], st[o + 23], st[o + 24], st[o + 25], st[o + 26])
+    mo = mo_a + mo_b + mo_c + mo_d
     # the rotor angle the method holds (flux_pll's PLL, once its flux is there)
     lead = n_p * p[P_VOLTAGE_DELAY]  # the angle leads by omega_e x voltage_delay
     ang = fx[FX_THETA] - lead * w_hat if method == FLUX_PLL and fx[FX_X_HAVE] != 0.0 else math.nan
+    if method == HYBRID and mo[MO_HAVE] != 0.0:
+        ang = mo[MO_THETA] - lead * w_hat
     for k in range(n):
         tk = t[k]
         a, b = i_ab[k, 0], i_ab[k, 1]
@@ -328,6 +339,40 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
                 )
                 ph = 1.0 if exc else 0.0
                 target = ps
+            elif method == HYBRID:  # frequency, the model observer and their fusion
+                w, exc, ps, _, _, ch_i, ch_v, na, nb, trk, cb, mo = _hybrid(
+                    ch_i,
+                    ch_v,
+                    na,
+                    nb,
+                    trk,
+                    hist,
+                    cb,
+                    mo,
+                    dt,
+                    a,
+                    b,
+                    c,
+                    d,
+                    filter_t,
+                    off_tau,
+                    n_p,
+                    thr,
+                    ntau,
+                    fl_i2,
+                    fl_v2,
+                    gain,
+                    budget,
+                    bw_min,
+                    R,
+                    p[P_LD],
+                    p[P_LQ],
+                    lambda_m,
+                    u_dt,
+                )
+                ph = 1.0 if exc else 0.0
+                target = ps
+                ang = mo[MO_THETA] - lead * w
             elif method == FLUX_PLL:  # observer, PLL and speed law in one step
                 w, ps, exc, _, fx, trk = _flux_pll(
                     fx,
@@ -391,6 +436,8 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     st[INFO], st[INFO + 1], st[LOG_S] = info_r, info_i, log_s
     for j in range(N_FLUX):
         st[FLUX + j] = fx[j]
+    for j in range(N_MODEL):
+        st[MODEL + j] = mo[j]
     return n_nonfinite, n_bad, n_exc
 
 
@@ -420,6 +467,7 @@ def kernel():
         g["_noise"] = t["noise_step"]
         g["_frequency"] = t["frequency_step"]
         g["_flux_pll"] = t["flux_pll_step"]
+        g["_hybrid"] = t["hybrid_step"]
         for name in ("_cmul", "_paper_regress", "_law"):
             g[name] = njit(**opts)(g[name])
         _compiled = njit(**opts)(_run)
@@ -500,12 +548,13 @@ def warm_up() -> bool:
         return False
     t = np.arange(3, dtype=float)
     x = np.ones((3, 2))
-    for code in (PAPER, FREQUENCY, FLUX_PLL):
+    for code in KERNEL_STEPS.values():
         p = np.ones(PARAM)
         p[P_METHOD] = code
         st = np.zeros(STATE)
         st[LAST_T] = np.nan
         st[LOG_S] = np.nan
         st[TRK : TRK + tracking.TRACKER] = tracking.fresh_tracker(0.0)
+        st[MODEL : MODEL + tracking.MODEL] = tracking.fresh_model(0.0, 1.0)
         run(t, x, x, st, p)
     return True

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 #: The per-sample step a method's compiled kernel runs (kernels.KERNEL_STEPS).
-KernelStep = Literal["paper", "frequency", "flux_pll"]
+KernelStep = Literal["paper", "frequency", "flux_pll", "hybrid"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -44,7 +44,7 @@ class Method:
         ``gradient``: the paper's law (34) with a gain in regressor units
         (``estimator.gain`` 0 means :data:`DEFAULT_GAIN`); ``tracking``: the
         type-2 speed law whose bandwidth comes from the signals when the gain is 0.
-    kernel_step : {"paper", "frequency", "flux_pll"}
+    kernel_step : {"paper", "frequency", "flux_pll", "hybrid"}
         The per-sample step the compiled kernel runs for it.
     rls : bool
         Solved by recursive least squares instead of the plain law.
@@ -125,6 +125,18 @@ METHODS: dict[str, Method] = {
             needs_voltage=True,
             law="tracking",
             kernel_step="flux_pll",
+            model_based=True,
+            has_angle=True,
+        ),
+        Method(
+            name="hybrid",
+            estimator="hybrid:HybridEstimator",
+            needs="R, L (L_d, L_q), lambda_m, n_p, current + voltage",
+            summary="frequency, corrected by a model-based flux observer (Hinkkanen 2018) where "
+            "they disagree beyond their noise: through ramp corners and torque steps",
+            needs_voltage=True,
+            law="tracking",
+            kernel_step="hybrid",
             model_based=True,
             has_angle=True,
         ),

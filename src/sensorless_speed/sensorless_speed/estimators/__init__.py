@@ -16,6 +16,7 @@ from ..params import EstimatorParams, MotorParams, ParameterError
 from .base import Counters, EstimateBatch, SpeedEstimator
 from .flux_pll import FluxPLLEstimator
 from .frequency import FrequencyEstimator
+from .hybrid import HybridEstimator
 from .paper import PaperEstimator
 from .rls import FrequencyRLSEstimator, PaperRLSEstimator
 
@@ -72,6 +73,7 @@ __all__ = [
     "FluxPLLEstimator",
     "FrequencyEstimator",
     "FrequencyRLSEstimator",
+    "HybridEstimator",
     "PaperEstimator",
     "PaperRLSEstimator",
     "SpeedEstimator",

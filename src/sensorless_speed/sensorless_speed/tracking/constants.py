@@ -147,6 +147,61 @@ class TrackingConstants:
         "-",
         "The slow law stays within this many standard deviations of the fast one's noise.",
     )
+    model_bandwidth: float = _c(
+        300.0,
+        "rad/s",
+        (
+            "hybrid's model observer: lowest natural frequency of its speed loop [rad/s]; the "
+            "error an acceleration step a leaves, a / w_o, decays as e^(-w_o t): 1/400 of it "
+            "20 ms after a ramp's corner."
+        ),
+    )
+    model_fraction: float = _c(
+        0.5,
+        "-",
+        (
+            "hybrid's model observer: its speed loop's natural frequency is at least this "
+            "fraction of |omega_e| [-] (at high speed; below the fundamental)."
+        ),
+    )
+    model_sigmas: tuple = _c(
+        (3.0, 6.0),
+        "-",
+        (
+            "hybrid: the model's correction fades in as the model and the parameter-free rate "
+            "disagree by the first to the second number of standard deviations of their "
+            "steady-state disagreement [-]: below, noise explains it."
+        ),
+    )
+    model_angle: tuple = _c(
+        (0.04, 0.08),
+        "rad",
+        (
+            "hybrid: the model is left out as the voltage its flux correction supplies along d "
+            "(a dead-time voltage not given, a wrong R), over its back-EMF |omega_e psi_a|, "
+            "rises from the first to the second [rad]: the angle by which that error turns "
+            "the model's flux."
+        ),
+    )
+    model_speedup: tuple = _c(
+        (3.0, 6.0),
+        "-",
+        (
+            "hybrid: the model is used as its speed loop's natural frequency w_o rises from the "
+            "first to the second multiple of the parameter-free fast law's bandwidth [-]: an "
+            "acceleration change a leaves the law a / w_f behind and the model a / w_o; where "
+            "the ratio is small (high speed) the model's noise costs more than it corrects."
+        ),
+    )
+    model_current: tuple = _c(
+        (6.0, 12.0),
+        "-",
+        (
+            "hybrid: the model is used as the current rises from the first to the second "
+            "multiple of its noise RMS [-]: a current within its noise leaves the model's "
+            "voltage to the dead time and the sensors' offsets."
+        ),
+    )
 
 
 #: The constants the laws run with.
@@ -171,6 +226,12 @@ PLL_ANGLE = TRACKING.pll_angle
 BW_SMOOTH = TRACKING.bw_smooth
 RLS_TIME_CONSTANTS = TRACKING.rls_time_constants
 TUBE = TRACKING.tube
+MODEL_BANDWIDTH = TRACKING.model_bandwidth
+MODEL_FRACTION = TRACKING.model_fraction
+MODEL_SIGMAS = TRACKING.model_sigmas
+MODEL_CURRENT = TRACKING.model_current
+MODEL_ANGLE = TRACKING.model_angle
+MODEL_SPEEDUP = TRACKING.model_speedup
 
 #: A rate or instantaneous speed beyond this [rad/s] carries no information
 #: (degenerate: every estimator and the kernel reject it).

@@ -84,12 +84,15 @@ def run_case(task: tuple[str, list[str], str, str | None]) -> list[dict]:
         flush=True,
     )
     runs = [(m, EstimatorParams(method=m)) for m in methods]
-    if "flux_pll" in methods and drive.mode == "foc" and drive.dead_time > 0.0:
-        # flux_pll given the inverter's dead-time voltage (estimator.dead_time_voltage,
-        # which motor_identify estimates): here in closed form, u_dc t_dead f_s
+    if drive.mode == "foc" and drive.dead_time > 0.0:
+        # the model-based methods given the inverter's dead-time voltage
+        # (estimator.dead_time_voltage, which motor_identify estimates): here in closed
+        # form, u_dc t_dead f_s
         u_dt = drive.u_dc * drive.dead_time * rate
-        p = EstimatorParams(method="flux_pll", dead_time_voltage=u_dt)
-        runs.append((f"flux_pll, u_dt {u_dt:.3g} V", p))
+        for m in ("flux_pll", "hybrid"):
+            if m in methods:
+                p = EstimatorParams(method=m, dead_time_voltage=u_dt)
+                runs.append((f"{m}, u_dt {u_dt:.3g} V", p))
     tracked = {}
     for label, p in runs:
         c0 = time.perf_counter()
@@ -105,7 +108,7 @@ def run_case(task: tuple[str, list[str], str, str | None]) -> list[dict]:
             rows[-1]["windows_mean"] = window_errors(
                 s.t, r.omega_hat, s.omega, win, floor, est_motor.n_p
             )
-            if label in ("frequency", "frequency_rls", "flux_pll"):
+            if label in ("frequency", "frequency_rls", "flux_pll") or label.startswith("hybrid"):
                 tracked[label] = r.omega_hat
     if out_dir is not None and tracked:
         title = f"{name}: default estimator settings"
@@ -379,9 +382,10 @@ def main(argv: list[str] | None = None) -> int:
         " last 0.2 s; traction bench (dynamometer, 1 pu 314.16 rad/s, floor 0.1 pu): from"
         " 20 ms and 100 ms after each torque step and ramp corner, the ramps from 0.2 s after"
         " they start, the torque ramp, the idles (windows named by label, cases.py)."
-        " Rows `flux_pll, u_dt ... V`: flux_pll given the inverter's dead-time"
-        " voltage (estimator.dead_time_voltage, here u_dc t_dead f_s; motor_identify"
-        " estimates it), on the FOC cases with dead time:\n\n" + windows_table(rows)
+        " Rows `flux_pll, u_dt ... V` and `hybrid, u_dt ... V`: the model-based methods given"
+        " the inverter's dead-time voltage (estimator.dead_time_voltage, here u_dc t_dead"
+        " f_s; motor_identify estimates it), on the FOC cases with dead time:\n\n"
+        + windows_table(rows)
     )
     md += (
         "\n\nThe same windows against the truth's mean over one electrical period"
