@@ -3,7 +3,7 @@ in its place, live and without a jump, while the encoder fails.
 
 Subscribes ``encoder/joint_state`` (the drive's encoder, sensor_msgs/JointState: the
 joint ``encoder_joint``, or the only one) and ``estimator/joint_state`` (speed_estimator's
-virtual encoder: with ``flux_pll`` the rotor's angle). Publishes ``joint_states``
+virtual encoder: with ``flux_pll`` or ``hybrid`` the rotor's angle). Publishes ``joint_states``
 (sensor_msgs/JointState, joint ``joint_name``: the position and velocity of the source
 in use, the encoder's while it is plausible, else the estimate's, offset-corrected,
 continuous and carried to the encoder's stamp) at each encoder message (at each

@@ -15,7 +15,7 @@ back is paired again (counted in ``voltage_returns``). Runs the
 core estimator named by estimator.method with the samples' own stamps and
 publishes estimator/speed, the virtual encoder estimator/joint_state (one
 joint, ``joint_name``: velocity omega_hat, position the rotor angle where the
-method has one, flux_pll; see :mod:`sensorless_speed.encoder`), optionally
+method has one, flux_pll or hybrid; see :mod:`sensorless_speed.encoder`), optionally
 estimator/regression, and diagnostics at about 1 Hz (``angle_error_rms``
 where the truth has a position). All the logic lives in
 :class:`sensorless_speed.session.EstimationSession`; this node moves messages.
