@@ -116,6 +116,10 @@ class Scenario:
         The rotor's speed is imposed by a load machine: it follows
         ``speed_times/speed_values`` exactly, whatever the torque (a test bench
         whose dynamometer holds the speed); no steps in that profile then.
+    winding_rise_times, winding_rise_values, magnet_rise_times, magnet_rise_values
+        A warming motor: the winding's and the magnets' temperature rise above the one
+        the motor's parameters hold at, profiles [s], [K]; R and lambda_m follow
+        (:mod:`sensorless_speed.thermal`); none: the motor as its parameters say.
     """
 
     name: str = "constant"
@@ -141,11 +145,15 @@ class Scenario:
     current_times: tuple = ()
     current_values: tuple = ()
     dynamometer: bool = False
+    winding_rise_times: tuple = ()
+    winding_rise_values: tuple = ()
+    magnet_rise_times: tuple = ()
+    magnet_rise_values: tuple = ()
 
     def __post_init__(self) -> None:
         if self.drive not in ("open_loop", "foc"):
             raise ParameterError(f"scenario.drive must be open_loop or foc, got {self.drive!r}")
-        for kind in ("speed", "load", "current"):
+        for kind in ("speed", "load", "current", "winding_rise", "magnet_rise"):
             times = tuple(float(x) for x in getattr(self, f"{kind}_times"))
             values = tuple(float(x) for x in getattr(self, f"{kind}_values"))
             object.__setattr__(self, f"{kind}_times", times)

@@ -26,6 +26,7 @@ from .model import electrical_torque, motor_derivatives
 from .noise import ShapedNoise
 from .params import DriveParams, MotorParams, ParameterError
 from .scenarios import Scenario
+from .thermal import motor_at
 
 
 @dataclass
@@ -96,6 +97,8 @@ class _SimulatorBase:
         if not max_step > 0:
             raise ValueError(f"max_step must be positive, got {max_step!r}")
         self.motor = motor
+        #: the motor being integrated now (``motor`` warmed by the scenario's profiles)
+        self.plant = motor
         self.drive = drive
         self.scenario = scenario
         self.sample_rate = float(sample_rate)
@@ -108,6 +111,15 @@ class _SimulatorBase:
     def omega(self) -> float:
         """True mechanical speed at the next sample [rad/s]."""
         return self.x[2]
+
+
+def _torque(i_true, theta, motor, plants) -> np.ndarray:
+    """tau_e of the samples, each with the plant of its period (a warming motor's flux)."""
+    if all(p is motor for p in plants):
+        return electrical_torque(i_true, theta, motor)
+    return np.array(
+        [electrical_torque(i_true[k : k + 1], theta[k : k + 1], p)[0] for k, p in enumerate(plants)]
+    )
 
 
 def sample_time(k: int, sample_rate: float) -> float:
@@ -158,7 +170,7 @@ class Simulator(_SimulatorBase):
         )
         v1, v2 = voltage(A, phase)
         di1, di2, domega, dtheta = motor_derivatives(
-            i1, i2, omega, theta, v1, v2, sc.tau_l_at(t, self.motor.tau_l), self.motor
+            i1, i2, omega, theta, v1, v2, sc.tau_l_at(t, self.motor.tau_l), self.plant
         )
         return [di1, di2, domega, dtheta, dA1, dA, dxi1, dxi, dphase]
 
@@ -169,6 +181,7 @@ class Simulator(_SimulatorBase):
         """Emit the next ``n`` samples (the first call starts with t = 0)."""
         out = np.empty((n, 9))
         t_out = np.empty(n)
+        plants = []
         fs = self.sample_rate
         h = 1.0 / (fs * self.substeps)
         x = self.x
@@ -177,6 +190,8 @@ class Simulator(_SimulatorBase):
             t_out[m] = sample_time(k, fs)
             out[m] = x
             t0 = k / fs
+            self.plant = motor_at(self.motor, self.scenario, t0)
+            plants.append(self.plant)
             for s in range(self.substeps):
                 x = self._step(t0 + s * h, x, h)
         self.x = x
@@ -192,7 +207,7 @@ class Simulator(_SimulatorBase):
             v_ab=v_ab,
             omega=out[:, 2].copy(),
             theta=out[:, 3].copy(),
-            tau_e=electrical_torque(i_true, out[:, 3], self.motor),
+            tau_e=_torque(i_true, out[:, 3], self.motor, plants),
             i_ab_true=i_true.copy(),
         )
 
@@ -237,7 +252,7 @@ class FocSimulator(_SimulatorBase):
     def _rhs(self, t: float, x: list[float], u1: float, u2: float) -> list[float]:
         sc = self.scenario
         tau_l = sc.tau_l_at(t, self.motor.tau_l)
-        d = list(motor_derivatives(x[0], x[1], x[2], x[3], u1, u2, tau_l, self.motor))
+        d = list(motor_derivatives(x[0], x[1], x[2], x[3], u1, u2, tau_l, self.plant))
         if sc.dynamometer:  # the load machine holds the speed on its profile
             d[2] = sc.imposed_acceleration(t)
         return d
@@ -263,6 +278,7 @@ class FocSimulator(_SimulatorBase):
         v_pub = np.empty((n, 2))
         w_ref = np.empty(n)
         t_out = np.empty(n)
+        plants = []
         x = self.x
         pwm = d.converter == "pwm"
         h_zoh = Ts / self.substeps
@@ -272,6 +288,10 @@ class FocSimulator(_SimulatorBase):
             t_out[m] = sample_time(k, fs)
             if sc.dynamometer:  # on its profile at every sample (no drift at its corners)
                 x = [x[0], x[1], sc.speed_ref_at(t0), x[3]]
+            # the plant over this period (a warming motor's R and lambda_m; the controller
+            # keeps its cold model)
+            self.plant = motor_at(self.motor, sc, t0)
+            plants.append(self.plant)
             state[m] = x
             i1, i2 = measure_current(
                 x[0],
@@ -316,7 +336,7 @@ class FocSimulator(_SimulatorBase):
             v_ab=v_pub,
             omega=state[:, 2].copy(),
             theta=state[:, 3].copy(),
-            tau_e=electrical_torque(i_true, state[:, 3], self.motor),
+            tau_e=_torque(i_true, state[:, 3], self.motor, plants),
             i_ab_true=i_true,
             omega_ref=w_ref,
         )
