@@ -8,10 +8,10 @@ reversible part; no demagnetisation):
 
 ALPHA_COPPER: annealed copper's resistance temperature coefficient at 20 degC, 0.393 %/K
 (IEC 60028, the international standard of resistance for copper). ALPHA_NDFEB: the
-reversible temperature coefficient of a sintered NdFeB magnet's remanence, -0.12 %/K
-(Hendershot and Miller, *Design of Brushless Permanent-Magnet Machines*, 2nd ed., 2010,
-ch. 3: -0.09 to -0.13 %/K across grades; the flux linkage of a magnet-excited motor
-follows its magnets' remanence). So a 60-K rise costs about 7 % of the flux and adds
+reversible temperature coefficient of a sintered NdFeB magnet's remanence, -0.12 %/K, at
+the steep end of the -0.09 to -0.12 %/K that NdFeB grades span (magnet materials:
+Hendershot and Miller, *Design of Brushless Permanent-Magnet Machines*, 2nd ed., 2010,
+ch. 3); the flux linkage of a magnet-excited motor follows its magnets' remanence. So a 60-K rise costs about 7 % of the flux and adds
 24 % to the resistance: what biases every model-based observer of a warm motor.
 
 The scenario gives the rises as profiles (``Scenario.winding_rise_times/values``,
@@ -29,8 +29,8 @@ from .scenarios import Scenario, profile_at
 
 #: Temperature coefficient of annealed copper's resistance at 20 degC [1/K] (IEC 60028).
 ALPHA_COPPER = 3.93e-3
-#: Reversible temperature coefficient of sintered NdFeB's remanence [1/K] (Hendershot
-#: and Miller 2010, ch. 3).
+#: Reversible temperature coefficient of sintered NdFeB's remanence [1/K] (the steep end of
+#: the grades' -0.09 to -0.12 %/K).
 ALPHA_NDFEB = -1.2e-3
 
 
