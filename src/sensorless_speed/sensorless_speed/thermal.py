@@ -11,8 +11,9 @@ ALPHA_COPPER: annealed copper's resistance temperature coefficient at 20 degC, 0
 reversible temperature coefficient of a sintered NdFeB magnet's remanence, -0.12 %/K, at
 the steep end of the -0.09 to -0.12 %/K that NdFeB grades span (magnet materials:
 Hendershot and Miller, *Design of Brushless Permanent-Magnet Machines*, 2nd ed., 2010,
-ch. 3); the flux linkage of a magnet-excited motor follows its magnets' remanence. So a 60-K rise costs about 7 % of the flux and adds
-24 % to the resistance: what biases every model-based observer of a warm motor.
+ch. 3); the flux linkage of a magnet-excited motor follows its magnets' remanence. So a
+60-K rise costs about 7 % of the flux and adds 24 % to the resistance: what biases every
+model-based observer of a warm motor.
 
 The scenario gives the rises as profiles (``Scenario.winding_rise_times/values``,
 ``magnet_rise_times/values``); the simulators integrate the motor at

@@ -44,7 +44,7 @@ import numpy as np
 from .. import kernels as _kernels
 from ..kernels import MAX_INPUT, MAX_STEP
 from ..methods import METHODS
-from ..params import EstimatorParams, MotorParams
+from ..params import EstimatorParams, MotorParams, ParameterError
 from ..recurrence import linear_recurrence
 from ..tracking import MAX_SPEED
 
@@ -199,6 +199,19 @@ class SpeedEstimator(ABC):
     def _angle_now(self) -> float:
         a = self.rotor_angle()
         return math.nan if a is None else a
+
+    def set_motor(self, motor: MotorParams) -> None:
+        """Hand the estimator another model of the same motor (an online identification's):
+        the estimate and the state are kept, the next samples use it. The number of pole
+        pairs cannot change (the state is in electrical radians), and a model-based method
+        keeps a magnet (ParameterError otherwise)."""
+        if motor.n_p != self.motor.n_p:
+            raise ParameterError(
+                f"motor.n_p cannot change on the fly ({self.motor.n_p} -> {motor.n_p})"
+            )
+        if METHODS[self.method].model_based and not motor.lambda_m > 0.0:
+            raise ParameterError(f"estimator.method {self.method} needs motor.lambda_m > 0")
+        self.motor = motor
 
     def set_params(self, params: EstimatorParams) -> None:
         """Change gain or other settings on the fly; the estimate is kept."""

@@ -35,7 +35,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import yaml
 from sensorless_speed.config import load_params_file
 from sensorless_speed.identify import (
     UNITS,
@@ -43,6 +42,7 @@ from sensorless_speed.identify import (
     IdentificationError,
     identify_recording,
 )
+from sensorless_speed.identify.params_file import format_value, missing_lines, params_text
 from sensorless_speed.params import MotorParams, ParameterError
 
 from ..bag import BagError, read_samples
@@ -67,10 +67,6 @@ def load_hold(path: Path) -> tuple[int, dict[str, float], str | None]:
     return known.n_p, hold, motor.get("scaling")
 
 
-def _format(value: float) -> str:
-    return f"{value:.6g}"
-
-
 def report(result: Identification) -> list[str]:
     """The lines printed for a result: a table, then refusals and notes."""
     rows = [("parameter", "value", "std error", "unit", "determined by")]
@@ -81,9 +77,11 @@ def report(result: Identification) -> list[str]:
         if name in result.std_errors:
             v, se = result.values[name], result.std_errors[name]
             rel = f" ({100 * se / abs(v):.2g} %)" if v else ""
-            rows.append((label, _format(v), f"{se:.2g}{rel}", UNITS[name], result.points[name]))
+            rows.append(
+                (label, format_value(v), f"{se:.2g}{rel}", UNITS[name], result.points[name])
+            )
         elif name in result.held:
-            rows.append((label, _format(result.held[name]), "held", UNITS[name], "--params"))
+            rows.append((label, format_value(result.held[name]), "held", UNITS[name], "--params"))
     widths = [max(len(r[k]) for r in rows) for k in range(4)]
     lines = []
     for r in rows:
@@ -92,40 +90,6 @@ def report(result: Identification) -> list[str]:
     lines += list(result.refused.values())
     lines += [f"note: {line}" for line in result.notes]
     return lines
-
-
-def missing_lines(section: dict) -> list[str]:
-    """A line for each parameter the estimators need that the written section lacks."""
-    defaults = MotorParams()
-    need = {"R": defaults.R, "lambda_m": defaults.lambda_m}
-    out = [
-        f"{name} is not in the file: speed_estimator would take its default {value:g}; "
-        "give it in --params (it is then held and written)"
-        for name, value in need.items()
-        if name not in section
-    ]
-    if not ({"L", "L_q"} & set(section)):
-        out.append(
-            f"L is not in the file: speed_estimator would take its default {defaults.L:g}; "
-            "give it in --params (it is then held and written)"
-        )
-    return out
-
-
-def params_text(result: Identification, n_p: int, scaling: str | None, header: list[str]) -> str:
-    """The params file: comments (how it was made, what is missing), then the motor section."""
-    motor = result.motor_section(n_p, scaling)
-    motor = {k: (float(_format(v)) if isinstance(v, float) else v) for k, v in motor.items()}
-    section: dict = {"motor": motor}
-    u_dt = result.dead_time_voltage()
-    if u_dt is not None:
-        # the inverter's, not the motor's: flux_pll takes it out of the voltage
-        section["estimator"] = {"dead_time_voltage": float(_format(u_dt))}
-    doc = {"speed_estimator": {"ros__parameters": section}}
-    comments = [f"# {line}" for line in header]
-    comments += [f"# {line}" for line in result.refused.values()]
-    comments += [f"# {line}" for line in missing_lines(motor)]
-    return "\n".join(comments) + "\n" + yaml.safe_dump(doc, sort_keys=False)
 
 
 def _truth_at(ns: np.ndarray, truth_ns: np.ndarray, truth_omega: np.ndarray) -> np.ndarray:
