@@ -26,7 +26,7 @@ from sensorless_speed.params import EstimatorParams, MotorParams, ParameterError
 
 @pytest.fixture(scope="module")
 def ipm():
-    s, motor, plant, drive, _, fs = foc_record("foc_idle_load_step_ipm")
+    s, _motor, plant, _drive, _, _fs = foc_record("foc_idle_load_step_ipm")
     return s, plant
 
 
