@@ -137,7 +137,7 @@ def test_hybrid_takes_the_identified_model_without_a_jump(ipm):
 
 
 def test_bad_options_are_refused():
-    with pytest.raises(ParameterError, match="identify.window_s"):
+    with pytest.raises(ParameterError, match=r"identify\.window_s"):
         OnlineOptions(window_s=0.0)
     with pytest.raises(ParameterError, match="exceeds"):
         OnlineOptions(window_s=1.0, min_span_s=2.0)
