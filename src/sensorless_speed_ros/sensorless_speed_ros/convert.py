@@ -28,6 +28,7 @@ TOPIC_JOINT_STATES = "joint_states"
 TOPIC_SPEED = "estimator/speed"
 TOPIC_REGRESSION = "estimator/regression"
 TOPIC_JOINT_ESTIMATE = "estimator/joint_state"
+TOPIC_MOTOR_MODEL = "estimator/motor_model"
 TOPIC_DIAGNOSTICS = "diagnostics"
 TOPIC_CLOCK = "/clock"
 

@@ -96,12 +96,20 @@ class OnlineIdentifier:
         self._started: tuple[float, float] | None = None
 
     # -- samples ---------------------------------------------------------------
+    def clear(self) -> None:
+        """Forget the window (a new run: the stamps started again); the result stays."""
+        self._start = self._end = 0
+        self._next_start = None
+
     def add(self, t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray) -> None:
-        """Append accepted samples (stamps increasing) and forget what left the window."""
+        """Append accepted samples (stamps increasing) and forget what left the window; a
+        stamp at or before the newest one starts a new window (a new run)."""
         t = np.asarray(t, float)
         n = t.size
         if n == 0:
             return
+        if self._end > self._start and not t[0] > self._bt[self._end - 1]:
+            self.clear()
         if self._end + n > self._bt.size:
             held = self._end - self._start
             size = self._bt.size

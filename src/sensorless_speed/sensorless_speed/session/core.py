@@ -88,6 +88,10 @@ class EstimationSession:
         self.motor = motor
         self.params = params
         self.estimator = make_estimator(motor, params)
+        #: ``sink(t, i_ab, v_ab)``, when set, receives every group's accepted samples
+        #: (t in seconds since the session's epoch) after the estimate: an online
+        #: identification's window (:class:`sensorless_speed.identify.online.OnlineIdentifier`)
+        self.sink: Callable[[np.ndarray, np.ndarray, np.ndarray], None] | None = None
         self.epoch = StampEpoch()
         self.pairer = StampPairer(pair_capacity)
         self.reset_jump_ns = int(reset_jump_s * 1e9)
@@ -266,6 +270,9 @@ class EstimationSession:
         if emitted:
             # the estimate first: a subscriber need not wait for the bookkeeping
             emit(int(acc_ns[-1]), float(w_acc[-1]), self.estimator.variance)
+        if self.sink is not None and acc_ns.shape[0]:
+            acc = r.accepted
+            self.sink(t[acc], i_ab[acc], v_ab[acc])
         # the estimator sees outliers as non-finite samples (their current is NaN)
         if is_small_group(outlier):
             n_out = outlier.tolist().count(True)

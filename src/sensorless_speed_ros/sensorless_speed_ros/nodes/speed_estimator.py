@@ -20,6 +20,17 @@ estimator/regression, and diagnostics at about 1 Hz (``angle_error_rms``
 where the truth has a position). All the logic lives in
 :class:`sensorless_speed.session.EstimationSession`; this node moves messages.
 
+Online identification (``identify.online``, default off): the node keeps the last
+``identify.window`` seconds of accepted samples and fits them every ``identify.period``
+seconds in a worker process (:class:`sensorless_speed.identify.online.OnlineIdentifier`;
+the estimate never waits for it), publishes each fit on estimator/motor_model
+(diagnostic_msgs/DiagnosticStatus: ``<parameter>``, ``<parameter>_std_error``, ``u_dt``,
+``fits``; the message says what was refused) and in the diagnostics (``model/...``),
+hands the model to a model-based method (the configured value of a parameter the newest
+fit does not determine, the identified one of every other; the dead-time voltage where
+it is determined and ``estimator.dead_time_voltage`` is 0), and writes it as a params
+file at ``identify.out`` on the service ``~/save_model`` (std_srvs/Trigger).
+
 Per-sample input is processed on arrival together with whatever else is
 already queued (up to ``max_group`` messages): at low rates each pair gets its
 own estimator/speed message, under load one message covers a group (stamp =
@@ -35,12 +46,14 @@ from collections import OrderedDict
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistWithCovarianceStamped, Vector3Stamped
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 from sensorless_speed.encoder import VirtualEncoder
 from sensorless_speed.estimators import needs_voltage
+from sensorless_speed.identify.online import OnlineIdentifier, OnlineOptions
+from sensorless_speed.identify.params_file import params_text
 from sensorless_speed.loss import LossBook
 from sensorless_speed.params import (
     PAPER_METHODS,
@@ -51,6 +64,7 @@ from sensorless_speed.params import (
 )
 from sensorless_speed.session import EstimationSession
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 
 from sensorless_speed import kernels
 
@@ -83,8 +97,13 @@ DEFAULTS: dict[str, Any] = {
     "residual_warn": 0.05,
     "excitation_warn": 0.5,
     "joint_name": "rotor",
+    "identify.online": False,
+    "identify.window": 10.0,
+    "identify.period": 2.0,
+    "identify.out": "identified_motor.yaml",
 }
 
+IDENTIFY_KEYS = ("identify.online", "identify.window", "identify.period", "identify.out")
 _POSITIVE = (
     "diagnostics_period",
     "stale_timeout",
@@ -112,6 +131,19 @@ def build(tree: dict[str, Any]) -> dict[str, Any]:
     if not isinstance(name, str) or not name:
         raise ParameterError(f"joint_name must be a non-empty string, got {name!r}")
     out["joint_name"] = name
+    ident = tree.get("identify") or {}
+    given = {f"identify.{k}": v for k, v in ident.items()}
+    flat = {k: given.get(k, DEFAULTS[k]) for k in IDENTIFY_KEYS}
+    out["identify_online"] = flag(flat, "identify.online")
+    window = number(flat, "identify.window", float, 0, strict=True)
+    period = number(flat, "identify.period", float, 0, strict=True)
+    out["identify_options"] = OnlineOptions(
+        window_s=window, period_s=period, min_span_s=min(2.0, window)
+    )
+    path = flat["identify.out"]
+    if not isinstance(path, str) or not path:
+        raise ParameterError(f"identify.out must be a file path, got {path!r}")
+    out["identify_out"] = path
     return out
 
 
@@ -195,6 +227,7 @@ class EstimatorBody:
             self.create_timer(cfg["process_period"], self._flush, clock=steady),
             self.create_timer(cfg["diagnostics_period"], self._diagnostics, clock=steady),
         ]
+        self._start_identifying(cfg, make_publisher)
         m, e = cfg["motor"], cfg["estimator"]
         auto = e.auto_bandwidth and e.method not in PAPER_METHODS
         gain = "from the signals" if auto else f"{e.law_gain(e.method):g}"
@@ -202,10 +235,116 @@ class EstimatorBody:
             f"method {e.method}, gain {gain}, L {m.L:g} H, lambda_m {m.lambda_m:g} Wb, n_p {m.n_p}"
         )
 
+    # -- online identification ------------------------------------------------------
+    identifier: OnlineIdentifier | None = None
+    _save_srv = None
+
+    def _start_identifying(self, cfg: dict[str, Any], make_publisher) -> None:
+        """The identifier, its worker process, its timer, topic and service
+        (``identify.online``)."""
+        self.identifier = None
+        if not cfg["identify_online"]:
+            return
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        # a spawned worker: a forked one would inherit rclpy's threads and sockets
+        pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+        self.identifier = OnlineIdentifier(cfg["motor"], cfg["identify_options"], pool)
+        self._ident_resets = self.session.resets
+        self.session.sink = self._identify_samples
+        self.pub_model = self.create_publisher(DiagnosticStatus, cv.TOPIC_MOTOR_MODEL, 10)
+        self._save_srv = self.create_service(Trigger, "~/save_model", self._save_model)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._timers_made.append(self.create_timer(0.25, self._poll_identify, clock=steady))
+        self._configured_u_dt = cfg["estimator"].dead_time_voltage
+        opts = cfg["identify_options"]
+        self.get_logger().info(
+            f"online identification: the last {opts.window_s:g} s fitted every "
+            f"{opts.period_s:g} s; ~/save_model writes {cfg['identify_out']}"
+        )
+
+    def _identify_samples(self, t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray) -> None:
+        if self.session.resets != self._ident_resets:  # a new run: its stamps start again
+            self._ident_resets = self.session.resets
+            self.identifier.clear()
+        self.identifier.add(t, i_ab, v_ab)
+
+    def _poll_identify(self) -> None:
+        ident = self.identifier
+        if ident is None or not ident.poll():
+            return
+        msg = DiagnosticStatus()
+        msg.name = f"{self.get_name()}: motor model"
+        msg.hardware_id = "pmsm"
+        summary = ident.summary()
+        msg.values = [KeyValue(key=k, value=repr(v)) for k, v in summary.items()]
+        if ident.result is None:
+            msg.level = bytes([1])
+            msg.message = f"nothing identified: {ident.failure}"
+        else:
+            msg.level = bytes([0])
+            refused = "; ".join(ident.result.refused.values())
+            msg.message = "identified" + (f" (refused: {refused})" if refused else "")
+            self._hand_model()
+        self.pub_model.publish(msg)
+
+    def _hand_model(self) -> None:
+        """The identified model to a model-based method (and the dead-time voltage where
+        it is determined and none was configured)."""
+        from dataclasses import replace
+
+        from sensorless_speed.methods import METHODS
+
+        est = self.session.estimator
+        if not METHODS[est.method].model_based:
+            return
+        model = self.identifier.model()
+        try:
+            est.set_motor(model)
+        except ParameterError as exc:
+            self.get_logger().warning(f"identified model not used: {exc}")
+            return
+        u_dt = self.identifier.dead_time_voltage()
+        if u_dt is not None and self._configured_u_dt == 0.0:
+            est.set_params(replace(est.params, dead_time_voltage=u_dt))
+
+    def _save_model(self, request, response):
+        """~/save_model: the newest fit as a params file at ``identify.out``."""
+        ident = self.identifier
+        if ident is None or ident.result is None:
+            response.success = False
+            response.message = "no model yet: " + (
+                ident.failure if ident and ident.failure else "no fit has finished"
+            )
+            return response
+        path = self.cfg["identify_out"]
+        m = self.cfg["motor"]
+        window = ident.result_window or (0.0, 0.0)
+        header = [
+            f"speed_estimator online identification, fit {ident.fits}, the samples of "
+            f"{window[1] - window[0]:.1f} s"
+        ]
+        try:
+            with open(path, "w") as f:
+                f.write(params_text(ident.result, m.n_p, m.scaling, header))
+        except OSError as exc:
+            response.success = False
+            response.message = f"cannot write {path}: {exc.strerror}"
+            return response
+        response.success = True
+        response.message = path
+        return response
+
     def _stop_estimating(self) -> None:
         """Destroy what :meth:`_start_estimating` made (the session with it)."""
         if self.session is None:
             return
+        if self.identifier is not None:
+            self.identifier.executor.shutdown(wait=False, cancel_futures=True)
+            self.destroy_service(self._save_srv)
+            self.destroy_publisher(self.pub_model)
+            self.identifier = None
         for sub in self._subs:
             self.destroy_subscription(sub)
         for timer in self._timers_made:
@@ -482,6 +621,9 @@ class EstimatorBody:
         angle_rms = self.encoder.error_rms()
         if angle_rms is not None:
             values["angle_error_rms"] = angle_rms
+        if self.identifier is not None:
+            for k, v in self.identifier.summary().items():
+                values[f"model/{k}"] = v
         values["voltage_timeouts"] = self.voltage_timeouts
         values["voltage_returns"] = self.voltage_returns
         values["level"] = level  # numeric too, for plotting tools (PlotJuggler, Foxglove)
@@ -503,6 +645,8 @@ class EstimatorBody:
         if self.session is None:
             return
         self._flush()
+        if self.identifier is not None:
+            self.identifier.executor.shutdown(wait=False, cancel_futures=True)
         s = self.session
         self.get_logger().info(
             f"stopped: {s.samples_in} samples in, {s.samples_used} used, {s.samples_rejected} "
@@ -518,6 +662,12 @@ class SpeedEstimatorNode(EstimatorBody, SuiteNode):
         SuiteNode.__init__(self, "speed_estimator", DEFAULTS, **kwargs)
         self._start_estimating(build(self.param_tree()), self.create_publisher)
         self.validate_on_set(self._apply)
+
+    def destroy_node(self) -> None:
+        # the identification's worker process goes with the node
+        if self.identifier is not None:
+            self.identifier.executor.shutdown(wait=False, cancel_futures=True)
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:
