@@ -363,6 +363,12 @@ class EstimatorBody:
         if self.session is None:  # a managed node before configure: checked only
             return
         self.session.configure(cfg["motor"], cfg["estimator"])
+        if self.identifier is not None:
+            # the configured model changed: what the fits do not determine comes from it
+            self.identifier.configured = cfg["motor"]
+            self._configured_u_dt = cfg["estimator"].dead_time_voltage
+            if self.identifier.result is not None:
+                self._hand_model()
         if (
             cfg["motor"].n_p != self.encoder.n_p
             or cfg["estimator"].method != self.cfg["estimator"].method
