@@ -243,6 +243,18 @@ def test_no_load_refuses_r_and_l_and_keeps_lambda():
     assert set(section) == {"lambda_m", "n_p"}
 
 
+def test_one_steady_operating_point_identifies_nothing_and_says_why(ipm):
+    """The IPM's last second: one speed, one load. R, the dead-time voltage and (with
+    MTPA's i_d) the flux cannot be told apart there; the fit put R at -34 ohm and, with
+    it, lambda_m 51 % high with a standard error of 0.9 % (measured 2026-12-25, before
+    the check). Refused now, with the line that says why: an online identification's
+    window of steady operation hands no model over."""
+    s, motor, _ = ipm
+    sel = s.t >= 2.5
+    with pytest.raises(IdentificationError, match=r"R at .* ohm"):
+        identify_recording(s.t[sel], s.i_ab[sel], s.v_ab[sel], motor.n_p)
+
+
 def test_held_values_are_held_and_not_reported():
     s, motor, _ = _case("foc_idle_load_step", converter="zoh", current_noise_std=0.0)
     r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p, omega_truth=s.omega, hold={"R": 0.5})

@@ -484,6 +484,7 @@ def _identify_windows(
             break
         salient = False
         p[3] = p[2]
+    refused.update(_carried_by_r(win, p, se, free, salient, refused, options))
     if not salient and "L_d" not in hold:
         refused["L_d"] = _reason("L_d", spread=_d_spread(p, win))
     if steady_only:
@@ -513,6 +514,44 @@ def _identify_windows(
         salient=salient,
         notes=notes,
     )
+
+
+def _carried_by_r(win, p, se, free, salient, refused, options) -> dict[str, str]:
+    """The parameters that only an undetermined R determines, each with its line (``se``:
+    the fit's standard errors).
+
+    A refused R stays in the fit as a nuisance, free to take whatever value fits; where
+    the record cannot tell it (one operating point: its drop R i and the inverter's
+    u_dt s(i) lie along the current, and with MTPA's i_d so does part of the flux), the
+    parameters confounded with it go where it goes, and it can go below zero (the IPM
+    at one steady speed and load: R -31 ohm, lambda_m 51 % high with a standard error of
+    0.9 %). A negative R is no resistance: the fit is repeated with R held at 0, the
+    nearest that is one, and a parameter that moves by more than three of its standard
+    errors is refused with it (that error would not be its uncertainty)."""
+    names = list(PARAMETERS)
+    k = names.index("R")
+    if "R" not in refused or not free[k] or not p[k] < 0.0:
+        return {}
+    q = np.array(p, dtype=float)
+    q[k] = 0.0
+    fixed = free.copy()
+    fixed[k] = False
+    at_zero = _fit(win, q, fixed, salient)[0]
+    out = {}
+    for j in np.flatnonzero(free[:4]):
+        name = names[j]
+        if j == k or name in refused:
+            continue
+        moved = abs(at_zero[j] - p[j])
+        if not moved <= 3.0 * se[j]:
+            shown = "L" if name == "L_q" and not salient else name
+            out[name] = (
+                f"{shown}: not determined: the fit found it with R at {p[k]:.3g} ohm, and it "
+                f"moves by {100 * moved / abs(p[j]):.2g} % with R at 0; the record does not "
+                "tell R from the inverter's voltage and the flux (one operating point): a "
+                "load or speed change under load separates them"
+            )
+    return out
 
 
 def identify_recording(
