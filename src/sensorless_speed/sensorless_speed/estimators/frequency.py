@@ -101,10 +101,11 @@ class FrequencyEstimator(TrackedEstimator):
         self._cb = grab(kernels.COMB, tracking.COMB)
         self._hist = st[kernels.HIST : kernels.HIST + tracking.COMB_SAMPLES].copy()
 
-    def _regress_step(self, t, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
+    def _step_args(self, dt, i1, i2, v1, v2) -> tuple:
+        """The arguments of :func:`tracking.frequency_step` (and the first ones of
+        :func:`tracking.hybrid_step`) but its law's choice (RLS or not, its memory)."""
         p = self.params
-        thr = p.min_snr**2
-        w, exc, z, _, _, ci, cv, ni, nv, tr, self._cb = tracking.frequency_step(
+        return (
             self._ch[0],
             self._ch[1],
             self._ns[0],
@@ -120,18 +121,27 @@ class FrequencyEstimator(TrackedEstimator):
             p.filter_T,
             p.offset_tau,
             self.motor.n_p,
-            thr,
+            p.min_snr**2,
             p.noise_tau,
             p.min_current * p.min_current,
             p.min_voltage * p.min_voltage,
             p.law_gain(self.method),
             p.noise_budget,
             p.min_bandwidth,
-            self.rls,
-            p.rls_memory(self.method),
         )
+
+    def _take_step(self, w, exc, z, ci, cv, ni, nv, tr, cb) -> tuple[float, float, bool]:
+        """Keep a step's new states; the base class's (psi, phi, floor)."""
         self._ch = [ci, cv]
         self._ns = [ni, nv]
         self._tr = tr
+        self._cb = cb
         self._last = (w, exc, z if exc else 0.0)
         return z, 1.0 if exc else 0.0, exc
+
+    def _regress_step(self, t, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
+        args = self._step_args(dt, i1, i2, v1, v2)
+        w, exc, z, _, _, ci, cv, ni, nv, tr, cb = tracking.frequency_step(
+            *args, self.rls, self.params.rls_memory(self.method)
+        )
+        return self._take_step(w, exc, z, ci, cv, ni, nv, tr, cb)

@@ -68,39 +68,9 @@ class HybridEstimator(FrequencyEstimator):
         self._mo = tuple(float(x) for x in st[kernels.MODEL : kernels.MODEL + tracking.MODEL])
 
     def _regress_step(self, t, dt, i1, i2, v1, v2) -> tuple[float, float, bool]:
-        p, m = self.params, self.motor
-        w, exc, z, _, _, ci, cv, ni, nv, tr, self._cb, self._mo = tracking.hybrid_step(
-            self._ch[0],
-            self._ch[1],
-            self._ns[0],
-            self._ns[1],
-            self._tr,
-            self._hist,
-            self._cb,
-            self._mo,
-            dt,
-            i1,
-            i2,
-            v1,
-            v2,
-            p.filter_T,
-            p.offset_tau,
-            m.n_p,
-            p.min_snr**2,
-            p.noise_tau,
-            p.min_current * p.min_current,
-            p.min_voltage * p.min_voltage,
-            p.law_gain(self.method),
-            p.noise_budget,
-            p.min_bandwidth,
-            m.R,
-            m.Ld,
-            m.Lq,
-            m.lambda_m,
-            p.dead_time_voltage,
+        m = self.motor
+        args = self._step_args(dt, i1, i2, v1, v2)
+        w, exc, z, _, _, ci, cv, ni, nv, tr, cb, self._mo = tracking.hybrid_step(
+            *args, self._mo, m.R, m.Ld, m.Lq, m.lambda_m, self.params.dead_time_voltage
         )
-        self._ch = [ci, cv]
-        self._ns = [ni, nv]
-        self._tr = tr
-        self._last = (w, exc, z if exc else 0.0)
-        return z, 1.0 if exc else 0.0, exc
+        return self._take_step(w, exc, z, ci, cv, ni, nv, tr, cb)
