@@ -119,7 +119,13 @@ def latency(
     if receiver == "echo":
         rx = _start([str(HERE / "ros_echo.py"), mode])
     else:
-        rx = _start(["-m", "sensorless_speed_ros.nodes.speed_estimator", "--ros-args"])
+        args = ["-m", "sensorless_speed_ros.nodes.speed_estimator", "--ros-args"]
+        if receiver == IDENTIFYING:
+            # online identification in its worker process, a fit every second of the
+            # last three (issue 37: the estimate must not wait for it)
+            for p in ("identify.online:=true", "identify.window:=3.0", "identify.period:=1.0"):
+                args += ["-p", p]
+        rx = _start(args)
     rclpy.init(domain_id=int(_env()["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("bench_latency")
     lat: list[float] = []
@@ -146,6 +152,9 @@ def latency(
     return np.array(lat[len(lat) // 10 :])  # skip the start-up
 
 
+#: speed_estimator with ``identify.online`` (a receiver of the latency benchmark)
+IDENTIFYING = "speed_estimator, identify.online"
+
 #: (label, mode, rate [samples/s], batch) of the latency benchmark
 LATENCY_CASES = [
     ("1 kHz pairs", "pairs", 1000, 1),
@@ -158,20 +167,23 @@ def latency_table(repeats: int = 2) -> list[str]:
     """p50/p99 of speed_estimator against the echo node, runs interleaved."""
     lines = [
         "| input | echo p50 [ms] | estimator p50 [ms] | ratio | echo p99 [ms] "
-        "| estimator p99 [ms] | ratio | messages (echo/estimator) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| estimator p99 [ms] | ratio | messages (echo/estimator) "
+        "| identifying online: p50, p99 [ms], ratio to the estimator's |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for label, mode, rate, batch in LATENCY_CASES:
-        got: dict[str, list[np.ndarray]] = {"echo": [], "speed_estimator": []}
-        for _ in range(repeats):  # interleaved: the machine's load hits both alike
+        got: dict[str, list[np.ndarray]] = {"echo": [], "speed_estimator": [], IDENTIFYING: []}
+        for _ in range(repeats):  # interleaved: the machine's load hits all alike
             for rx in got:
                 got[rx].append(latency(rx, mode, rate, batch))
-        e, s = (np.concatenate(got[k]) for k in ("echo", "speed_estimator"))
+        e, s, i = (np.concatenate(got[k]) for k in ("echo", "speed_estimator", IDENTIFYING))
         e50, e99 = np.percentile(e, [50, 99])
         s50, s99 = np.percentile(s, [50, 99])
+        i50, i99 = np.percentile(i, [50, 99])
         lines.append(
             f"| {label} | {e50:.2f} | {s50:.2f} | {s50 / e50:.2f} | {e99:.2f} | {s99:.2f} "
-            f"| {s99 / e99:.2f} | {e.shape[0]}/{s.shape[0]} |"
+            f"| {s99 / e99:.2f} | {e.shape[0]}/{s.shape[0]} "
+            f"| {i50:.2f}, {i99:.2f}: {i50 / s50:.2f}, {i99 / s99:.2f} |"
         )
         print(f"  latency {label}: {lines[-1]}", file=sys.stderr, flush=True)
     return lines

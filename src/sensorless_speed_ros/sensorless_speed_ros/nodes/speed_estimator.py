@@ -248,8 +248,13 @@ class EstimatorBody:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        # a spawned worker: a forked one would inherit rclpy's threads and sockets
-        pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+        # a spawned worker (a forked one would inherit rclpy's threads and sockets), at the
+        # lowest CPU priority: where the cores are few the fit waits, not the estimate
+        pool = ProcessPoolExecutor(
+            max_workers=1,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_lowest_priority,
+        )
         self.identifier = OnlineIdentifier(cfg["motor"], cfg["identify_options"], pool)
         self._ident_resets = self.session.resets
         self.session.sink = self._identify_samples
@@ -659,6 +664,17 @@ class EstimatorBody:
             f"rejected, {s.pairer.dropped} unpaired, {s.resets} resets; "
             f"omega_hat {s.estimator.omega_hat:.6f} rad/s, {self.loss.total} lost"
         )
+
+
+def _lowest_priority() -> None:
+    """The identification worker's start: the lowest scheduling priority (where the OS
+    has one)."""
+    import os
+
+    try:
+        os.nice(19)
+    except (AttributeError, OSError):  # no nice() here, or not allowed: run as it is
+        pass
 
 
 class SpeedEstimatorNode(EstimatorBody, SuiteNode):
