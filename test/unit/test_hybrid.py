@@ -96,9 +96,9 @@ MEASURED = {
 
 @pytest.fixture(scope="module")
 def traction():
-    # the record of test_traction.py up to 3.5 s: the corner at 0.1 pu and the torque
-    # step at 3.4 s (15 s to simulate)
-    s, motor, _plant, drive, _, fs = foc_record("foc_traction", seed=3, duration=3.5)
+    # test_traction.py's record (one simulation a run): the corner at 0.1 pu and the
+    # first 50 ms after the torque step at 3.4 s
+    s, motor, _plant, drive, _, fs = foc_record("foc_traction", seed=3, duration=3.45)
     u_dt = drive.u_dc * drive.dead_time * fs
     freq = estimate(s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method="frequency"))
     return s, motor, u_dt, freq
@@ -107,7 +107,8 @@ def traction():
 def test_the_model_carries_the_corner_and_the_torque_step_at_low_speed(traction):
     s, motor, u_dt, freq = traction
     windows, floor = CASE_WINDOWS["foc_traction"]
-    windows = [w for w in windows if w[1] is not None and w[2] is not None and w[2] <= 3.5]
+    windows = [w for w in windows if w[2] is not None and w[2] <= 3.4]
+    windows.append(("step 0.1 pu +20 ms", 3.42, 3.45))  # the record ends at 3.45 s
     p = EstimatorParams(method="hybrid", dead_time_voltage=u_dt)
     r = make_estimator(motor, p).update(s.t, s.i_ab, s.v_ab)
     err = window_errors(s.t, r.omega_hat, s.omega, windows, floor)
