@@ -286,7 +286,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     mo_a = (st[o], st[o + 1], st[o + 2], st[o + 3], st[o + 4], st[o + 5], st[o + 6], st[o + 7])
     mo_b = (st[o + 8], st[o + 9], st[o + 10], st[o + 11], st[o + 12], st[o + 13], st[o + 14])
     mo_c = (st[o + 15], st[o + 16], st[o + 17], st[o + 18], st[o + 19], st[o + 20], st[o + 21])
-    mo_d = (st[o + 22], st[o + 23], st[o + 24], st[o + 25], st[o + 26])
+    mo_d = (st[o + 22], st[o + 23], st[o + 24], st[o + 25])
     mo = mo_a + mo_b + mo_c + mo_d
     # the rotor angle the method holds (flux_pll's PLL, once its flux is there)
     lead = n_p * p[P_VOLTAGE_DELAY]  # the angle leads by omega_e x voltage_delay

@@ -55,11 +55,10 @@ from .speed_law import TR_ALPHA, TR_FAST_ALPHA, TR_LOG_BW, TR_RATE_NOISE
     MO_LEARNT,  # bias time constants learnt [-]
     MO_WEIGHT,  # the model's weight c [-]
     MO_MODEL,  # the model's speed [rad/s mechanical]
-    MO_SIGNS,  # the phases' mean sign uncertainty (mean_sign_uncertainty) [-]
     MO_RESIDUAL,  # the voltage the flux correction supplies along d, filtered [V]
     MO_RESIDUAL_LEARNT,  # its time constants learnt under current [-]
     MO_NOISE,  # the first of the current's noise state's NOISE slots
-) = range(20)
+) = range(19)
 MODEL = MO_NOISE + NOISE
 #: 12 / pi^1.5: the phases' sign uncertainty over a period times |i| / sigma
 #: (:func:`mean_sign_uncertainty`).
@@ -70,7 +69,7 @@ def fresh_model(w_e: float, lambda_m: float) -> tuple:
     """hybrid's state before any sample: the flux at lambda_m on the d axis, the speed
     loop at w_e [rad/s electrical], nothing learnt."""
     head = (lambda_m, 0.0, 0.0, w_e, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    return head + (0.0, 0.0, math.inf, 0.0, 0.0, w_e, 3.0, 0.0, 0.0) + fresh_noise()
+    return head + (0.0, 0.0, math.inf, 0.0, 0.0, w_e, 0.0, 0.0) + fresh_noise()
 
 
 def model_bandwidth(w_e):
@@ -86,7 +85,8 @@ def fade(x, lo_hi):
 
 
 def mean_sign_uncertainty(i_mag, noise):
-    """The phases' sign uncertainty (:func:`sign_uncertainty`) averaged over an electrical
+    """The phases' sign uncertainty (over three phases, the variance 1 - erf^2 of each
+    sign whose mean :func:`dead_time_sign` takes) averaged over an electrical
     period for a current of magnitude ``i_mag`` [A] in noise of complex power ``noise``:
     each phase crosses zero twice a period, and integrating 1 - erf^2 across a crossing
     gives 3 (sqrt 2 / pi) C sigma / |i| = (12 / pi^1.5) sigma / |i|, C = 2 sqrt(2 / pi)
@@ -142,10 +142,9 @@ def model_step(mo, dt, i1, i2, v1, v2, R, Ld, Lq, lambda_m, n_p, u_dt, ntau, fl_
     pd, pq, th, wi, ef, pir, pii, pvr, pvi, have = mo[:10]
     tail = mo[10:15]  # the fusion's slots, handed through
     wm = mo[MO_MODEL]
-    qf = mo[MO_SIGNS]
     du = mo[MO_RESIDUAL]
     du_learnt = mo[MO_RESIDUAL_LEARNT]
-    ns = mo[19:]  # MO_NOISE on
+    ns = mo[18:]  # MO_NOISE on
     # symmetric (up = 1): a torque step's second differences must not raise it at once
     noise, ns = noise_step(ns, dt, i1, i2, ntau, fl_i2, wi * min(dt, 1e6), 1.0)
     ci = 0.0
@@ -203,8 +202,6 @@ def model_step(mo, dt, i1, i2, v1, v2, R, Ld, Lq, lambda_m, n_p, u_dt, ntau, fl_
         wi += h * w_o * w_o * eps
         ef += -math.expm1(-h * w_o) * (eps - ef)
         xb = h * abs(wi) / BIAS_RADIANS
-        if u_dt > 0.0:
-            qf = mean_sign_uncertainty(math.sqrt(pir * pir + pii * pii), noise)
         if ci > 0.0:
             # the d-axis voltage the correction supplies, k_1 (e + ...) along d, over
             # BIAS_RADIANS electrical radians (under current: the dead time acts along it)
@@ -215,14 +212,15 @@ def model_step(mo, dt, i1, i2, v1, v2, R, Ld, Lq, lambda_m, n_p, u_dt, ntau, fl_
         if back_emf > 0.0 and du_learnt > 3.0:
             # the voltage the model is not sure of: what its correction supplies, and
             # the dead-time voltage of the phases whose sign is uncertain
-            du_all = abs(du) + u_dt * math.sqrt(max(qf, 0.0))
+            q = mean_sign_uncertainty(math.sqrt(pir * pir + pii * pii), noise)
+            du_all = abs(du) + u_dt * math.sqrt(q)
             cu = 1.0 - fade(du_all / back_emf, MODEL_ANGLE)
             off = fade(abs(du) / back_emf, MODEL_ANGLE) == 1.0
         if not (math.isfinite(pd) and math.isfinite(pq) and math.isfinite(wm)):
             # a degenerate input: the observer starts again from the magnet's flux
             pd, pq, ef, wi, wm = lambda_m, 0.0, 0.0, n_p * w_free, w_free
     head = (pd, pq, th, wi, ef, i1, i2, v1, v2, 1.0)
-    return wm, ci, cu, off, head + tail + (wm, qf, du, du_learnt) + ns
+    return wm, ci, cu, off, head + tail + (wm, du, du_learnt) + ns
 
 
 def hybrid_step(
