@@ -3,7 +3,9 @@
     python test/bench/bench_identify.py      (also part of make bench)
 
 Accuracy: identified / true - 1 per parameter ("--" = refused: not determined to 20 %),
-on the shipped FOC params files (config/), seed 0, and with current-sensor offsets.
+on the shipped FOC params files (config/), seed 0, and with current-sensor offsets; and
+on the IPM under drives the method was not developed on (other loop bandwidths and
+inertia, reference and load steps at random times, 5 seeds each).
 Time: the 3.5-s, 4-kHz IPM recording (14001 samples), best of 3, side by side with
 one run of the parameter-free frequency estimator over the same record (the first
 step of the identification), as a ratio.
@@ -77,6 +79,58 @@ def accuracy() -> list[str]:
     return lines
 
 
+#: issue 37's offline targets (|identified / true - 1|)
+TARGETS = {"lambda_m": 0.01, "R": 0.10, "L_q": 0.05, "L_d": 0.10}
+
+
+def unknown_drives(seeds: int = 5) -> list[str]:
+    """The IPM under drives the method was not developed on (cases.UNKNOWN_DRIVES),
+    reference and load steps at random times, ``seeds`` seeds each."""
+    from sensorless_speed.cases import UNKNOWN_DRIVES, unknown_drive_case
+
+    lines = [
+        f"### motor_identify on drives it was not developed on: the IPM, {seeds} seeds each",
+        "",
+        "Reference and load steps at random times (scenarios.random_steps); worst",
+        "|identified / true - 1| over the seeds, and how many refused; in brackets how many",
+        "of the seeds meet issue 37's targets (lambda_m 1 %, R 10 %, L_q 5 %, L_d 10 %).",
+        "",
+        "| current loop, speed loop, inertia | lambda_m | R | L_q | L_d |",
+        "|---|---|---|---|---|",
+    ]
+    for scales in UNKNOWN_DRIVES:
+        worst = dict.fromkeys(TARGETS, 0.0)
+        refused = dict.fromkeys(TARGETS, 0)
+        met = dict.fromkeys(TARGETS, 0)
+        for seed in range(seeds):
+            motor, drive, scenario, rate = unknown_drive_case(
+                CONFIG / "foc_idle_load_step_ipm.yaml", seed, *scales
+            )
+            s = simulate(scenario, motor, drive, rate, seed=seed)
+            try:
+                r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
+            except IdentificationError:
+                for key in TARGETS:
+                    refused[key] += 1
+                continue
+            for key, attr in KEYS:
+                if key not in r.std_errors:
+                    refused[key] += 1
+                    continue
+                err = abs(r.values[key] / getattr(motor, attr) - 1.0)
+                worst[key] = max(worst[key], err)
+                met[key] += err < TARGETS[key]
+            print(f"  {scales} seed {seed} done", file=sys.stderr, flush=True)
+        cells = [
+            f"{100 * worst[k]:.2f} % ({met[k]}/{seeds}"
+            + (f", {refused[k]} refused)" if refused[k] else ")")
+            for k in TARGETS
+        ]
+        label = ", ".join(f"x{x:g}" for x in scales)
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def timing() -> list[str]:
     s, motor = _record("foc_idle_load_step_ipm", {})
     best_id = best_est = float("inf")
@@ -101,7 +155,7 @@ def timing() -> list[str]:
 
 
 def main() -> list[str]:
-    return accuracy() + [""] + timing()
+    return accuracy() + [""] + unknown_drives() + [""] + timing()
 
 
 if __name__ == "__main__":

@@ -468,3 +468,62 @@ def test_a_speed_never_trusted_is_said_in_the_notes(table1_pwm):
     assert abs(_err(r, motor, "lambda_m")) < 0.0066  # the true speed, taken as it is
     r = identify(s.t, s.i_ab, s.v_ab, motor.n_p * s.omega)
     assert not any("never steady" in n for n in r.notes)
+
+
+@pytest.mark.parametrize(
+    ("scales", "seed", "limits"),
+    [
+        # a load step 0.3 s after a reference step, in one transient: L_q was 12 % low
+        # (a load step at the transient's start only); measured L_q -0.98 %, R +0.34 %
+        ((1.0, 1.0, 3.0), 0, {"lambda_m": 0.0015, "R": 0.01, "L_q": 0.02, "L_d": 0.02}),
+        # every inductance was refused ("the current changed too little") with the
+        # transients' speed not found; measured L_q -4.57 %, L_d -1.36 %, R -2.4 %
+        ((1.5, 2.0, 1.0), 0, {"lambda_m": 0.0015, "R": 0.04, "L_q": 0.07, "L_d": 0.03}),
+        # refused too ("not identified from steady states alone"), R +10.8 %; measured
+        # L_q +0.29 %, L_d -4.0 %, R +0.08 %
+        ((1.5, 2.0, 1.0), 1, {"lambda_m": 0.0015, "R": 0.01, "L_q": 0.01, "L_d": 0.06}),
+    ],
+)
+def test_drives_the_method_was_not_developed_on(scales, seed, limits):
+    """The IPM under a speed controller of other current and speed loop bandwidths or
+    another inertia (x0.5 to x3), reference and load steps at random times (issue 37's
+    offline targets; cases.UNKNOWN_DRIVES): the load steps are found where the estimate
+    starts to lag anew, also inside a transient, and the values hold within the
+    margins of what was measured (2026-12-25, the change's own cases; the study of all
+    20 is in docs/identification.md)."""
+    from sensorless_speed.cases import unknown_drive_case
+
+    motor, drive, scenario, rate = unknown_drive_case(
+        CONFIG / "foc_idle_load_step_ipm.yaml", seed, *scales
+    )
+    s = simulated(scenario, motor, drive, rate, seed=seed)
+    r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
+    assert not r.refused, r.refused
+    for key, limit in limits.items():
+        assert abs(_err(r, motor, key)) < limit, (key, _err(r, motor, key))
+
+
+def test_a_departure_inside_a_transient_adds_a_load_step():
+    """speed_basis: an onset inside a run, more than lead_s after its start, adds one
+    column (a load step there), zero before the onset and a ramp after it; onsets
+    outside every run add none."""
+    t = np.arange(0.0, 1.0, 1e-3)
+    trusted = np.ones_like(t, bool)
+    trusted[200:700] = False
+    i_ab = np.column_stack([np.ones_like(t), np.zeros_like(t)])
+    v_ab = np.column_stack([np.ones_like(t), np.zeros_like(t)])
+    omega = np.full_like(t, 100.0)
+    _, plain = speed_basis(t, i_ab, v_ab, omega, trusted, lead_s=0.01)
+    _, more = speed_basis(
+        t, i_ab, v_ab, omega, trusted, lead_s=0.01, onsets=np.array([0.1, 0.5, 0.9])
+    )
+    assert more.shape[1] == plain.shape[1] + 1
+    extra = more[:, -1]
+    inside = slice(199, 701)
+    assert np.all(extra[:199] == 0) and np.all(extra[701:] == 0)
+    # the column is the ramp max(0, t - 0.5) less its line between the run's ends
+    tt = t[inside]
+    x = (tt - tt[0]) / (tt[-1] - tt[0])
+    ramp = np.maximum(0.0, tt - 0.5)
+    expect = ramp - ramp[-1] * x
+    np.testing.assert_allclose(extra[inside], expect / np.max(np.abs(expect)), atol=1e-12)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from .config import load_params_file
 from .params import DriveParams, MotorParams
-from .scenarios import constant, scenario_from_mapping
+from .scenarios import Scenario, constant, random_steps, scenario_from_mapping
 
 BASE = constant(xi0=60.0, duration=20.0)
 
@@ -82,6 +82,34 @@ def foc_case(config: Path, drive_overrides: dict) -> tuple:
         float(sim.get("sample_rate", 4000.0)),
         int(sim.get("seed", 0)),
     )
+
+
+#: Drives the identification was not developed on: (current loop, speed loop, inertia)
+#: scales of the IPM's drive; the current loop's x2 exceeds what 4 kHz allows (at most
+#: half the sample rate in rad/s), hence x1.5 with the speed loop's x2.
+UNKNOWN_DRIVES = ((0.5, 0.5, 1.0), (1.5, 2.0, 1.0), (1.0, 1.0, 3.0), (1.0, 2.0, 0.3))
+
+
+def unknown_drive_case(
+    config: Path,
+    seed: int,
+    current_scale: float = 1.0,
+    speed_scale: float = 1.0,
+    inertia_scale: float = 1.0,
+) -> tuple[MotorParams, DriveParams, Scenario, float]:
+    """The motor and drive of a FOC params file with other controller bandwidths and
+    inertia, under reference and load steps at random times (:func:`random_steps`):
+    (motor, drive, scenario, sample rate [Hz])."""
+    sim = load_params_file(config, "motor_sim")
+    m = dict(sim["motor"])
+    m["j"] = m.get("j", MotorParams().j) * inertia_scale
+    d = dict(sim["drive"])
+    d["current_bandwidth"] = d.get("current_bandwidth", DriveParams().current_bandwidth)
+    d["speed_bandwidth"] = d.get("speed_bandwidth", DriveParams().speed_bandwidth)
+    d["current_bandwidth"] *= current_scale
+    d["speed_bandwidth"] *= speed_scale
+    motor, drive = MotorParams.from_mapping(m), DriveParams.from_mapping(d)
+    return motor, drive, random_steps(seed), float(sim["sample_rate"])
 
 
 def cases(config_dir: Path = Path("config")) -> dict[str, tuple]:

@@ -295,6 +295,48 @@ def foc_idle_load_step(**overrides: Any) -> Scenario:
     )
 
 
+def random_steps(
+    seed: int,
+    duration: float = 5.0,
+    speeds: tuple[float, float] = (50.0, 140.0),
+    loads: tuple[float, float] = (0.0, 10.0),
+    speed_steps: int = 3,
+    load_steps: int = 2,
+) -> Scenario:
+    """FOC: speed-reference and load steps at random times (a drive's ordinary operation).
+
+    ``speed_steps`` reference steps and ``load_steps`` load steps, each at a
+    time uniform over [0.5 s, duration - 0.5 s] (independently: they may fall
+    close together, as a user's do); the speeds [rad/s] uniform over
+    ``speeds``, the loads [N m] over ``loads``, starting unloaded. The same
+    ``seed`` gives the same scenario (numpy's default generator at 100 + seed).
+    """
+    import numpy as np
+
+    rng = np.random.default_rng(100 + seed)
+
+    def steps(times: np.ndarray, values: np.ndarray) -> tuple[tuple, tuple]:
+        ts, vs = [0.0], [float(values[0])]
+        for t, v0, v1 in zip(times, values[:-1], values[1:]):
+            ts += [float(t), float(t)]
+            vs += [float(v0), float(v1)]
+        return tuple(ts), tuple(vs)
+
+    at = np.sort(rng.uniform(0.5, duration - 0.5, speed_steps))
+    speed_times, speed_values = steps(at, rng.uniform(*speeds, speed_steps + 1))
+    at = np.sort(rng.uniform(0.5, duration - 0.5, load_steps))
+    load_values = rng.uniform(*loads, load_steps + 1)
+    load_values[0] = 0.0
+    load_times, load_values = steps(at, load_values)
+    return foc_idle_load_step(
+        duration=duration,
+        speed_times=speed_times,
+        speed_values=speed_values,
+        load_times=load_times,
+        load_values=load_values,
+    )
+
+
 def foc_reversal(**overrides: Any) -> Scenario:
     """FOC: speed reversal through zero (20 -> -20 rad/s from 1 s to 2 s) under light load."""
     return replace(

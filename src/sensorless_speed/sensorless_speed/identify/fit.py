@@ -14,7 +14,13 @@ from scipy.optimize import least_squares
 from .options import N_PAR, PARAMETERS, IdentificationError, IdentifyOptions
 from .report import Identification, _points, _reason
 from .residuals import _geometry, _model, _residuals
-from .speed_model import _start, speed_basis, steady_samples, with_speed_basis
+from .speed_model import (
+    _start,
+    departures,
+    speed_basis,
+    steady_samples,
+    with_speed_basis,
+)
 from .windows import _Windows, make_windows
 
 
@@ -69,6 +75,7 @@ def identify(
     trusted: np.ndarray | None = None,
     delay: int | None = None,
     lead_s: float = 0.0,
+    onsets: np.ndarray | None = None,
 ) -> Identification:
     """Identify lambda_m, R, L_q, L_d (and the dead-time voltage) from a record, given a speed.
 
@@ -92,6 +99,9 @@ def identify(
     lead_s : float
         How long a run of untrusted samples starts before its transient [s]
         (where a load step would be; :func:`speed_basis`).
+    onsets : ndarray
+        Times [s] at which the estimate starts to lag anew (:func:`departures`):
+        a further load step each, inside a run (:func:`speed_basis`).
 
     Raises
     ------
@@ -102,15 +112,17 @@ def identify(
     # makes 0/0 in its terms: the fit judges every value's finiteness itself and says
     # what it could not determine, so numpy's warnings are no message for the user
     with np.errstate(divide="ignore", invalid="ignore"):
-        return _identify(t, i_ab, v_ab, omega_e, hold, options, trusted, delay, lead_s)
+        return _identify(t, i_ab, v_ab, omega_e, hold, options, trusted, delay, lead_s, onsets)
 
 
-def _identify(t, i_ab, v_ab, omega_e, hold, options, trusted, delay, lead_s) -> Identification:
+def _identify(
+    t, i_ab, v_ab, omega_e, hold, options, trusted, delay, lead_s, onsets
+) -> Identification:
     hold = _holdings(hold)
     t, i_ab, v_ab, omega_e, trusted = _usable(t, i_ab, v_ab, omega_e, trusted)
     if delay is None:
         delay = options.delay
-    base, basis = speed_basis(t, i_ab, v_ab, omega_e, trusted, lead_s)
+    base, basis = speed_basis(t, i_ab, v_ab, omega_e, trusted, lead_s, onsets=onsets)
 
     def place(speed: np.ndarray, columns: np.ndarray) -> list[_Windows]:
         return [
@@ -124,7 +136,9 @@ def _identify(t, i_ab, v_ab, omega_e, hold, options, trusted, delay, lead_s) -> 
         speed, columns = win.placement
         fitted = omega_e if c is None else speed + columns @ c
         shift = np.array([p[5], p[6]])
-        columns = speed_basis(t, i_ab - shift, v_ab, omega_e, trusted, lead_s, p[1], p[4])[1]
+        columns = speed_basis(t, i_ab - shift, v_ab, omega_e, trusted, lead_s, p[1], p[4], onsets)[
+            1
+        ]
         runs = ~trusted
         c = np.linalg.lstsq(columns[runs], (fitted - base)[runs], rcond=None)[0]
         return place(base + columns @ c, columns)
@@ -582,6 +596,8 @@ def identify_recording(
     est = FrequencyEstimator(MotorParams(n_p=n_p), EstimatorParams(method="frequency"))
     batch = est.update(t, np.asarray(i_ab, float), np.asarray(v_ab, float))
     steady = steady_samples(t, batch.psi, batch.omega_hat, est.bandwidth)
+    lead_s = 1.0 / est.bandwidth
+    onsets = departures(t, batch.psi, batch.omega_hat, est.bandwidth)
     result = identify(
         t,
         i_ab,
@@ -590,11 +606,12 @@ def identify_recording(
         hold,
         options,
         trusted=steady,
-        lead_s=1.0 / est.bandwidth,
+        lead_s=lead_s,
+        onsets=onsets,
     )
     result.notes.append(
         f"speed: parameter-free estimate (frequency), steady on {100 * steady.mean():.0f} % "
         "of the samples; in the transients the rotor's mechanics (torque from the current, "
-        "one load step) fitted with the parameters"
+        f"a load step at each of {len(onsets)} departures) fitted with the parameters"
     )
     return result

@@ -22,6 +22,7 @@ def speed_basis(
     lead_s: float = 0.0,
     R: float = 0.0,
     u_dt: float = 0.0,
+    onsets: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The speed where it is not trusted: a base and the columns of its correction.
 
@@ -39,9 +40,21 @@ def speed_basis(
     with x = (t - t_lo) / (t_hi - t_lo), Q = int i_tau dt and D = max(0, t - t_s)
     from the run's start: exact for a rigid rotor with a constant k_t / J
     and one load step at t_s, whatever k_t, J and the loads (c_1, c_2 are
-    fitted with the parameters). A run at the record's start or end is held
-    at its one trusted end and gets the free slope instead. Two columns a
-    run, where hat functions would need one per pi of rotation: a wrong
+    fitted with the parameters). A drive the suite does not know steps its
+    load when it will, also while the speed still settles from a reference
+    step: each of the ``onsets`` [s] (:func:`departures`, where the estimate
+    starts to lag anew) inside a run and more than ``lead_s`` after its load
+    step adds one more, D_k = max(0, t - t_k), a column each. Measured on the
+    IPM under a speed controller of other bandwidths and inertia, reference
+    and load steps at random times: a load step 0.3 s after a reference
+    step, in one run, had put L_q 12 % low with the run's one step; 0.8 %
+    low with its own. (Placing the steps where the rates fit the mechanics
+    best was tried: the rates turn with the current's angle in every current
+    step, which no rotor's mechanics explain, and the placed steps absorbed
+    that on the IPM's ramps, lambda_m 1 % off and every inductance refused.)
+    A run at the record's start or end is held at its one trusted end and
+    gets the free slope instead. Two columns a run (and one a further
+    departure), where hat functions would need one per pi of rotation: a wrong
     L_q's current-step signature cannot be mimicked by the rotor's torque.
 
     Returns (base speed [rad/s], columns (n, m), each scaled to at most 1
@@ -62,13 +75,7 @@ def speed_basis(
     # the active current alone (tried) follows the load angle as well: L_q 0.4 % lower
     torque = np.abs(i) * np.sign((i * np.conj(u)).real)
     cols = []
-    edges = np.flatnonzero(np.diff(np.r_[0, bad.astype(int), 0]))
-    for start, stop in zip(edges[::2], edges[1::2]):
-        left, right = start > 0, stop < n
-        lo = start - 1 if left else 0
-        hi = stop if right else n - 1
-        if hi - lo < 3 or not (left or right):
-            continue
+    for lo, hi, left, right in _runs(bad):
         k = slice(lo, hi + 1)
         tt = t[k]
         x = (tt - tt[0]) / (tt[-1] - tt[0])
@@ -83,13 +90,15 @@ def speed_basis(
         reverses = left and right and w[lo] * w[hi] < 0.0
         tk = torque[k] * np.where((omega_e0[k] if reverses else w[k]) < 0.0, -1.0, 1.0)
         q = np.r_[0.0, np.cumsum(0.5 * (tk[1:] + tk[:-1]) * np.diff(tt))]
-        ramp = np.maximum(0.0, tt - (tt[0] + (lead_s if left else 0.0)))
+        first = tt[0] + (lead_s if left else 0.0)
+        later = [] if onsets is None else [o for o in onsets if first + lead_s < o < tt[-1]]
+        ramps = [np.maximum(0.0, tt - ts) for ts in (first, *later)]
         if left and right:
-            basis = [q - q[-1] * x, ramp - ramp[-1] * x]
+            basis = [f - f[-1] * x for f in (q, *ramps)]
         elif right:
-            basis = [q - q[-1], ramp - ramp[-1]]
+            basis = [f - f[-1] for f in (q, *ramps)]
         else:
-            basis = [q, ramp]
+            basis = [q, *ramps]
         for f in basis:
             size = float(np.max(np.abs(f)))
             if size > 0:
@@ -97,6 +106,34 @@ def speed_basis(
                 col[k] = f / size
                 cols.append(col)
     return w, (np.column_stack(cols) if cols else np.zeros((n, 0)))
+
+
+def _runs(bad: np.ndarray):
+    """(lo, hi, left, right) of each run of untrusted samples: its span with the trusted
+    sample on either side (``left``/``right`` whether there is one), of 4 samples or more."""
+    n = len(bad)
+    edges = np.flatnonzero(np.diff(np.r_[0, bad.astype(int), 0]))
+    for start, stop in zip(edges[::2], edges[1::2]):
+        left, right = start > 0, stop < n
+        lo = start - 1 if left else 0
+        hi = stop if right else n - 1
+        if hi - lo >= 3 and (left or right):
+            yield lo, hi, left, right
+
+
+def departures(
+    t: np.ndarray, psi: np.ndarray, omega_hat: np.ndarray, bandwidth: float
+) -> np.ndarray:
+    """The times [s] at which a tracking estimate starts to lag a transient anew.
+
+    An unsteady sample (:func:`steady_samples`) more than one time constant
+    (1/``bandwidth``) after the previous one: a burst of them is one transient.
+    """
+    t = np.asarray(t, dtype=float)
+    tb = t[_unsteady(psi, omega_hat)]
+    if not len(tb):
+        return tb
+    return tb[np.r_[True, np.diff(tb) > 1.0 / max(bandwidth, 1e-9)]]
 
 
 def with_speed_basis(win: _Windows, t: np.ndarray, basis: np.ndarray) -> _Windows:
@@ -112,6 +149,13 @@ def with_speed_basis(win: _Windows, t: np.ndarray, basis: np.ndarray) -> _Window
     )
 
 
+def _unsteady(psi: np.ndarray, omega_hat: np.ndarray) -> np.ndarray:
+    """Samples whose rate departs from the estimate by more than 4 robust standard deviations."""
+    gap = np.abs(np.asarray(psi) - np.asarray(omega_hat))
+    noise = 1.4826 * float(np.median(gap))
+    return gap > 4.0 * noise
+
+
 def steady_samples(
     t: np.ndarray, psi: np.ndarray, omega_hat: np.ndarray, bandwidth: float
 ) -> np.ndarray:
@@ -124,9 +168,7 @@ def steady_samples(
     the next.
     """
     t = np.asarray(t, dtype=float)
-    gap = np.abs(np.asarray(psi) - np.asarray(omega_hat))
-    noise = 1.4826 * float(np.median(gap))
-    bad = gap > 4.0 * noise
+    bad = _unsteady(psi, omega_hat)
     last = np.maximum.accumulate(np.where(bad, t, -np.inf))
     nxt = np.minimum.accumulate(np.where(bad, t, np.inf)[::-1])[::-1]
     tau = 1.0 / max(bandwidth, 1e-9)
