@@ -119,7 +119,8 @@ def test_salient_motor_under_foc_without_an_encoder(ipm):
     r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
     assert abs(_err(r, motor, "lambda_m")) < 0.0016  # measured 0.0011 (2026-12-22), was 0.02
     assert abs(_err(r, motor, "R")) < 0.021  # measured 0.014 (2026-12-22), was 0.10
-    assert abs(_err(r, motor, "L_q")) < 0.039  # measured 0.026 (2026-12-22), was 0.05
+    # measured 0.026 (2026-12-22), 0.031 with a load step at each departure (2026-12-25)
+    assert abs(_err(r, motor, "L_q")) < 0.039
     assert r.salient and "L_d" in r.std_errors, r.refused
     assert abs(_err(r, motor, "L_d")) < 0.035  # measured 0.023 (2026-12-22), was 0.10
     u_dt = drive.u_dc * drive.dead_time * 4000.0
@@ -430,7 +431,8 @@ def test_salient_ramps_under_a_constant_load_without_an_encoder():
         )  # measured 9.7e-05 (2026-12-22), was 0.02
         assert abs(_err(r, motor, "R")) < 0.003, seed  # measured 0.0018 (2026-12-22), was 0.10
         assert r.salient and not r.refused, (seed, r.refused)
-        assert abs(_err(r, motor, "L_q")) < 0.017, seed  # measured 0.011 (2026-12-22), was 0.05
+        # measured 0.011 (2026-12-22), 0.014 with a load step at each departure (2026-12-25)
+        assert abs(_err(r, motor, "L_q")) < 0.017, seed
         assert abs(_err(r, motor, "L_d")) < 0.05, seed  # measured 0.033 (2026-12-22), was 0.10
 
 
