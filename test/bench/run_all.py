@@ -20,6 +20,7 @@ MODULES = [
     "bench_ros",
     "bench_recorder",
     "bench_identify",
+    "bench_drift",
     "bench_fleet",
     "bench_held_out",
     "bench_guard",

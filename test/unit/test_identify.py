@@ -437,16 +437,18 @@ def test_salient_ramps_under_a_constant_load_without_an_encoder():
 
 
 def test_analytic_jacobian_equals_finite_differences():
-    """The fit's Jacobian (chord size and angle, the ends' i_d, offsets, dead time and
-    speed corrections) against central differences of the residuals, on the IPM with a
-    sensor offset and the speed basis of its estimate, at a point off the optimum."""
+    """The fit's Jacobian (chord size and angle, the ends' i_d, offsets, dead time, the
+    drift of lambda_m and R, and speed corrections) against central differences of the
+    residuals, on the IPM with a sensor offset and the speed basis of its estimate, at a
+    point off the optimum."""
     s, motor, _ = _case("foc_idle_load_step_ipm", current_offset_a=0.2)
     w = motor.n_p * s.omega
     steady = np.abs(np.gradient(w, s.t)) < 1.0
     base, basis = speed_basis(s.t, s.i_ab, s.v_ab, w, steady, 0.01)
     win = with_speed_basis(make_windows(s.t, s.i_ab, s.v_ab, base), s.t, basis)
     rng = np.random.default_rng(1)
-    p = np.r_[0.54, 3.5, 0.05, 0.037, 4.2, 0.1, -0.05, rng.standard_normal(basis.shape[1])]
+    drift = (-2e-3, 0.05)  # lambda_m [Wb/s] and R [ohm/s]
+    p = np.r_[0.54, 3.5, 0.05, 0.037, 4.2, 0.1, -0.05, drift, rng.standard_normal(basis.shape[1])]
     for salient in (True, False):
         _, J = _model(p, win, salient)
         for k in range(len(p)):
@@ -529,3 +531,35 @@ def test_a_departure_inside_a_transient_adds_a_load_step():
     ramp = np.maximum(0.0, tt - 0.5)
     expect = ramp - ramp[-1] * x
     np.testing.assert_allclose(extra[inside], expect / np.max(np.abs(expect)), atol=1e-12)
+
+
+def test_a_warming_motor_drifts_and_the_drift_is_fitted():
+    """The IPM in ordinary operation (8 reference and 6 load steps at random times, seed 3)
+    while winding and magnets warm by 20 K over 8 s (sensorless_speed.thermal): with
+    ``drift`` the fit's lambda_m is the motor's at the record's end and its rate the
+    closed form lambda_m ALPHA_NDFEB dT/dt; held constant, it is the record's mean, off
+    the end by about half the drift (measured: 1.31 % constant, -0.60 % drifting; the
+    rate -1.83e-3 Wb/s for -1.635e-3, 12 % off with a standard error of 32 %)."""
+    from sensorless_speed.cases import unknown_drive_case
+    from sensorless_speed.scenarios import random_steps
+    from sensorless_speed.thermal import ALPHA_NDFEB, motor_at
+
+    duration, rise = 8.0, 20.0
+    motor, drive, _, rate = unknown_drive_case(CONFIG / "foc_idle_load_step_ipm.yaml", 3)
+    scenario = replace(
+        random_steps(3, duration=duration, speed_steps=8, load_steps=6),
+        winding_rise_times=(0.0, duration),
+        winding_rise_values=(0.0, rise),
+        magnet_rise_times=(0.0, duration),
+        magnet_rise_values=(0.0, rise),
+    )
+    s = simulated(scenario, motor, drive, rate, seed=3)
+    end = motor_at(motor, scenario, float(s.t[-1]))
+    const = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
+    drift = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p, options=IdentifyOptions(drift=True))
+    assert "lambda_m_rate" not in const.std_errors and const.values["lambda_m_rate"] == 0.0
+    assert abs(const.values["lambda_m"] / end.lambda_m - 1.0) > 0.01
+    assert abs(drift.values["lambda_m"] / end.lambda_m - 1.0) < 0.009
+    true_rate = motor.lambda_m * ALPHA_NDFEB * rise / duration
+    assert drift.values["lambda_m_rate"] / true_rate - 1.0 == pytest.approx(0.0, abs=0.2)
+    assert "lambda_m_rate" in drift.std_errors

@@ -18,7 +18,7 @@ import pytest
 from records import foc_record
 from sensorless_speed.config import load_params_file
 from sensorless_speed.estimators import make_estimator
-from sensorless_speed.identify import identify_recording
+from sensorless_speed.identify import IdentifyOptions, identify_recording
 from sensorless_speed.identify.online import OnlineIdentifier, OnlineOptions
 from sensorless_speed.identify.params_file import params_text
 from sensorless_speed.params import EstimatorParams, MotorParams, ParameterError
@@ -61,7 +61,8 @@ def test_each_fit_is_the_offline_identification_of_its_window(ipm):
     t0, t1 = ident.result_window
     assert 2.0 <= t1 - t0 <= 3.0 + 1e-9
     sel = (s.t >= t0) & (s.t <= t1)
-    offline = identify_recording(s.t[sel], s.i_ab[sel], s.v_ab[sel], plant.n_p)
+    drift = IdentifyOptions(drift=ident.options.drift)
+    offline = identify_recording(s.t[sel], s.i_ab[sel], s.v_ab[sel], plant.n_p, options=drift)
     assert ident.result.values == offline.values
     m = ident.model()
     assert m.n_p == plant.n_p and m.scaling == plant.scaling

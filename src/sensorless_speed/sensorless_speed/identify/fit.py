@@ -58,7 +58,9 @@ def _fit(
     def jac(x: np.ndarray):
         return _model(full(x), win, salient)[1][:, cols]
 
-    typical = np.array([max(abs(p[0]), 1e-6), 1.0, 1e-3, 1e-3, 1.0, 0.1, 0.1])
+    typical = np.array(
+        [max(abs(p[0]), 1e-6), 1.0, 1e-3, 1e-3, 1.0, 0.1, 0.1, 1e-3 * abs(p[0]) + 1e-9, 0.01]
+    )
     scale = np.r_[typical[free], np.ones(n_corr)]
     res = least_squares(fun, p[mask], jac=jac, x_scale=scale, method="lm", max_nfev=max_nfev)
     p[mask] = res.x
@@ -151,7 +153,7 @@ def _identify(
         if not win.G.shape[1]:
             raise
         plain = _steady_part(win)
-        if len(plain.a) < 2 * len(PARAMETERS):
+        if len(plain.a) < MIN_WINDOWS:
             raise
         others = [_steady_part(w) for w in others]
         result = _identify_windows(plain, hold, options, others, steady_only=True)
@@ -198,7 +200,7 @@ def _usable(t, i_ab, v_ab, omega_e, trusted):
 def _trusted_windows(t, i_ab, v_ab, omega_e, basis, options, delay, phase) -> _Windows:
     """The windows over the speed ``omega_e``, with the speed corrections of ``basis``."""
     win = make_windows(t, i_ab, v_ab, omega_e, options, delay, phase)
-    if len(win.a) < 2 * len(PARAMETERS):
+    if len(win.a) < MIN_WINDOWS:
         top = float(np.max(np.abs(omega_e))) if len(omega_e) else 0.0
         raise IdentificationError(
             f"nothing to identify: {len(win.a)} windows with rotation (electrical speed at "
@@ -214,6 +216,8 @@ def _rms(p: np.ndarray, win: _Windows, salient: bool) -> float:
 
 #: A current that never exceeds this [A] (nor 10 noise deviations) carries no parameter.
 NO_CURRENT_A = 1e-6
+#: Fewest windows a fit takes: twice the seven parameters of a motor that does not drift.
+MIN_WINDOWS = 14
 
 
 #: Function evaluations of a jackknife refit (it starts at the whole record's solution).
@@ -260,7 +264,7 @@ def _significant_offsets(
     then share).
     """
     plain = _steady_part(win)
-    if len(plain.a) < 2 * len(PARAMETERS):
+    if len(plain.a) < MIN_WINDOWS:
         return None
     p = _raw_fit(plain, hold, options, _start(plain, hold))
     free = np.array([n not in hold for n in PARAMETERS])
@@ -406,6 +410,9 @@ def _identify_windows(
     notes = []
     user_hold = dict(hold)
     hold = dict(hold)
+    if not options.drift:
+        hold.setdefault("lambda_m_rate", 0.0)
+        hold.setdefault("R_rate", 0.0)
     no_current: dict[str, str] = {}
     i_max = float(np.max(win.current))
     if i_max <= max(10.0 * win.periods.sigma, NO_CURRENT_A):
@@ -437,7 +444,7 @@ def _identify_windows(
         # corrections, unless that contradicts them (lambda_m beyond 3 of
         # their standard errors: the transients' speed was not found)
         plain = _steady_part(win)
-        if len(plain.a) >= 2 * len(PARAMETERS):
+        if len(plain.a) >= MIN_WINDOWS:
             p1 = _raw_fit(plain, hold, options, start)
             p = _raw_fit(win, hold, options, p1[:N_PAR])
             if reposition is not None:

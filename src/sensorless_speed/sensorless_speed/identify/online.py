@@ -22,7 +22,7 @@ import numpy as np
 
 from ..params import MotorParams, ParameterError
 from .fit import identify_recording
-from .options import IdentificationError
+from .options import IdentificationError, IdentifyOptions
 from .report import Identification
 
 
@@ -38,11 +38,15 @@ class OnlineOptions:
         A fit starts this often [s] (when the previous one has finished).
     min_span_s : float
         No fit before the window holds this long a record [s].
+    drift : bool
+        Fit lambda_m and R as drifting over the window (``IdentifyOptions.drift``), and
+        hand over their values at its end: a warming motor's.
     """
 
     window_s: float = 10.0
     period_s: float = 2.0
     min_span_s: float = 2.0
+    drift: bool = True
 
     def __post_init__(self) -> None:
         for key in ("window_s", "period_s", "min_span_s"):
@@ -56,13 +60,29 @@ class OnlineOptions:
             )
 
 
-def _fit(t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray, n_p: int) -> Identification | str:
+def _fit(
+    t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray, n_p: int, drift: bool = False
+) -> Identification | str:
     """One fit (module level, so that a process executor can run it): the result, or the
-    line that says why the window identifies nothing."""
+    line that says why the window identifies nothing.
+
+    With ``drift`` the window is fitted with lambda_m and R drifting only where it
+    identifies lambda_m with them constant: the rates' freedom must not make a window
+    that shows nothing seem to show something (a 0.3-s window: R 56 ohm, lambda_m 26 %
+    low, accepted). (Holding each rate that is within 3 standard errors of none was
+    tried: R's drift, the harder to see, was held where it was there, and lambda_m took
+    it: the warming IPM's fits within 0.5 % 19 of 25 for 23.)
+    """
     try:
-        return identify_recording(t, i_ab, v_ab, n_p)
+        constant = identify_recording(t, i_ab, v_ab, n_p)
     except IdentificationError as exc:
         return str(exc)
+    if not drift:
+        return constant
+    try:
+        return identify_recording(t, i_ab, v_ab, n_p, options=IdentifyOptions(drift=True))
+    except IdentificationError:
+        return constant
 
 
 class OnlineIdentifier:
@@ -162,10 +182,12 @@ class OnlineIdentifier:
             args = (self._bt[a:b].copy(), self._biv[a:b, :2].copy(), self._biv[a:b, 2:].copy())
             self._started = (float(self._bt[a]), float(self._bt[b - 1]))
             if self.executor is None:
-                self._take(_fit(*args, self.configured.n_p))
+                self._take(_fit(*args, self.configured.n_p, self.options.drift))
                 new = True
             else:
-                self._pending = self.executor.submit(_fit, *args, self.configured.n_p)
+                self._pending = self.executor.submit(
+                    _fit, *args, self.configured.n_p, self.options.drift
+                )
         return new
 
     @property
@@ -212,12 +234,20 @@ class OnlineIdentifier:
 
     def summary(self) -> dict[str, float]:
         """The newest fit as numbers: each determined parameter and its standard error
-        (``<name>``, ``<name>_std_error``), ``u_dt`` where determined, the fits run."""
+        (``<name>``, ``<name>_std_error``; with drift also ``lambda_m_rate`` [Wb/s] and
+        ``R_rate`` [ohm/s]), ``u_dt`` where determined, the fits run."""
         out: dict[str, float] = {"fits": float(self.fits)}
         r = self.result
         if r is None:
             return out
-        names = {"lambda_m": "lambda_m", "R": "R", "L_q": "L_q" if r.salient else "L", "L_d": "L_d"}
+        names = {
+            "lambda_m": "lambda_m",
+            "R": "R",
+            "L_q": "L_q" if r.salient else "L",
+            "L_d": "L_d",
+            "lambda_m_rate": "lambda_m_rate",
+            "R_rate": "R_rate",
+        }
         for key, label in names.items():
             if key in r.std_errors:
                 out[label] = float(r.values[key])

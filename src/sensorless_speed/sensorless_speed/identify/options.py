@@ -8,8 +8,20 @@ import math
 from dataclasses import dataclass
 
 #: The fitted quantities: written to the params file (u_dt as
-#: estimator.dead_time_voltage, where it is determined).
-PARAMETERS = ("lambda_m", "R", "L_q", "L_d", "u_dt", "offset_alpha", "offset_beta")
+#: estimator.dead_time_voltage, where it is determined). The last two are the rates at
+#: which lambda_m and R drift over the record (a warming motor, ``IdentifyOptions.drift``;
+#: held at 0 otherwise): lambda_m and R are then their values at the record's end.
+PARAMETERS = (
+    "lambda_m",
+    "R",
+    "L_q",
+    "L_d",
+    "u_dt",
+    "offset_alpha",
+    "offset_beta",
+    "lambda_m_rate",
+    "R_rate",
+)
 
 
 #: How many there are (the speed corrections follow them in a parameter vector).
@@ -25,6 +37,8 @@ UNITS = {
     "u_dt": "V",
     "offset_alpha": "A",
     "offset_beta": "A",
+    "lambda_m_rate": "Wb/s",
+    "R_rate": "ohm/s",
 }
 
 
@@ -58,6 +72,11 @@ class IdentifyOptions:
         that starts at the current's sample) or 1 (a drive that logs the
         reference it will apply next period). It cannot be told from the
         data in steady state, where it looks like an inductance.
+    drift : bool
+        Fit lambda_m and R as straight lines in time, lambda_m(t) = lambda_m +
+        lambda_m_rate (t - t_end), R(t) likewise, t_end the record's last
+        sample (a motor warming while it was recorded: online identification);
+        else both are constant.
     """
 
     rotation: float = math.pi / 2
@@ -67,3 +86,4 @@ class IdentifyOptions:
     max_relative_error: float = 0.2
     dead_time: bool = True
     delay: int = 0
+    drift: bool = False

@@ -45,7 +45,7 @@ class _Geometry:
 
 def _geometry(p: np.ndarray, win: _Windows, derivatives: bool = False) -> _Geometry:
     """Chords, rotations and mid-window directions at p (shared by the fit and its judges)."""
-    _lam, R, Lq, _Ld, udt, oa, ob = p[:N_PAR]
+    _lam, R, Lq, _Ld, udt, oa, ob, _lam_rate, R_rate = p[:N_PAR]
     c = p[N_PAR:]
     offset = oa + 1j * ob
     dS_a = dS_b = None
@@ -55,6 +55,8 @@ def _geometry(p: np.ndarray, win: _Windows, derivatives: bool = False) -> _Geome
         S = win.S
     B = win.B - offset * win.T  # the motor's current is the measured one minus the offset
     chord = win.U - udt * S - R * B - Lq * win.C
+    if R_rate:
+        chord = chord - R_rate * (win.B1 - offset * win.T1)
     dtheta = win.dtheta + win.G @ c if len(c) else win.dtheta
     half = np.sin(0.5 * dtheta)
     sgn = np.where(half < 0, -1.0, 1.0)
@@ -86,6 +88,7 @@ def _model(
     cost the salient motor's L_q 2 % and L_d 3 % with the true speed.)
     """
     lam, R, Lq, Ld, udt = p[:5]
+    lam_rate, R_rate = p[7], p[8]
     c = p[N_PAR:]
     n_corr = len(c)
     g = _geometry(p, win, derivatives=jacobian)
@@ -96,6 +99,10 @@ def _model(
     i_dd = g.i_db - g.i_da
     m = lam + dL * i_dm
     delta = dL * i_dd
+    if lam_rate:
+        # the flux at the window's ends drifts with the magnets' temperature
+        m = m + lam_rate * 0.5 * (win.TA + win.TB)
+        delta = delta + lam_rate * (win.TB - win.TA)
     A = 2.0 * m * half
     D = delta * cos_h
     M = np.maximum(np.hypot(A, D), 1e-300)
@@ -121,8 +128,9 @@ def _model(
         1: -g.B,
         2: -win.C,
         4: -g.S,
-        5: -udt * g.dS_a + R * win.T,
-        6: -udt * g.dS_b + 1j * R * win.T,
+        5: -udt * g.dS_a + R * win.T + R_rate * win.T1,
+        6: -udt * g.dS_b + 1j * (R * win.T + R_rate * win.T1),
+        8: -(win.B1 - (p[5] + 1j * p[6]) * win.T1),
     }
     zero = np.zeros(n)
     J = np.zeros((len(r), N_PAR))
@@ -152,6 +160,8 @@ def _model(
             if not salient:
                 continue
             dm, ddelta = i_dm, i_dd
+        elif k == 7:
+            dm, ddelta = 0.5 * (win.TA + win.TB), win.TB - win.TA
         dA = 2.0 * half * dm
         dD = cos_h * ddelta
         J[:n, k] = dsize - (A * dA + D * dD) / M

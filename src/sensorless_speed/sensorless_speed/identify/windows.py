@@ -37,6 +37,10 @@ class _Windows:
     G: np.ndarray  # (windows, columns): d dtheta / d (speed correction coefficient) [s]
     H: np.ndarray  # (windows, columns): d phi_mid / d (speed correction coefficient) [s]
     T: np.ndarray  # duration [s]
+    TA: np.ndarray  # start time less the record's end [s] (<= 0: the drift's clock)
+    TB: np.ndarray  # end time less the record's end [s]
+    B1: np.ndarray  # int (t - t_end) i dt [A s^2] (complex): R's drift
+    T1: np.ndarray  # int (t - t_end) dt [s^2]
     periods: _Periods  # the samples, to recompute S for a current offset (not per window)
     #: the speed the windows were placed by and its correction columns, (n,) and
     #: (n, m) over the samples (not per window); None: placed by a speed as it is
@@ -179,6 +183,9 @@ def make_windows(
     a = np.asarray(sel, dtype=int)
     b = ends[a]
     PA = _prefix(np.abs(i_mean) * dt)
+    # the drift's clock: time before the record's end at each period's middle
+    age = 0.5 * (t[:-1] + t[1:]) - t[-1]
+    PB1, PT1 = _prefix(age * i_mean * dt), _prefix(age * dt)
     dur = t[b] - t[a]
     mid_phi = 0.5 * (phi[a] + phi[b])
     # mean current over the window, rotated to the window's middle
@@ -206,5 +213,9 @@ def make_windows(
         G=np.zeros((len(a), 0)),
         H=np.zeros((len(a), 0)),
         T=dur,
+        TA=t[a] - t[-1],
+        TB=t[b] - t[-1],
+        B1=PB1[b] - PB1[a],
+        T1=PT1[b] - PT1[a],
         periods=_Periods(i0=i[:-1], dt=dt, sigma=sigma),
     )

@@ -100,10 +100,17 @@ DEFAULTS: dict[str, Any] = {
     "identify.online": False,
     "identify.window": 10.0,
     "identify.period": 2.0,
+    "identify.drift": True,
     "identify.out": "identified_motor.yaml",
 }
 
-IDENTIFY_KEYS = ("identify.online", "identify.window", "identify.period", "identify.out")
+IDENTIFY_KEYS = (
+    "identify.online",
+    "identify.window",
+    "identify.period",
+    "identify.drift",
+    "identify.out",
+)
 _POSITIVE = (
     "diagnostics_period",
     "stale_timeout",
@@ -138,7 +145,10 @@ def build(tree: dict[str, Any]) -> dict[str, Any]:
     window = number(flat, "identify.window", float, 0, strict=True)
     period = number(flat, "identify.period", float, 0, strict=True)
     out["identify_options"] = OnlineOptions(
-        window_s=window, period_s=period, min_span_s=min(2.0, window)
+        window_s=window,
+        period_s=period,
+        min_span_s=min(2.0, window),
+        drift=flag(flat, "identify.drift"),
     )
     path = flat["identify.out"]
     if not isinstance(path, str) or not path:
