@@ -148,11 +148,12 @@ def main() -> list[str]:
 
 
 if __name__ == "__main__":
-    from sensorless_speed.docblocks import write_block
+    from sensorless_speed.docblocks import publish
 
-    text = "\n".join(main())
-    print(text)
-    doc = Path(__file__).resolve().parents[2] / "docs" / "identification.md"
-    if write_block(doc, "python test/bench/bench_drift.py", text):
-        print(f"{doc} updated", file=sys.stderr)
-    sys.exit(0)
+    sys.exit(
+        publish(
+            main(),
+            Path(__file__).resolve().parents[2] / "docs" / "identification.md",
+            "python test/bench/bench_drift.py",
+        )
+    )

@@ -48,10 +48,10 @@ def main() -> list[str]:
 
 
 if __name__ == "__main__":
-    from sensorless_speed.docblocks import write_block
+    from sensorless_speed.docblocks import publish
 
-    text = "\n".join(main())
-    print(text)
-    doc = HERE.parents[1] / "docs" / "validation.md"
-    if write_block(doc, "python test/bench/bench_guard.py", text):
-        print(f"{doc} updated", file=sys.stderr)
+    sys.exit(
+        publish(
+            main(), HERE.parents[1] / "docs" / "validation.md", "python test/bench/bench_guard.py"
+        )
+    )

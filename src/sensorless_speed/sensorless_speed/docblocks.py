@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import datetime
 import re
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -75,3 +76,13 @@ def write_block(path: str | Path, command: str, content: str) -> bool:
     except KeyError:
         return False
     return True
+
+
+def publish(lines: list[str], doc: str | Path, command: str) -> int:
+    """Print a benchmark's lines and write them into ``doc``'s block of ``command`` (a
+    note on stderr when it did); the exit status, 0."""
+    text = "\n".join(lines)
+    print(text)
+    if write_block(doc, command, text):
+        print(f"{doc} updated", file=sys.stderr)
+    return 0
