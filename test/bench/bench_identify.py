@@ -36,6 +36,9 @@ CASES = [
     ("Table 1, ZOH", "foc_idle_load_step", {}),
     ("Table 1, PWM, dead time", "foc_idle_load_step", {"converter": "pwm", "dead_time": 2e-6}),
     ("robot joint 30 uH, 20 kHz", "foc_robot_joint", {}),
+    # L_q here against the unsaturated 51 mH; the incremental inductance at the load
+    # (i_q 4.06 A) is 35.2 mH, the apparent 41.6 mH (test_identify)
+    ("IPM, q axis saturating to 70 % at 9 A", "foc_saturated_ipm", {}),
 ]
 KEYS = (("lambda_m", "lambda_m"), ("R", "R"), ("L_q", "Lq"), ("L_d", "Ld"))
 

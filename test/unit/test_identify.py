@@ -563,3 +563,23 @@ def test_a_warming_motor_drifts_and_the_drift_is_fitted():
     true_rate = motor.lambda_m * ALPHA_NDFEB * rise / duration
     assert drift.values["lambda_m_rate"] / true_rate - 1.0 == pytest.approx(0.0, abs=0.2)
     assert "lambda_m_rate" in drift.std_errors
+
+
+def test_a_saturating_q_axis_gives_its_incremental_inductance_at_the_load():
+    """The IPM with its q axis saturating to 70 % of L_q at 9 A (config/foc_saturated_ipm:
+    two load steps to 10 N m, i_q 4.06 A, and a speed step): the current transients that
+    determine L_q measure the incremental inductance d psi_q / d i_q at the load, the
+    closed form 1 / (a_q0 + 2 a_qq |psi_q|) = 35.2 mH, not the apparent psi_q / i_q
+    (41.6 mH) nor L_q (51 mH): measured 35.64 mH without an encoder (+1.2 %). Not yet
+    identified per load level (issue 37 item 3); lambda_m holds (measured +0.10 %)."""
+    from sensorless_speed.saturation import q_flux
+
+    s, motor, _ = _case("foc_saturated_ipm")
+    r = identify_recording(s.t, s.i_ab, s.v_ab, motor.n_p)
+    late = s.t > 2.5
+    ang = motor.n_p * s.theta[late]
+    i_true = s.i_ab_true[late]
+    i_q = float(np.mean(i_true[:, 1] * np.cos(ang) - i_true[:, 0] * np.sin(ang)))
+    incremental = q_flux(i_q, motor)[1]
+    assert r.values["L_q"] / incremental - 1.0 == pytest.approx(0.0, abs=0.03)
+    assert abs(_err(r, motor, "lambda_m")) < 0.0015

@@ -21,6 +21,7 @@ import math
 import numpy as np
 
 from .params import MotorParams
+from .saturation import q_energy, q_flux
 
 #: Names of the motor's state variables, in state-vector order.
 MOTOR_STATE = ("i1", "i2", "omega", "theta")
@@ -69,11 +70,42 @@ def _salient_derivatives(
     u_d = c * v1 + s * v2
     u_q = -s * v1 + c * v2
     w_e = n_p * omega
+    if motor.saturates:
+        return _saturated_derivatives(i_d, i_q, s, c, omega, u_d, u_q, tau_l, motor)
     did = (u_d - motor.R * i_d + w_e * motor.Lq * i_q) / motor.Ld
     diq = (u_q - motor.R * i_q - w_e * (motor.Ld * i_d + motor.lambda_m)) / motor.Lq
     di1 = c * did - s * diq - w_e * (s * i_d + c * i_q)
     di2 = s * did + c * diq + w_e * (c * i_d - s * i_q)
     tau_e = motor.torque_factor * n_p * i_q * (motor.lambda_m + (motor.Ld - motor.Lq) * i_d)
+    domega = (-motor.f * omega + tau_e - tau_l) / motor.j
+    return di1, di2, domega, omega
+
+
+def _saturated_derivatives(
+    i_d: float,
+    i_q: float,
+    s: float,
+    c: float,
+    omega: float,
+    u_d: float,
+    u_q: float,
+    tau_l: float,
+    motor: MotorParams,
+) -> tuple[float, float, float, float]:
+    """The salient right-hand side with a saturating q axis (:mod:`.saturation`)::
+
+    L_d di_d/dt            = u_d - R i_d + omega_e psi_q(i_q)
+    L_q,inc(i_q) di_q/dt   = u_q - R i_q - omega_e (L_d i_d + lambda_m)
+    tau_e                  = K n_p ((L_d i_d + lambda_m) i_q - psi_q i_d)
+    """
+    psi_q, lq_inc = q_flux(i_q, motor)
+    w_e = motor.n_p * omega
+    psi_d = motor.Ld * i_d + motor.lambda_m
+    did = (u_d - motor.R * i_d + w_e * psi_q) / motor.Ld
+    diq = (u_q - motor.R * i_q - w_e * psi_d) / lq_inc
+    di1 = c * did - s * diq - w_e * (s * i_d + c * i_q)
+    di2 = s * did + c * diq + w_e * (c * i_d - s * i_q)
+    tau_e = motor.torque_factor * motor.n_p * (psi_d * i_q - psi_q * i_d)
     domega = (-motor.f * omega + tau_e - tau_l) / motor.j
     return di1, di2, domega, omega
 
@@ -89,6 +121,13 @@ def electrical_torque(i_ab: np.ndarray, theta: np.ndarray, motor: MotorParams) -
     if not motor.salient:
         return motor.torque_factor * motor.lambda_m * motor.n_p * i_q
     i_d = i_ab[:, 0] * c + i_ab[:, 1] * s
+    if motor.saturates:
+        psi_q = np.array([q_flux(float(x), motor)[0] for x in i_q])
+        return (
+            motor.torque_factor
+            * motor.n_p
+            * ((motor.Ld * i_d + motor.lambda_m) * i_q - psi_q * i_d)
+        )
     return motor.torque_factor * motor.n_p * i_q * (motor.lambda_m + (motor.Ld - motor.Lq) * i_d)
 
 
@@ -104,7 +143,8 @@ def power_balance(
     """Energy terms of (4)-(5) over a record, by the trapezoidal rule [J].
 
     From (4): K i^T v = K R |i|^2 + d/dt(K (L_d i_d^2 + L_q i_q^2) / 2) + omega tau_e
-    (L_d = L_q = L in the paper's case), and from (5):
+    (L_d = L_q = L in the paper's case; a saturating q axis stores int i_q d psi_q,
+    :func:`~sensorless_speed.saturation.q_energy`), and from (5):
     omega tau_e = d/dt(j omega^2 / 2) + f omega^2 + tau_l omega.
     Returns the input energy and each term; ``residual`` is input minus their sum.
     """
@@ -120,7 +160,11 @@ def power_balance(
     ang = motor.n_p * np.asarray(theta, dtype=float)[[0, -1]]
     i_d = i_ab[[0, -1], 0] * np.cos(ang) + i_ab[[0, -1], 1] * np.sin(ang)
     i_q = i_ab[[0, -1], 1] * np.cos(ang) - i_ab[[0, -1], 0] * np.sin(ang)
-    w_mag = 0.5 * K * (motor.Ld * i_d**2 + motor.Lq * i_q**2)
+    if motor.saturates:
+        w_q = np.array([q_energy(q_flux(float(x), motor)[0], motor) for x in i_q])
+        w_mag = K * (0.5 * motor.Ld * i_d**2 + w_q)
+    else:
+        w_mag = 0.5 * K * (motor.Ld * i_d**2 + motor.Lq * i_q**2)
     e_mag = w_mag[1] - w_mag[0]
     e_kin = 0.5 * motor.j * (omega[-1] ** 2 - omega[0] ** 2)
     e_fric = np.trapezoid(motor.f * omega**2, t)

@@ -120,6 +120,14 @@ class MotorParams:
         Viscous friction coefficient [N m s/rad].
     tau_l : float
         Constant load torque [N m].
+    saturation_current, saturation_ratio : float
+        Magnetic saturation of the q axis (a simulated motor's; the estimators take
+        L_q): at ``saturation_current`` [A] of i_q the apparent inductance psi_q / i_q
+        is ``saturation_ratio`` times L_q (0 A: no saturation). The q-axis model of
+        Hinkkanen et al., "Sensorless self-commissioning of synchronous reluctance
+        motors at standstill without rotor locking", IEEE Trans. Ind. Appl. 53(3),
+        2017, with its exponent T = 1: i_q = (a_q0 + a_qq |psi_q|) psi_q, a_q0 =
+        1/L_q (:mod:`sensorless_speed.saturation`).
     scaling : str
         ``paper``: the paper's equations as printed, tau_e = n_p lambda_m i_q and
         input power i.v (a two-phase machine, or a three-phase one in
@@ -137,6 +145,8 @@ class MotorParams:
     tau_l: float = 0.01
     L_d: float = 0.0
     L_q: float = 0.0
+    saturation_current: float = 0.0
+    saturation_ratio: float = 1.0
     scaling: str = "paper"
 
     def __post_init__(self) -> None:
@@ -165,6 +175,11 @@ class MotorParams:
         ):
             raise ParameterError(f"motor.n_p must be a positive integer, got {self.n_p!r}")
         object.__setattr__(self, "n_p", int(self.n_p))
+        _non_negative("motor.saturation_current", self.saturation_current)
+        if self.saturation_current and not 0.0 < self.saturation_ratio <= 1.0:
+            raise ParameterError(
+                f"motor.saturation_ratio must lie in (0, 1], got {self.saturation_ratio!r}"
+            )
         if self.scaling not in SCALINGS:
             raise ParameterError(
                 f"motor.scaling must be one of {', '.join(SCALINGS)}, got {self.scaling!r}"
@@ -182,8 +197,13 @@ class MotorParams:
 
     @property
     def salient(self) -> bool:
-        """True when the two inductances differ."""
-        return self.Ld != self.Lq
+        """True when the two inductances differ (or the q axis saturates)."""
+        return self.Ld != self.Lq or self.saturates
+
+    @property
+    def saturates(self) -> bool:
+        """True when the q axis saturates (``saturation_current`` > 0, ratio < 1)."""
+        return self.saturation_current > 0.0 and self.saturation_ratio < 1.0
 
     @property
     def torque_factor(self) -> float:
