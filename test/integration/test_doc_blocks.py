@@ -23,6 +23,7 @@ COMMANDS = {
     "python test/bench/bench_fleet.py",
     "python -m sensorless_speed.tracking",
     "python test/bench/bench_identify.py",
+    "python test/bench/bench_drift.py",
     "make bench",
     "python test/bench/bench_guard.py",
 }
