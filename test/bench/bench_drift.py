@@ -141,10 +141,44 @@ def table(s, motor, scenario) -> tuple[list[str], list[tuple]]:
     return lines, runs[10.0, True]
 
 
+def ten_seconds(seeds: int = 5) -> list[str]:
+    """Online identification's first 10 s of ordinary operation (issue 37's online
+    target): the IPM, 5 reference and 3 load steps at random times, the fit that ends
+    at 10 s; identified / true - 1 per seed ("--": not determined)."""
+    keys = (("lambda_m", "lambda_m"), ("R", "R"), ("L_q", "Lq"), ("L_d", "Ld"))
+    lines = [
+        f"### Online identification after 10 s of ordinary operation (IPM, {seeds} seeds)",
+        "",
+        "The fit of the samples 0-10 s, as the node makes it (drifting lambda_m and R);",
+        "identified / true - 1 (issue 37's bounds: lambda_m 1 %, R 10 %, L_q 5 %, L_d 10 %).",
+        "",
+        "| seed | lambda_m | R | L_q | L_d |",
+        "|---|---|---|---|---|",
+    ]
+    for seed in range(seeds):
+        motor, drive, _, rate = unknown_drive_case(CONFIG / "foc_idle_load_step_ipm.yaml", seed)
+        scenario = random_steps(seed + 50, duration=10.0, speed_steps=5, load_steps=3)
+        s = simulate(scenario, motor, drive, rate, seed=seed)
+        oi = OnlineIdentifier(motor, OnlineOptions(window_s=10.0, period_s=100.0, min_span_s=9.9))
+        oi.add(s.t, s.i_ab, s.v_ab)
+        oi.poll()
+        r = oi.result
+        if r is None:
+            lines.append(f"| {seed} | {oi.failure} | | | |")
+            continue
+        cells = [
+            f"{100 * (r.values[k] / getattr(motor, a) - 1):+.2f} %" if k in r.std_errors else "--"
+            for k, a in keys
+        ]
+        lines.append(f"| {seed} | " + " | ".join(cells) + " |")
+        print(f"  10 s, seed {seed} done", file=sys.stderr, flush=True)
+    return lines
+
+
 def main() -> list[str]:
     s, motor, scenario = record()
     lines, fits = table(s, motor, scenario)
-    return lines + flux_pll_runs(s, motor, scenario, fits)
+    return lines + flux_pll_runs(s, motor, scenario, fits) + [""] + ten_seconds()
 
 
 if __name__ == "__main__":

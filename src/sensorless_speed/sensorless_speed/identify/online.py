@@ -15,6 +15,7 @@ parameter-free estimate (n_p only).
 
 from __future__ import annotations
 
+import math
 from concurrent.futures import Executor, Future
 from dataclasses import dataclass, replace
 
@@ -67,7 +68,8 @@ def _fit(
     line that says why the window identifies nothing.
 
     With ``drift`` the window is fitted with lambda_m and R drifting only where it
-    identifies lambda_m with them constant: the rates' freedom must not make a window
+    identifies lambda_m with them constant, and that fit is kept where it agrees with
+    the constant one (:func:`_agree`): the rates' freedom must not make a window
     that shows nothing seem to show something (a 0.3-s window: R 56 ohm, lambda_m 26 %
     low, accepted). (Holding each rate that is within 3 standard errors of none was
     tried: R's drift, the harder to see, was held where it was there, and lambda_m took
@@ -80,9 +82,26 @@ def _fit(
     if not drift:
         return constant
     try:
-        return identify_recording(t, i_ab, v_ab, n_p, options=IdentifyOptions(drift=True))
+        drifting = identify_recording(t, i_ab, v_ab, n_p, options=IdentifyOptions(drift=True))
     except IdentificationError:
         return constant
+    return drifting if _agree(constant, drifting) else constant
+
+
+def _agree(constant: Identification, drifting: Identification) -> bool:
+    """The drifting fit extends the constant one: it determines every motor parameter
+    the constant one does, and the inverter's dead-time voltage, which no temperature
+    moves, within 3 combined standard errors of the constant fit's. (A window of a cold
+    motor whose drifting fit fell into another minimum: R twice the motor's with a
+    standard error of 10 %, u_dt 0.01 V for 4.3, L_q negative.)"""
+    for name in ("lambda_m", "R", "L_q", "L_d"):
+        if name in constant.std_errors and name not in drifting.std_errors:
+            return False
+    if "u_dt" in constant.std_errors and "u_dt" in drifting.std_errors:
+        gap = abs(drifting.values["u_dt"] - constant.values["u_dt"])
+        if gap > 3.0 * math.hypot(constant.std_errors["u_dt"], drifting.std_errors["u_dt"]):
+            return False
+    return True
 
 
 class OnlineIdentifier:
