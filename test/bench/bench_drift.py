@@ -40,11 +40,11 @@ def record(seed: int = 0):
         magnet_rise_times=(0.0, DURATION),
         magnet_rise_values=(0.0, RISE),
     )
-    return simulate(scenario, motor, drive, rate, seed=seed), motor, scenario
+    return simulate(scenario, motor, drive, rate, seed=seed), motor, drive, scenario
 
 
 def follow(s, motor, scenario, window_s: float, drift: bool, chunk_s: float = 0.05) -> list[tuple]:
-    """(t of the fit, lambda_m, R or NaN, the window's middle) for every fit."""
+    """(t of the fit, lambda_m, R or NaN, the model handed over) for every fit."""
     # configured with the cold model: what a fit does not determine stays at it
     oi = OnlineIdentifier(motor, OnlineOptions(window_s=window_s, drift=drift))
     rate = 1.0 / float(np.median(np.diff(s.t)))
@@ -56,23 +56,21 @@ def follow(s, motor, scenario, window_s: float, drift: bool, chunk_s: float = 0.
         if oi.poll() and oi.result is not None:
             d = oi.determined()
             t_end = float(s.t[min(k + step, len(s.t)) - 1])
-            t_mid = t_end - 0.5 * min(window_s, t_end - float(s.t[0]))
-            out.append((t_end, d.get("lambda_m", np.nan), d.get("R", np.nan), t_mid, oi.model()))
+            out.append((t_end, d.get("lambda_m", np.nan), d.get("R", np.nan), oi.model()))
     return out
 
 
-def flux_pll_runs(s, motor, scenario, fits, chunk_s: float = 0.05) -> list[str]:
+def flux_pll_runs(s, motor, drive, scenario, fits, chunk_s: float = 0.05) -> list[str]:
     """flux_pll given the cold model, the online fits' (each from the sample after its
     fit), and the warm motor's own at every chunk: speed and angle errors after the
     first window."""
     from sensorless_speed.estimators import make_estimator
     from sensorless_speed.params import EstimatorParams
 
-    u_dt = 540.0 * 2e-6 * 4000.0  # the drive's u_dc dead_time / T_s
+    u_dt = drive.u_dc * drive.dead_time / float(np.median(np.diff(s.t)))  # u_dc t_dead / T_s
     params = EstimatorParams(method="flux_pll", dead_time_voltage=u_dt)
     rate = 1.0 / float(np.median(np.diff(s.t)))
     step = max(1, int(round(chunk_s * rate)))
-    cold = motor
     lines = [
         "",
         "flux_pll (dead-time voltage given) over the same record, from 10 s on, where the",
@@ -84,14 +82,14 @@ def flux_pll_runs(s, motor, scenario, fits, chunk_s: float = 0.05) -> list[str]:
         "|---|---|---|---|",
     ]
     for label in ("cold (commissioning's)", "online (10-s window)", "the warm motor's"):
-        est = make_estimator(cold, params)
+        est = make_estimator(motor, params)
         w, th = [], []
         j = 0
         for k in range(0, len(s.t), step):
             sl = slice(k, k + step)
             if label.startswith("online"):
                 while j < len(fits) and fits[j][0] < s.t[k]:
-                    est.set_motor(fits[j][4])
+                    est.set_motor(fits[j][3])
                     j += 1
             elif label.startswith("the warm"):
                 est.set_motor(motor_at(motor, scenario, float(s.t[k])))
@@ -176,9 +174,9 @@ def ten_seconds(seeds: int = 5) -> list[str]:
 
 
 def main() -> list[str]:
-    s, motor, scenario = record()
+    s, motor, drive, scenario = record()
     lines, fits = table(s, motor, scenario)
-    return lines + flux_pll_runs(s, motor, scenario, fits) + [""] + ten_seconds()
+    return lines + flux_pll_runs(s, motor, drive, scenario, fits) + [""] + ten_seconds()
 
 
 if __name__ == "__main__":

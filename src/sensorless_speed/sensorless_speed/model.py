@@ -122,7 +122,7 @@ def electrical_torque(i_ab: np.ndarray, theta: np.ndarray, motor: MotorParams) -
         return motor.torque_factor * motor.lambda_m * motor.n_p * i_q
     i_d = i_ab[:, 0] * c + i_ab[:, 1] * s
     if motor.saturates:
-        psi_q = np.array([q_flux(float(x), motor)[0] for x in i_q])
+        psi_q = q_flux(i_q, motor)[0]
         return (
             motor.torque_factor
             * motor.n_p
@@ -161,7 +161,7 @@ def power_balance(
     i_d = i_ab[[0, -1], 0] * np.cos(ang) + i_ab[[0, -1], 1] * np.sin(ang)
     i_q = i_ab[[0, -1], 1] * np.cos(ang) - i_ab[[0, -1], 0] * np.sin(ang)
     if motor.saturates:
-        w_q = np.array([q_energy(q_flux(float(x), motor)[0], motor) for x in i_q])
+        w_q = q_energy(q_flux(i_q, motor)[0], motor)
         w_mag = K * (0.5 * motor.Ld * i_d**2 + w_q)
     else:
         w_mag = 0.5 * K * (motor.Ld * i_d**2 + motor.Lq * i_q**2)

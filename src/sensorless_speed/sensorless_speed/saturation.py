@@ -21,8 +21,6 @@ apparent inductance rho L_q at the current i_s (``MotorParams.saturation_ratio``
 
 from __future__ import annotations
 
-import math
-
 from .params import MotorParams
 
 
@@ -35,19 +33,21 @@ def a_qq(motor: MotorParams) -> float:
     return (1.0 / rho - 1.0) / (motor.Lq * psi_s)
 
 
-def q_flux(i_q: float, motor: MotorParams) -> tuple[float, float]:
-    """(psi_q [Wb], incremental inductance d psi_q / d i_q [H]) at the q current i_q [A]."""
+def q_flux(i_q, motor: MotorParams):
+    """(psi_q [Wb], incremental inductance d psi_q / d i_q [H]) at the q current i_q [A]
+    (a float, or an array: the same operations serve both)."""
     a0 = 1.0 / motor.Lq
     aqq = a_qq(motor)
     if aqq == 0.0:
         return motor.Lq * i_q, motor.Lq
-    psi = math.copysign(2.0 * abs(i_q) / (a0 + math.sqrt(a0 * a0 + 4.0 * aqq * abs(i_q))), i_q)
+    # the numerator carries i_q's sign
+    psi = 2.0 * i_q / (a0 + (a0 * a0 + 4.0 * aqq * abs(i_q)) ** 0.5)
     return psi, 1.0 / (a0 + 2.0 * aqq * abs(psi))
 
 
-def q_energy(psi_q: float, motor: MotorParams) -> float:
+def q_energy(psi_q, motor: MotorParams):
     """Magnetic energy of the q axis, int i_q d psi_q = a_q0 psi^2/2 + a_qq |psi|^3/3 [J per
-    unit torque factor]."""
+    unit torque factor] (a float or an array)."""
     return 0.5 * psi_q * psi_q / motor.Lq + a_qq(motor) * abs(psi_q) ** 3 / 3.0
 
 
