@@ -209,10 +209,11 @@ def test_flux_pll_through_zero_on_the_ipm_ramps_given_the_dead_time_voltage():
         r = make_estimator(m, p).update(s.t, s.i_ab, s.v_ab)
         return window_errors(s.t, r.omega_hat, s.omega, windows, floor)["ramp 3 pu/s through 0"]
 
-    # a regression guard: 0.307 is this code's own earlier output without u_dt (no
-    # flux observer holds the crossing without it, docs/tracking.md); given it, the
-    # issue's 1 % is the claim
-    assert crossing(0.0) == pytest.approx(0.307, abs=0.02)
+    # a regression guard: 0.335 is this code's own earlier output without u_dt (no
+    # flux observer holds the crossing without it, docs/tracking.md; 0.307 before the
+    # observer's correction became the gradient step, which moves salient motors only);
+    # given it, the issue's 1 % is the claim
+    assert crossing(0.0) == pytest.approx(0.335, abs=0.02)
     assert crossing(u_dt) < 0.01
 
 
@@ -319,3 +320,47 @@ def test_dead_time_compensation_fades_out_at_idle(monkeypatch, config, seed):
     faded, unfaded = idle(tracking.DEAD_TIME_FADE), idle((-2.0, -1.0))
     assert faded < 0.9 * unfaded
     assert faded < 0.002
+
+
+@pytest.mark.parametrize(
+    ("omega_e", "i_s"), [(94.25, 144.0), (188.5, 144.0), (94.25, 72.0), (188.5, 240.0)]
+)
+def test_the_observer_keeps_its_modes_under_saliency_and_load(omega_e, i_s):
+    """The traction IPMSM (Brosch et al. 2021; config/foc_traction.yaml) at 0.1 and 0.2 pu
+    with its current on MTPA, in closed form (no simulator): its active-flux slope
+    p = (L_d - L_q) i_q / lambda_a is -0.55 to -0.81 here, where a correction along eta
+    alone is unstable (det omega_e (omega_e + gamma p) < 0; the angle slid to 90
+    degrees). The observer starts from x = L_q i + lambda_m (a flux error of
+    (L_q - L_d) i_d); its angle error must decay at the slowest mode of the gradient
+    step, (gamma - sqrt(gamma^2 - 4 omega_e^2)) / 2 whatever p (flux_step's docstring):
+    measured within 4 % (36.5-37.0 /s for 36.0 at 0.1 pu, 82.7-82.8 for 85.8 at 0.2 pu;
+    the discretisation's), fitted from two to four time constants of the slow mode,
+    and left below 1e-4 rad. No DC learning (offset_tau 0.01 s: above 2000 rad/s)."""
+    m = MotorParams(R=0.018, L_d=0.37e-3, L_q=1.2e-3, lambda_m=0.066, n_p=3)
+    a = m.lambda_m / (4.0 * (m.L_q - m.L_d))
+    i_d = a - math.sqrt(a * a + 0.5 * i_s * i_s)  # MTPA
+    i_q = math.sqrt(i_s * i_s - i_d * i_d)
+    fs = 10_000.0
+    t = np.arange(0.0, 0.4, 1.0 / fs)
+    rot = np.exp(1j * omega_e * t)
+    psi = m.L_d * i_d + m.lambda_m + 1j * m.L_q * i_q
+    i = complex(i_d, i_q) * rot
+    v = (m.R * complex(i_d, i_q) + 1j * omega_e * psi) * rot
+    p = EstimatorParams(method="flux_pll", offset_tau=0.01)
+    est = make_estimator(m, p)
+    ab = np.column_stack
+    times, angle = [], []
+    for k in range(0, len(t), 10):
+        sl = slice(k, k + 10)
+        est.update(t[sl], ab([i[sl].real, i[sl].imag]), ab([v[sl].real, v[sl].imag]))
+        times.append(t[k + 9])
+        angle.append(cmath.phase((est._x - m.L * i[k + 9]) / rot[k + 9]))
+    times, angle = np.array(times), np.abs(angle)
+    gamma = min(p.observer_rate, omega_e / tracking.OBSERVER_RADIANS)
+    root = math.sqrt(gamma * gamma - 4.0 * omega_e * omega_e)
+    slow = 0.5 * (gamma - root)
+    sel = (times > 2.0 / slow) & (times < 4.0 / slow)
+    rate = -np.polyfit(times[sel], np.log(angle[sel]), 1)[0]
+    assert rate == pytest.approx(slow, rel=0.04)
+    assert angle[-1] < 1e-4
+    assert angle.max() > 0.28  # the start was far off: (L_q - L_d) i_d across the flux

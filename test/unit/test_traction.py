@@ -16,9 +16,12 @@ table of docs/results.md; issue 39 is open).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
+import numpy as np
 import pytest
-from records import foc_record
-from sensorless_speed.cases import CASE_WINDOWS
+from records import CONFIG, foc_record, simulated
+from sensorless_speed.cases import CASE_WINDOWS, foc_case
 from sensorless_speed.estimators import estimate
 from sensorless_speed.methods import names
 from sensorless_speed.metrics import window_errors
@@ -42,3 +45,44 @@ def test_frequency_methods_at_idle_under_dead_time_and_on_the_loaded_ramp():
             err = window_errors(s.t, r.omega_hat, s.omega, windows, floor)
             for window, measured in MEASURED.items():
                 assert err[window] < 1.5 * measured, (window, err[window])
+
+
+def test_flux_pll_holds_its_angle_through_torque_steps_given_the_model():
+    """flux_pll given the true model and the dead-time voltage (6 V), at an operating point
+    of no case (0.15 pu, 0 -> 200 A at 0.3 s, 200 -> 100 A at 0.55 s, seed 5): its
+    observer's gradient step (tracking.flux_step) keeps the angle within 0.75 degrees from
+    20 ms after the step (measured; with the radial correction of before it slid to
+    177 degrees: 20.5 % in the first 80 ms after the step, 243 % after it, 51 and 56 %
+    after the step down). Measured now: 2.16 % from 20 ms, 0.034 % from 100 ms, 0.33 %
+    and 0.082 % after the step down; asserted at 1.5x (the angle at 1.5 degrees)."""
+    sc, drive, motor, plant, fs, _ = foc_case(CONFIG / "foc_traction.yaml", {})
+    sc = replace(
+        sc,
+        duration=0.8,
+        speed_times=(0.0,),
+        speed_values=(47.12,),
+        current_times=(0.0, 0.3, 0.3, 0.55, 0.55),
+        current_values=(0.0, 0.0, 200.0, 200.0, 100.0),
+    )
+    s = simulated(sc, plant, drive, fs, seed=5)
+    windows = (
+        ("+20 ms", 0.32, 0.4),
+        ("+100 ms", 0.4, 0.55),
+        ("down +20 ms", 0.57, 0.65),
+        ("down +100 ms", 0.65, None),
+    )
+    u_dt = drive.u_dc * drive.dead_time * fs
+    r = estimate(
+        s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method="flux_pll", dead_time_voltage=u_dt)
+    )
+    err = window_errors(s.t, r.omega_hat, s.omega, windows, 0.0)
+    measured = {
+        "+20 ms": 0.0216,
+        "+100 ms": 0.00034,
+        "down +20 ms": 0.0033,
+        "down +100 ms": 0.00082,
+    }
+    for window, value in measured.items():
+        assert err[window] < 1.5 * value, (window, err[window])
+    angle = np.angle(np.exp(1j * (r.angle - motor.n_p * s.theta)))[s.t > 0.32]
+    assert np.degrees(np.abs(angle)).max() < 1.5

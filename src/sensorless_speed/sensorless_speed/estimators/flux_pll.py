@@ -38,9 +38,12 @@ Salient motors: with L = L_q, eta = x - L_q i is the active flux of Boldea,
 Paicu and Andreescu ("Active flux concept for motion-sensorless unified AC
 drives", IEEE Trans. Power Electron. 23(5), 2008): aligned with the rotor d
 axis like the magnet flux, of magnitude lambda_a = lambda_m + (L_d - L_q) i_d.
-The radial correction drives |eta| to that lambda_a, with i_d the current's
-projection on eta's own direction. For L_d = L_q, lambda_a = lambda_m: the
-observer of Ortega et al. as before. The voltage model needs no excitation
+The correction drives |eta| to that lambda_a, with i_d the current's
+projection on eta's own direction, and turns eta by the slope of lambda_a along
+its angle: a normalised gradient step on |eta| - lambda_a, without which the
+observer is unstable where gamma |(L_d - L_q) i_q| > |omega_e| lambda_a (a traction
+IPMSM under load at low speed; :func:`sensorless_speed.tracking.flux_step`). For
+L_d = L_q, lambda_a = lambda_m: the observer of Ortega et al. as before. The voltage model needs no excitation
 floor (the flux comes from integrating v - R i, which holds at zero current);
 every sample after the first is used.
 

@@ -143,10 +143,28 @@ def flux_step(
 
     The voltage model x += dt/2 ((v0 - R i0) + (v - R i)) - b dt (trapezoidal; b the
     integrator's input bias, below), eta = x - L i; the DC of eta removed (below);
-    the exact radial correction of |eta| to the active flux lambda_a = lambda_m +
-    (L_d - L_q) i_d (a logistic law in r^2, stable for any step); the PLL
+    the correction of eta towards the active flux (below); the PLL
     (:func:`pll_step`, natural frequency ``wn`` [rad/s]: :func:`pll_bandwidth`, which
     :func:`flux_pll_step` resolves) on eta. A degenerate flux restarts the observer.
+
+    The correction: a normalised gradient step on h = |eta| - lambda_a(u), the
+    distance of eta from the active flux lambda_a(u) = lambda_m + (L_d - L_q) i.u that
+    its own direction u = eta / |eta| implies (i_d = i.u). Along eta, |eta| moves to
+    lambda_a by the exact logistic step in r^2 (stable for any step) at the rate
+    gamma / (1 + q^2); across it, by q times that step's fraction of h, q = (L_d - L_q)
+    i_q / |eta| (i_q = i.(j u)) the slope of lambda_a along eta's angle over |eta|.
+    Why across: in the rotor frame the flux error e = a + j b (b = lambda_a times the
+    angle error) obeys a' = omega_e b - c_a, b' = -omega_e a - c_b for a correction
+    (c_a, c_b). A correction along eta alone (c_b = 0, c_a = gamma h, h = a - p b,
+    p = (L_d - L_q) i_q / lambda_a) has det = omega_e (omega_e + gamma p): for p < 0
+    (motoring, L_d < L_q) it is unstable wherever gamma |p| > |omega_e|, which the
+    traction IPMSM of config/foc_traction.yaml (p = -0.72 at 144 A) meets at every
+    speed below 0.4 pu: given the true model its angle slid to 90 degrees at every
+    torque step and stayed (a small eta across the current; 33-85 % in the speed). The
+    gradient step, (c_a, c_b) = gamma h (1, -p) / (1 + p^2), has trace -gamma and det
+    omega_e^2 for every p: the non-salient observer's modes at every load, the slowest at
+    (gamma - sqrt(gamma^2 - 4 omega_e^2)) / 2 (``test_flux_pll.py``, within 4 %). A
+    non-salient motor (q = 0) gets the radial step as before, to the bit.
 
     Rate of the radial correction: gamma = min(observer_rate, |omega_e| /
     OBSERVER_RADIANS), so that it spans at least a third of an electrical radian. A
@@ -203,8 +221,13 @@ def flux_step(
     dead = restart_flux((xr, xi, xh, i1, i2, v1, v2, ph, th, wp, yr, yi, dr, di) + ns)
     if not r2 > 0.0:
         return 0.0, 0.0, False, dead
-    i_d = (i1 * er + i2 * ei) / math.sqrt(r2)
-    lam_a = max(lambda_m + ld_lq * i_d, 0.1 * lambda_m)
+    # the current along eta (i_d) and across it (i_q); the active flux's magnitude there
+    # (lam_raw; its target kept positive) and its slope along eta's angle, (L_d - L_q) i_q
+    r = math.sqrt(r2)
+    i_d = (i1 * er + i2 * ei) / r
+    i_q = (i2 * er - i1 * ei) / r
+    lam_raw = lambda_m + ld_lq * i_d
+    lam_a = max(lam_raw, 0.1 * lambda_m)
     learn = abs(wp) * off_tau > OFFSET_RADIANS
     if wp != 0.0:
         # y: eta's positive sequence at the PLL's frequency (memory FILTER_RADIANS
@@ -228,7 +251,9 @@ def flux_step(
         yr = a * pr + (1.0 - a) * er
         yi = a * pi + (1.0 - a) * ei
     lam2 = lam_a * lam_a
-    rate_r = min(rate_obs, abs(wp) / OBSERVER_RADIANS)
+    # the normalised gradient of h = |eta| - lambda_a(angle): along eta, and q across it
+    q = ld_lq * i_q / r
+    rate_r = min(rate_obs, abs(wp) / OBSERVER_RADIANS) / (1.0 + q * q)
     den = r2 + (lam2 - r2) * math.exp(-rate_r * dt)
     if den == 0.0:
         return 0.0, 0.0, False, dead
@@ -237,8 +262,10 @@ def flux_step(
     if ratio < 0.0:
         return 0.0, 0.0, False, dead
     sc = math.sqrt(ratio)
-    er *= sc
-    ei *= sc
+    # across eta: q times the radial step's fraction of h (as an angle: bounded)
+    phi = math.atan2(q * -math.expm1(-rate_r * dt) * (r - lam_raw), r * sc)
+    cphi, sphi = math.cos(phi) * sc, math.sin(phi) * sc
+    er, ei = cphi * er - sphi * ei, sphi * er + cphi * ei
     if math.isinf(th) or r2_new == 0.0:
         return 0.0, 0.0, False, dead
     if learn:
