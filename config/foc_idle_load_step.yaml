@@ -22,4 +22,5 @@ motor_sim:
 speed_estimator:
   ros__parameters:
     motor: {L: 0.0034, R: 0.47, lambda_m: 0.4, n_p: 3}
-    estimator: {method: frequency, omega0: 0.0}
+    # the simulator records the voltage it holds over the period after the stamp
+    estimator: {method: frequency, omega0: 0.0, voltage_delay: 0.000125}

@@ -25,4 +25,5 @@ motor_sim:
 speed_estimator:
   ros__parameters:
     motor: {R: 3.6, L_d: 0.036, L_q: 0.051, lambda_m: 0.545, n_p: 3, scaling: amplitude_invariant}
-    estimator: {method: frequency, omega0: 0.0}
+    # the simulator records the voltage it holds over the period after the stamp
+    estimator: {method: frequency, omega0: 0.0, voltage_delay: 0.000125}

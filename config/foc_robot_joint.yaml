@@ -28,4 +28,5 @@ motor_sim:
 speed_estimator:
   ros__parameters:
     motor: {R: 0.105, L: 3.0e-5, lambda_m: 0.002222, n_p: 21, scaling: amplitude_invariant}
-    estimator: {method: frequency, omega0: 0.0}
+    # the simulator records the voltage it holds over the period after the stamp
+    estimator: {method: frequency, omega0: 0.0, voltage_delay: 2.5e-05}

@@ -29,4 +29,5 @@ motor_sim:
 speed_estimator:
   ros__parameters:
     motor: {R: 0.54, L_d: 0.0415, L_q: 0.0062, lambda_m: 0.0, n_p: 2, scaling: amplitude_invariant}
-    estimator: {method: frequency, omega0: 0.0}
+    # the simulator records the voltage it holds over the period after the stamp
+    estimator: {method: frequency, omega0: 0.0, voltage_delay: 0.000125}

@@ -30,4 +30,5 @@ motor_sim:
 speed_estimator:
   ros__parameters:
     motor: {R: 0.57, L_d: 0.0101, L_q: 0.0041, lambda_m: 0.0, n_p: 4, scaling: amplitude_invariant}
-    estimator: {method: frequency, omega0: 0.0}
+    # the simulator records the voltage it holds over the period after the stamp
+    estimator: {method: frequency, omega0: 0.0, voltage_delay: 6.25e-05}

@@ -35,4 +35,5 @@ speed_estimator:
   ros__parameters:
     motor: {R: 0.018, L_d: 0.00037, L_q: 0.0012, lambda_m: 0.066, n_p: 3,
             scaling: amplitude_invariant}
-    estimator: {method: frequency, omega0: 0.0}
+    # the simulator records the voltage it holds over the period after the stamp
+    estimator: {method: frequency, omega0: 0.0, voltage_delay: 5e-05}

@@ -514,6 +514,7 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
             double r2 = creal(eta) * creal(eta) + cimag(eta) * cimag(eta);
             if (r2 > 0.0) {
                 double i_d = (i1 * creal(eta) + i2 * cimag(eta)) / sqrt(r2);
+                double i_q = (i2 * creal(eta) - i1 * cimag(eta)) / sqrt(r2);
                 double lam_a = fmax(lambda_m + dL * i_d, 0.1 * lambda_m), lam2 = lam_a * lam_a;
                 int learn = fabs(w_pll) * off_tau > OFFSET_RADIANS;
                 if (w_pll != 0.0) { /* eta's positive sequence y, run at every speed */
@@ -528,14 +529,22 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
                     }
                     y = a * turned + (1.0 - a) * eta;
                 }
-                double rate_r = fmin(rate, fabs(w_pll) / OBSERVER_RADIANS);
+                /* the normalised gradient step on |eta| - lambda_a(direction): along eta at
+                 * rate / (1 + q^2), across it q times that step's fraction of the distance */
+                double r = sqrt(r2);
+                double q = dL * i_q / r;
+                double rate_r = fmin(rate, fabs(w_pll) / OBSERVER_RADIANS) / (1.0 + q * q);
                 double r2n = lam2 * r2 / (r2 + (lam2 - r2) * exp(-rate_r * dt));
-                eta *= sqrt(r2n / r2);
+                double turn = atan2(q * -expm1(-rate_r * dt) * (r - (lambda_m + dL * i_d)),
+                                    sqrt(r2n));
+                eta *= sqrt(r2n / r2) * cexp(I * turn);
                 x = L * i + eta;
                 if (learn) /* the bias: what the corrections take out of x per second */
                     bias -= -expm1(-dt * fabs(w_pll) / BIAS_RADIANS) * (x - x_int) / dt;
                 double complex e0 = x0 - L * i0;
-                double err = (cimag(eta) * cos(theta) - creal(eta) * sin(theta)) / sqrt(r2n);
+                /* the PLL's angle is the sample's: predicted from the previous one */
+                double th_p = theta + w_pll * dt;
+                double err = (cimag(eta) * cos(th_p) - creal(eta) * sin(th_p)) / sqrt(r2n);
                 double w_n = wn;
                 if (!(wn > 0.0)) { /* the speed's rule, raised by the law's acceleration */
                     double acc = fabs(k.af * n_p) / PLL_ANGLE;
@@ -547,7 +556,7 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
                     w_pll += -expm1(-w_n * dt) * (carg(pr) / dt - w_pll);
                 w_pll += w_n * w_n * err * dt;
                 double rate_e = w_pll + 2.0 * w_n * err;
-                theta = fmod(theta + rate_e * dt, two_pi);
+                theta = fmod(th_p + 2.0 * w_n * err * dt, two_pi);
                 if (theta < 0) theta += two_pi;
                 psi = rate_e / n_p;
                 phi = 1.0;

@@ -13,6 +13,7 @@ from sensorless_speed_ros.cli.speed_validate import main
 
 BAG = ROOT / "bags" / "foc_idle_load_step_ipm"
 PARAMS = ROOT / "config" / "foc_idle_load_step_ipm.yaml"
+RMS_DEG = 4.02  # flux_pll after settling, no dead-time voltage given
 
 
 def _run(tmp_path, *methods):
@@ -64,6 +65,7 @@ def test_angle_error_against_the_bags_own_positions(tmp_path):
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
     from sensorless_speed.cases import foc_case
+    from sensorless_speed.config import load_params_file
     from sensorless_speed.estimators import make_estimator
     from sensorless_speed.params import EstimatorParams
 
@@ -80,7 +82,9 @@ def test_angle_error_against_the_bags_own_positions(tmp_path):
                 truth.append((ns, float(msg.position[0])))
     x = np.concatenate(batches)
     motor = foc_case(PARAMS, {})[2]
-    est = make_estimator(motor, EstimatorParams(method="flux_pll"))
+    # the params file's delay of the recorded voltage (half a period: held after its stamp)
+    delay = load_params_file(PARAMS, "speed_estimator")["estimator"]["voltage_delay"]
+    est = make_estimator(motor, EstimatorParams(method="flux_pll", voltage_delay=delay))
     angle = est.update(x[:, 0], x[:, 1:3], x[:, 3:5]).angle
     ns = np.round(x[:, 0] * 1e9).astype(np.int64)
     t_ns = np.array([a for a, _ in truth])
@@ -97,7 +101,8 @@ def test_angle_error_against_the_bags_own_positions(tmp_path):
     rms = float(np.sqrt(np.mean(want[after] ** 2)))
     assert flux["angle_error_rms_deg"] == pytest.approx(rms, rel=0.02)
     assert flux["angle_error_max_deg"] == pytest.approx(np.abs(want[after]).max(), rel=0.05)
-    # measured 9.8 degrees RMS (2026-12-22): about 1.5 samples of omega_e, the delay the
-    # drive's voltage reference carries (docs/validation.md)
-    assert 8.0 < flux["angle_error_rms_deg"] < 12.0
+    # measured RMS_DEG (2026-12-25) given the params file's voltage_delay; 9.8 degrees
+    # before (2026-12-22: 1.5 samples of omega_e, the PLL's angle a sample ahead and
+    # the held voltage's half sample, docs/validation.md)
+    assert flux["angle_error_rms_deg"] < 1.5 * RMS_DEG
     assert next(r for r in summary if r["method"] == "frequency")["angle_error_rms_deg"] is None

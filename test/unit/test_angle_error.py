@@ -4,7 +4,7 @@ n_p times the truth's position, wrapped, after the first settling.
 Independent expectations: shifting the truth's position by delta shifts the error by
 exactly -n_p delta (the estimate is unchanged); one pole pitch (2 pi / n_p) shifts
 nothing; a method without an angle, or a truth without a position, gives None. On the
-paper's steady case flux_pll's angle lags by about one sample of omega_e.
+paper's steady case flux_pll's angle is within 0.15 degrees.
 """
 
 from __future__ import annotations
@@ -46,10 +46,12 @@ def test_flux_pll_angle_error_on_the_steady_case_and_its_shifts(motor, steady_60
     base, head, data = _rows(motor, steady_60, tmp_path / "a")
     assert base["frequency"]["angle_error_rms_deg"] is None  # no angle
     rms0 = base["flux_pll"]["angle_error_rms_deg"]
-    # measured 3.34 degrees electrical (2026-12-22): about one sample of omega_e
-    # (60 rad/s x 1 ms = 3.44 degrees), the lag the issue measured live on paper_step
+    # measured 0.092 degrees electrical (2026-12-25); 3.34 before, about one sample of
+    # omega_e (60 rad/s x 1 ms = 3.44 degrees): the PLL's angle was its prediction for
+    # the next sample (tracking.pll_step). The paper's drive records point samples of a
+    # continuous voltage: no delay to give
     one_sample = math.degrees(60.0 * 1e-3)
-    assert 0.9 * one_sample < rms0 < 1.05 * one_sample, rms0
+    assert rms0 < 0.15 < 0.05 * one_sample, rms0
     assert base["flux_pll"]["angle_error_max_deg"] >= rms0
     assert head[-1] == "angle_error_flux_pll" and "angle_error_frequency" not in head
     col0 = data[:, -1]
@@ -74,15 +76,18 @@ def test_no_position_no_angle_error(motor, steady_60, tmp_path):
     assert not [h for h in head if h.startswith("angle_error")]
 
 
-#: flux_pll's electrical angle error [deg RMS] above 0.1 pu, from 0.5 s on, given the
-#: recorded voltage's delay (1.5 periods: the suite's drive computes its reference a
-#: period ahead and holds it over the next) and the inverter's dead-time voltage;
-#: measured 2026-12-22 (without the delay: 5.8, 1.6, 12.3, 6.5 degrees).
+#: The electrical angle error [deg RMS] above 0.1 pu, from 0.5 s on, of the methods with an
+#: angle, given the recorded voltage's delay (half a period: the suite's FOC simulator
+#: records the voltage it holds over the period after the stamp) and the inverter's
+#: dead-time voltage; measured 2026-12-25 (without the delay flux_pll 1.52, 0.57, 4.38,
+#: 2.11 degrees). Before the PLL's angle was the sample's (tracking.pll_step) and the
+#: delay was placed in the step (tracking.hold_fraction), flux_pll's were 1.13, 0.21,
+#: 0.46 and 0.76 given 1.5 periods, which made up for the PLL's one.
 ANGLE_RMS_DEG = {
-    ("foc_idle_load_step_ipm", True): 1.13,
-    ("foc_idle_load_step", False): 0.21,
-    ("foc_robot_joint", True): 0.46,
-    ("foc_ramps_ipm", True): 0.76,
+    ("foc_idle_load_step_ipm", True): {"flux_pll": 0.265, "hybrid": 0.182},
+    ("foc_idle_load_step", False): {"flux_pll": 0.218, "hybrid": 0.089},
+    ("foc_robot_joint", True): {"flux_pll": 0.188, "hybrid": 0.86},
+    ("foc_ramps_ipm", True): {"flux_pll": 0.264, "hybrid": 0.484},
 }
 
 
@@ -94,18 +99,33 @@ def test_the_virtual_encoders_angle_given_the_voltages_delay(config, pwm):
     s, motor, plant, drive, _, fs = foc_record(config)
     assert (drive.converter == "pwm") == pwm
     u_dt = drive.u_dc * drive.dead_time * fs
-    rms = {}
-    for delay in (0.0, 1.5 / fs):
-        p = EstimatorParams(method="flux_pll", voltage_delay=delay, dead_time_voltage=u_dt)
-        b = make_estimator(motor, p).update(s.t, s.i_ab, s.v_ab)
-        w_e = plant.n_p * s.omega
-        e = np.degrees(np.angle(np.exp(1j * (b.angle - plant.n_p * s.theta))))
-        sel = (s.t > 0.5) & (np.abs(w_e) > 0.1 * np.abs(w_e).max())
-        rms[delay] = float(np.sqrt(np.mean(e[sel] ** 2)))
-        # the speed is the same whatever the delay: only the angle moves
-        if delay == 0.0:
-            w0 = b.omega_hat
-        else:
-            np.testing.assert_array_equal(b.omega_hat, w0)
-    assert rms[1.5 / fs] < 1.5 * ANGLE_RMS_DEG[(config, pwm)], rms
-    assert rms[1.5 / fs] < 0.5 * rms[0.0], rms  # the delay is most of what was left
+    for method, measured in ANGLE_RMS_DEG[(config, pwm)].items():
+        rms = {}
+        for periods in (0.0, 0.5, 1.5):
+            p = EstimatorParams(method=method, voltage_delay=periods / fs, dead_time_voltage=u_dt)
+            b = make_estimator(motor, p).update(s.t, s.i_ab, s.v_ab)
+            w_e = plant.n_p * s.omega
+            e = np.degrees(np.angle(np.exp(1j * (b.angle - plant.n_p * s.theta))))
+            sel = (s.t > 0.5) & (np.abs(w_e) > 0.1 * np.abs(w_e).max())
+            rms[periods] = float(np.sqrt(np.mean(e[sel] ** 2)))
+        assert rms[0.5] < 1.5 * measured, (method, rms)
+        # the record's own delay is the best one: none, or a drive's computational
+        # period on top, is worse (measured 2.6-23x)
+        assert rms[0.5] < 0.7 * min(rms[0.0], rms[1.5]), (method, rms)
+
+
+def test_the_shipped_foc_configs_give_their_records_delay():
+    """Every config/foc_*.yaml hands speed_validate and the nodes the delay of the voltage
+    its simulator records (held over the period after its stamp: half a period)."""
+    from records import CONFIG
+    from sensorless_speed.config import load_params_file
+    from sensorless_speed.simulate import recorded_voltage_delay
+
+    files = sorted(CONFIG.glob("foc_*.yaml"))
+    assert len(files) >= 10
+    for f in files:
+        rate = float(load_params_file(f, "motor_sim")["sample_rate"])
+        est = load_params_file(f, "speed_estimator")["estimator"]
+        want = recorded_voltage_delay("foc", rate)
+        assert want == 0.5 / rate
+        assert est["voltage_delay"] == pytest.approx(want, rel=1e-12), f.name

@@ -269,11 +269,15 @@ def test_pll_lags_a_constant_acceleration_by_pll_angle(accel, omega0, rule):
         w_true += accel * dt
         er, ei = math.cos(th_true), math.sin(th_true)
         w_n = tracking.pll_bandwidth(0.0, wp, accel)  # as flux_pll_step resolves it
+        predicted = th + wp * dt  # the loop's angle for this sample, before its error
         rate, th, wp = tracking.pll_step(th, wp, er, ei, 1.0, e0[0], e0[1], dt, w_n)
         e0 = (er, ei)
     w_n = tracking.pll_bandwidth(0.0, wp, accel)
-    # th is the angle for the next sample: compare with the flux's there
-    lag = math.remainder(th_true + w_true * dt + 0.5 * accel * dt * dt - th, 2 * math.pi)
+    # the loop's error: the flux's angle against the one it predicted for the sample
+    # (th, the angle at the sample, is that corrected by 2 w_n e dt)
+    lag = math.remainder(th_true - predicted, 2 * math.pi)
+    corrected = math.remainder(th_true - th, 2 * math.pi)
+    assert corrected == pytest.approx(lag * (1.0 - 2.0 * w_n * dt), rel=1e-6)
     tol = max(0.02, w_n * dt)  # the forward-Euler loop: its error grows with w_n dt
     assert lag == pytest.approx(accel / (3.0 * w_n**2), rel=tol)
     if rule == "acceleration":

@@ -47,7 +47,8 @@ def test_the_observer_finds_speed_and_angle_of_a_salient_motor_under_load():
     """The traction motor (L_q / L_d 3.2) at 0.1 pu, its current ramped from zero to 144 A
     on MTPA-like dq values over 0.2 s and held: the observer settles at the true speed
     and the rotor's angle to rounding (the signals are the observer's own discretisation
-    of the motor, so any error in its equations shows). Started at full load from the
+    of the motor, a voltage held over the step after its stamp: voltage_delay half a
+    period, so any error in its equations shows). Started at full load from the
     magnet's flux on the d axis it settled 158 degrees off instead (measured): an
     observer of a salient motor must start where the load does not hide the rotor, as a
     drive's start gives it."""
@@ -56,7 +57,7 @@ def test_the_observer_finds_speed_and_angle_of_a_salient_motor_under_load():
     k = np.arange(n)
     i_dq = complex(-80.0, 120.0) * np.clip((k - 1000) / 2000.0, 0.0, 1.0)
     t, i_ab, v_ab = _exact_signals(TRACTION, w_e, i_dq, fs)
-    e = make_estimator(TRACTION, EstimatorParams(method="hybrid"))
+    e = make_estimator(TRACTION, EstimatorParams(method="hybrid", voltage_delay=0.5 / fs))
     e.update(t, i_ab, v_ab)
     d = e.diagnostics()
     assert d["model_speed"] == pytest.approx(w_e / TRACTION.n_p, rel=1e-6)

@@ -183,3 +183,18 @@ def test_equals_the_c_loop_on_bad_input(so, motor, short_step, method):
     r = _python(method, motor, p, t, i, v, False)
     np.testing.assert_allclose(r.omega_hat, out, rtol=1e-9, atol=1e-4)
     assert r.n_rejected > 100
+
+
+@pytest.mark.parametrize("kernel", [False, True])
+def test_flux_pll_on_a_salient_motor_under_load_equals_the_c_loop(so, kernel):
+    """The traction IPMSM's torque step at 0.2 pu (cut at 0.5 s): the observer's
+    gradient step across eta (L_q / L_d 3.2 at 144 A) and the PLL's angle at the sample,
+    given the dead-time voltage, against the C loop; not vacuous: within 1 % from 20 ms
+    after the step (0.52 % measured, make compare)."""
+    s, motor = _foc("foc_traction", 0.5)
+    p = EstimatorParams(method="flux_pll", dead_time_voltage=6.0)
+    out, _ = _c(so, "flux_pll", motor, p, s.t, s.i_ab, s.v_ab)
+    r = _python("flux_pll", motor, p, s.t, s.i_ab, s.v_ab, kernel)
+    np.testing.assert_allclose(r.omega_hat, out, rtol=1e-9, atol=1e-4)
+    sel = s.t > 0.32
+    assert np.max(np.abs(out[sel] - s.omega[sel]) / s.omega[sel]) < 0.01

@@ -32,6 +32,7 @@ import numpy as np
 from . import tracking
 from .methods import METHODS
 from .tracking import FX_THETA, FX_X_HAVE, MAX_SPEED, MO_HAVE, MO_THETA
+from .tracking import angle_lead as _angle_lead
 from .tracking import flux_pll_step as _flux_pll
 from .tracking import frequency_step as _frequency
 from .tracking import hybrid_step as _hybrid
@@ -44,6 +45,7 @@ STATE_LAYOUT = (
     ("omega", 1),  # omega_hat [rad/s]
     ("var", 1),  # the running variance
     ("last_t", 1),  # the newest accepted stamp [s] (NaN: none yet)
+    ("last_dt", 1),  # the step before it [s] (0: none yet)
     ("noise_a", tracking.NOISE),  # the paper methods' noise floors of i and v
     ("noise_b", tracking.NOISE),  # (the frequency methods' channels' noise, too)
     ("info", 2),  # RLS: Num + j Den (re, im)
@@ -63,6 +65,7 @@ for _name, _n in STATE_LAYOUT:
     _at += _n
 #: Offset of each block (numba reads these as constants).
 OMEGA, VAR, LAST_T = _offsets["omega"], _offsets["var"], _offsets["last_t"]
+LAST_DT = _offsets["last_dt"]
 NOISE_A, NOISE_B = _offsets["noise_a"], _offsets["noise_b"]
 INFO, LOG_S, FLUX = _offsets["info"], _offsets["log_s"], _offsets["flux"]
 CH_I, CH_V, TRK = _offsets["ch_i"], _offsets["ch_v"], _offsets["tracker"]
@@ -288,8 +291,10 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
     mo_c = (st[o + 15], st[o + 16], st[o + 17], st[o + 18], st[o + 19], st[o + 20], st[o + 21])
     mo_d = (st[o + 22], st[o + 23], st[o + 24], st[o + 25])
     mo = mo_a + mo_b + mo_c + mo_d
-    # the rotor angle the method holds (flux_pll's PLL, once its flux is there)
-    lead = n_p * p[P_VOLTAGE_DELAY]  # the angle leads by omega_e x voltage_delay
+    # the rotor angle the method holds (flux_pll's PLL, once its flux is there), less
+    # omega_e times the part of the voltage's delay its step does not place
+    delay, last_dt = p[P_VOLTAGE_DELAY], st[LAST_DT]
+    lead = n_p * _angle_lead(delay, last_dt)
     ang = fx[FX_THETA] - lead * w_hat if method == FLUX_PLL and fx[FX_X_HAVE] != 0.0 else math.nan
     if method == HYBRID and mo[MO_HAVE] != 0.0:
         ang = mo[MO_THETA] - lead * w_hat
@@ -310,6 +315,9 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
         else:
             dt = 0.0 if math.isnan(last) else tk - last
             h = min(dt, MAX_STEP)
+            if dt > 0.0:
+                last_dt = dt
+                lead = n_p * _angle_lead(delay, dt)
             if method == FREQUENCY:  # regression and law in one step (tracking/frontend.py)
                 w, exc, ps, _, _, ch_i, ch_v, na, nb, trk, cb = _frequency(
                     ch_i,
@@ -369,6 +377,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
                     p[P_LQ],
                     lambda_m,
                     u_dt,
+                    delay,
                 )
                 ph = 1.0 if exc else 0.0
                 target = ps
@@ -393,6 +402,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
                     ntau,
                     fl_i2,
                     u_dt,
+                    delay,
                     gain,
                     budget,
                     bw_min,
@@ -422,7 +432,7 @@ def _run(t, i_ab, v_ab, st, p, out, flags):
         omega[k] = w_hat
         var_series[k] = var
         angle[k] = ang
-    st[OMEGA], st[VAR], st[LAST_T] = w_hat, var, last
+    st[OMEGA], st[VAR], st[LAST_T], st[LAST_DT] = w_hat, var, last, last_dt
     for j in range(N_NOISE):
         st[NOISE_A + j] = na[j]
         st[NOISE_B + j] = nb[j]
@@ -468,6 +478,7 @@ def kernel():
         g["_frequency"] = t["frequency_step"]
         g["_flux_pll"] = t["flux_pll_step"]
         g["_hybrid"] = t["hybrid_step"]
+        g["_angle_lead"] = t["angle_lead"]
         for name in ("_cmul", "_paper_regress", "_law"):
             g[name] = njit(**opts)(g[name])
         _compiled = njit(**opts)(_run)

@@ -408,13 +408,17 @@ class EstimatorParams:
         off by that much), faded out as the current falls into its noise
         (``tracking.dead_time_sign``). 0 (the default): none. ``motor_identify`` estimates it.
     voltage_delay : float
-        How long the recorded voltage takes to act on the motor [s]: a drive that records
-        its reference computes it a period ahead and holds it over the next period, 1.5
-        periods in all (1.5 / f_s with one period of computational delay and a ZOH). The
-        flux observer integrates the voltage when it is recorded, so its angle leads the
-        rotor's by omega_e times this; the angle the methods give (the virtual encoder's,
-        the angle error offline) has it taken out. It moves no speed. 0 (the default):
-        none.
+        How long the recorded voltage takes to act on the motor [s], counted from its
+        stamp to the middle of the time it acts: 0 for point samples of a continuous
+        voltage (the paper's open-loop drive; the default); half a period (0.5 / f_s)
+        for a reference held over the period after its stamp (the suite's FOC
+        simulator records that; config/foc_*.yaml give it); 1.5 / f_s for a drive that
+        records the reference it applies a period later. The model observers
+        (``flux_pll``, ``hybrid``) place up to half a period of it in the step they
+        integrate (``tracking.hold_fraction``: exact for a held voltage) and take the
+        rest out of the angle they give (omega_e times it: the virtual encoder's, the
+        angle error offline). Wrong by half a period, the angle is off by
+        omega_e / (2 f_s) (on the IPM at 4 kHz, 1.5 degrees RMS for 0.27).
     """
 
     method: str = "paper"

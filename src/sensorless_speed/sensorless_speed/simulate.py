@@ -342,6 +342,14 @@ class FocSimulator(_SimulatorBase):
         )
 
 
+def recorded_voltage_delay(mode: str, sample_rate: float) -> float:
+    """The delay of the voltage these simulators record [s] (``estimator.voltage_delay``:
+    from its stamp to the middle of the time it acts): the FOC drive's is the voltage it
+    holds over the period after the stamp (half a period); the open-loop drive's are
+    point samples of a continuous voltage (0)."""
+    return 0.5 / sample_rate if mode == "foc" else 0.0
+
+
 def drive_mode(drive: DriveParams, scenario: Scenario) -> str:
     """The drive in use: ``drive.mode``, or the scenario's own when it is ``auto``."""
     return scenario.drive if drive.mode == "auto" else drive.mode

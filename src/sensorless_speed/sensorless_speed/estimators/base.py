@@ -46,7 +46,7 @@ from ..kernels import MAX_INPUT, MAX_STEP
 from ..methods import METHODS
 from ..params import EstimatorParams, MotorParams, ParameterError
 from ..recurrence import linear_recurrence
-from ..tracking import MAX_SPEED
+from ..tracking import MAX_SPEED, angle_lead
 
 #: Samples per internal chunk of :meth:`SpeedEstimator.update` (fits in L2 cache).
 CHUNK = 65536
@@ -181,6 +181,7 @@ class SpeedEstimator(ABC):
         self.omega_hat = float(self.params.omega0 if omega0 is None else omega0)
         self.variance = 0.0
         self.last_t: float | None = None
+        self.last_dt = 0.0  # the step before last_t [s] (0: none yet)
         self._reset_regression()
 
     def diagnostics(self) -> dict[str, float]:
@@ -195,6 +196,12 @@ class SpeedEstimator(ABC):
     def has_angle(self) -> bool:
         """The method gives the rotor's angle (EstimateBatch.angle per sample)."""
         return METHODS[self.method].has_angle
+
+    def _reported_angle(self, theta: float) -> float:
+        """An observer's angle [rad electrical] less omega_e times the part of the
+        recorded voltage's delay its step does not place (``tracking.angle_lead``)."""
+        lead = angle_lead(self.params.voltage_delay, self.last_dt)
+        return theta - self.motor.n_p * lead * self.omega_hat
 
     def _angle_now(self) -> float:
         a = self.rotor_angle()
@@ -392,6 +399,7 @@ class SpeedEstimator(ABC):
         st[_kernels.OMEGA] = self.omega_hat
         st[_kernels.VAR] = self.variance
         st[_kernels.LAST_T] = math.nan if self.last_t is None else self.last_t
+        st[_kernels.LAST_DT] = self.last_dt
 
     def _unpack(self, st: np.ndarray) -> None:
         """Read the state back after the kernel ran (subclasses extend)."""
@@ -399,6 +407,7 @@ class SpeedEstimator(ABC):
         self.variance = float(st[_kernels.VAR])
         last = float(st[_kernels.LAST_T])
         self.last_t = None if math.isnan(last) else last
+        self.last_dt = float(st[_kernels.LAST_DT])
 
     def _update_kernel(self, t: np.ndarray, i_ab: np.ndarray, v_ab: np.ndarray) -> EstimateBatch:
         """:meth:`_update_small` compiled: the same per-sample steps, for any group size."""
@@ -469,6 +478,8 @@ class SpeedEstimator(ABC):
                 n_bad += 1
             else:
                 dt = 0.0 if last is None else tk - last
+                if dt > 0.0:
+                    self.last_dt = dt
                 ps, ph, floor = self._regress_step(tk, dt, a, b, c, d)
                 h = min(dt, MAX_STEP)
                 w, exc, target = self._law_step(h, ps, ph, floor)

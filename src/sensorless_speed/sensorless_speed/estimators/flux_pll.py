@@ -43,19 +43,22 @@ projection on eta's own direction, and turns eta by the slope of lambda_a along
 its angle: a normalised gradient step on |eta| - lambda_a, without which the
 observer is unstable where gamma |(L_d - L_q) i_q| > |omega_e| lambda_a (a traction
 IPMSM under load at low speed; :func:`sensorless_speed.tracking.flux_step`). For
-L_d = L_q, lambda_a = lambda_m: the observer of Ortega et al. as before. The voltage model needs no excitation
-floor (the flux comes from integrating v - R i, which holds at zero current);
-every sample after the first is used.
+L_d = L_q, lambda_a = lambda_m: the observer of Ortega et al. as before. The
+voltage model needs no excitation floor (the flux comes from integrating v - R i,
+which holds at zero current); every sample after the first is used.
 
 Sensor offsets: the DC they leave in eta and the constant they feed the
 integrator are taken out (:func:`sensorless_speed.tracking.flux_step`), learnt
 above 200 rad/s electrical as the frequency methods' offsets; diagnostics
 ``flux_bias_alpha/beta`` report the integrator's input bias [V].
 
-Discretisation per sample step: the voltage model v - R i by the trapezoidal
-rule, then the radial correction by the exact solution of
-d(r^2)/dt = gamma r^2 (lambda_m^2 - r^2) (a logistic law, stable for any step),
-then the PLL by forward Euler, then the speed law. The observer is nonlinear and
+Discretisation per sample step: the voltage model v - R i over the step, the
+recorded voltage placed by its delay (``voltage_delay``: the trapezoid for point
+samples, the held voltage for a reference held after its stamp;
+:func:`sensorless_speed.tracking.hold_fraction`), then the correction, along eta by
+the exact solution of d(r^2)/dt = gamma r^2 (lambda_a^2 - r^2) (a logistic law,
+stable for any step), then the PLL by forward Euler (its angle the sample's), then
+the speed law. The observer is nonlinear and
 has no linear-recurrence form. The step is written once, in plain floats
 (:func:`sensorless_speed.tracking.flux_pll_step`): the compiled kernel
 (:mod:`sensorless_speed.kernels`) runs it at C speed, Python runs it as it is
@@ -110,9 +113,7 @@ class FluxPLLEstimator(TrackedEstimator):
         """The PLL's angle: the active flux's, i.e. the rotor d axis (electrical, rad)."""
         if self._fx[tracking.FX_X_HAVE] == 0.0:
             return None
-        # the observer leads by the recorded voltage's delay (params.voltage_delay)
-        lead = self.motor.n_p * self.params.voltage_delay * self.omega_hat
-        return self._fx[tracking.FX_THETA] - lead
+        return self._reported_angle(self._fx[tracking.FX_THETA])
 
     def _pack(self, st) -> None:
         super()._pack(st)
@@ -146,6 +147,7 @@ class FluxPLLEstimator(TrackedEstimator):
                 p.noise_tau,
                 p.min_current * p.min_current,
                 p.dead_time_voltage,
+                p.voltage_delay,
                 gain,
                 p.noise_budget,
                 p.min_bandwidth,

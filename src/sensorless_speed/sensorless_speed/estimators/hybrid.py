@@ -56,8 +56,7 @@ class HybridEstimator(FrequencyEstimator):
         """The observer's angle: the rotor d axis (electrical, rad)."""
         if self._mo[tracking.MO_HAVE] == 0.0:
             return None
-        lead = self.motor.n_p * self.params.voltage_delay * self.omega_hat
-        return self._mo[tracking.MO_THETA] - lead
+        return self._reported_angle(self._mo[tracking.MO_THETA])
 
     def _pack(self, st) -> None:
         super()._pack(st)
@@ -71,6 +70,13 @@ class HybridEstimator(FrequencyEstimator):
         m = self.motor
         args = self._step_args(dt, i1, i2, v1, v2)
         w, exc, z, _, _, ci, cv, ni, nv, tr, cb, self._mo = tracking.hybrid_step(
-            *args, self._mo, m.R, m.Ld, m.Lq, m.lambda_m, self.params.dead_time_voltage
+            *args,
+            self._mo,
+            m.R,
+            m.Ld,
+            m.Lq,
+            m.lambda_m,
+            self.params.dead_time_voltage,
+            self.params.voltage_delay,
         )
         return self._take_step(w, exc, z, ci, cv, ni, nv, tr, cb)

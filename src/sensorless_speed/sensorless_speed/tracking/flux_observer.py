@@ -70,25 +70,50 @@ def pll_bandwidth(wn, w_pll, acc_e):
     return w
 
 
+def hold_fraction(delay, dt):
+    """Where in the step [t_k-1, t_k] the recorded voltages act: the voltage the
+    observers integrate over it is v[k-1] + f (v[k] - v[k-1]), f = 1/2 - min(delay,
+    dt/2) / dt. A point sample of a continuous voltage (``voltage_delay`` 0): f = 1/2,
+    the trapezoid; a reference held over the period after its stamp (delay dt/2, the
+    mean of the hold: the suite's FOC simulator records that): f = 0, the held voltage
+    itself, exact. A longer delay (a drive recording the reference it applies a
+    period later: 1.5 dt) is the held voltage plus :func:`angle_lead`."""
+    if not dt > 0.0:
+        return 0.5
+    return 0.5 - min(max(delay, 0.0), 0.5 * dt) / dt
+
+
+def angle_lead(delay, dt):
+    """The part of the recorded voltage's delay [s] that :func:`hold_fraction` does not
+    place: the observers' angle leads the rotor's by omega_e times it, which the
+    reported angle has taken out."""
+    return max(delay - 0.5 * dt, 0.0) if dt > 0.0 else max(delay, 0.0)
+
+
 def pll_step(th, wp, er, ei, r, e0r, e0i, dt, wn):
     """flux_pll's PLL on the flux vector eta = er + j ei (|eta| = r), one sample.
 
-    Type 2 (PI): e = sin(angle(eta) - theta), w += w_n^2 e dt, theta += (w + 2 w_n e) dt;
-    its frequency w + 2 w_n e is the output (the integrator alone lags a ramp of
-    acceleration a by 2 a / w_n). Frequency-assisted: the integrator is also pulled
-    towards the flux's own rotation rate angle(eta conj(eta_prev)) / dt with
-    bandwidth w_n, so the loop acquires lock from any start (a PLL alone pulls in
-    only within a few w_n; ``wn`` is w_n, :func:`pll_bandwidth`). Returns (rate
-    [rad/s electrical], theta, w).
+    Type 2 (PI): the angle predicted for this sample theta_p = theta + w dt (theta
+    and w the previous sample's), e = sin(angle(eta) - theta_p), w += w_n^2 e dt,
+    theta = theta_p + 2 w_n e dt: theta advances by (w + 2 w_n e) dt a sample, and
+    that frequency is the output (the integrator alone lags a ramp of acceleration a
+    by 2 a / w_n). ``th`` is the angle at the sample (corrected by its own error):
+    the same loop as advancing theta to the next sample at once, which left the
+    reported angle a sample ahead of the rotor's (omega_e / f_s: 5 degrees at 1 pu on
+    the traction bench). Frequency-assisted: the integrator is also pulled towards
+    the flux's own rotation rate angle(eta conj(eta_prev)) / dt with bandwidth w_n, so
+    the loop acquires lock from any start (a PLL alone pulls in only within a few w_n;
+    ``wn`` is w_n, :func:`pll_bandwidth`). Returns (rate [rad/s electrical], theta, w).
     """
-    err = (ei * math.cos(th) - er * math.sin(th)) / r
+    tp = th + wp * dt
+    err = (ei * math.cos(tp) - er * math.sin(tp)) / r
     cr = er * e0r + ei * e0i
     ci = ei * e0r - er * e0i
     if cr != 0.0 or ci != 0.0:
         wp += -math.expm1(-wn * dt) * (math.atan2(ci, cr) / dt - wp)
     w = wp + wn * wn * err * dt
     rate = w + 2.0 * wn * err
-    th = (th + rate * dt) % (2.0 * math.pi)
+    th = (tp + 2.0 * wn * err * dt) % (2.0 * math.pi)
     return rate, th, w
 
 
@@ -137,12 +162,30 @@ def dead_time_sign(i1, i2, noise):
 
 
 def flux_step(
-    fx, dt, i1, i2, v1, v2, L, R, lambda_m, ld_lq, rate_obs, wn, n_p, off_tau, ntau, fl_i2, u_dt
+    fx,
+    dt,
+    i1,
+    i2,
+    v1,
+    v2,
+    L,
+    R,
+    lambda_m,
+    ld_lq,
+    rate_obs,
+    wn,
+    n_p,
+    off_tau,
+    ntau,
+    fl_i2,
+    u_dt,
+    delay,
 ):
     """One sample of flux_pll's observer, DC rejection and PLL: (psi, phi, ok, state).
 
-    The voltage model x += dt/2 ((v0 - R i0) + (v - R i)) - b dt (trapezoidal; b the
-    integrator's input bias, below), eta = x - L i; the DC of eta removed (below);
+    The voltage model x += dt (v0 + f (v - v0)) - dt/2 R (i0 + i) - b dt (f the
+    recorded voltage's place in the step, :func:`hold_fraction`: 1/2 the trapezoid;
+    b the integrator's input bias, below), eta = x - L i; the DC of eta removed (below);
     the correction of eta towards the active flux (below); the PLL
     (:func:`pll_step`, natural frequency ``wn`` [rad/s]: :func:`pll_bandwidth`, which
     :func:`flux_pll_step` resolves) on eta. A degenerate flux restarts the observer.
@@ -211,9 +254,10 @@ def flux_step(
         if xh == 0.0:
             xr, xi, xh = L * i1 + lambda_m, L * i2, 1.0
         return 0.0, 0.0, False, (xr, xi, xh, i1, i2, v1, v2, 1.0, th, wp, yr, yi, dr, di) + ns
+    f = hold_fraction(delay, dt)
     hh = 0.5 * dt
-    xr = xr + hh * ((pvr - R * pir) + (v1 - R * i1)) - (dr + u_dt * sr) * dt
-    xi = xi + hh * ((pvi - R * pii) + (v2 - R * i2)) - (di + u_dt * si) * dt
+    xr = xr + dt * (pvr + f * (v1 - pvr)) - hh * R * (pir + i1) - (dr + u_dt * sr) * dt
+    xi = xi + dt * (pvi + f * (v2 - pvi)) - hh * R * (pii + i2) - (di + u_dt * si) * dt
     x0r, x0i = xr, xi
     er = xr - L * i1
     ei = xi - L * i2
@@ -252,6 +296,7 @@ def flux_step(
         yi = a * pi + (1.0 - a) * ei
     lam2 = lam_a * lam_a
     # the normalised gradient of h = |eta| - lambda_a(angle): along eta, and q across it
+    r = math.sqrt(r2)
     q = ld_lq * i_q / r
     rate_r = min(rate_obs, abs(wp) / OBSERVER_RADIANS) / (1.0 + q * q)
     den = r2 + (lam2 - r2) * math.exp(-rate_r * dt)
@@ -300,6 +345,7 @@ def flux_pll_step(
     ntau,
     fl_i2,
     u_dt,
+    delay,
     gain,
     budget,
     bw_min,
@@ -330,6 +376,7 @@ def flux_pll_step(
         ntau,
         fl_i2,
         u_dt,
+        delay,
     )
     if not abs(z) < MAX_SPEED:  # degenerate (compiled, NaN where Python raises): restart
         z, ok, fx = 0.0, False, restart_flux(fx)
@@ -342,6 +389,8 @@ def flux_pll_step(
 #: The functions of this module that the kernel compiles.
 COMPILED = (
     "pll_bandwidth",
+    "hold_fraction",
+    "angle_lead",
     "pll_step",
     "restart_flux",
     "dead_time_sign",

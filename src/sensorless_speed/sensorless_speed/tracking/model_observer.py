@@ -32,7 +32,7 @@ from .constants import (
     MODEL_SIGMAS,
     MODEL_SPEEDUP,
 )
-from .flux_observer import dead_time_sign
+from .flux_observer import dead_time_sign, hold_fraction
 from .frontend import NOISE, frequency_step, fresh_noise, noise_step
 from .speed_law import TR_ALPHA, TR_FAST_ALPHA, TR_LOG_BW, TR_RATE_NOISE
 
@@ -100,7 +100,7 @@ def mean_sign_uncertainty(i_mag, noise):
     return MEAN_SIGN_SPREAD * sigma / i_mag
 
 
-def model_step(mo, dt, i1, i2, v1, v2, R, Ld, Lq, lambda_m, n_p, u_dt, ntau, fl_i2, w_free):
+def model_step(mo, dt, i1, i2, v1, v2, R, Ld, Lq, lambda_m, n_p, u_dt, ntau, fl_i2, w_free, delay):
     """One sample of the model observer: (speed [rad/s mechanical], the current's weight
     c_i, the voltage's weight c_u, whether the model's voltage is off, state).
 
@@ -119,8 +119,10 @@ def model_step(mo, dt, i1, i2, v1, v2, R, Ld, Lq, lambda_m, n_p, u_dt, ntau, fl_
 
     discretised as motulator does: the correction at the sample, then the hold
     equivalent over the step (the voltage constant in stator coordinates, the resistive
-    drop in the observer's), from the previous sample's current and voltage (the
-    recorded voltage acts over the step that follows it). The voltage is the recorded
+    drop in the observer's), from the previous sample's current and the voltage the
+    recorded ones place in the step (:func:`hold_fraction` of ``delay``, the recorded
+    voltage's delay: their mean for point samples, the previous one for a reference
+    held over the period after its stamp, as motulator's). The voltage is the recorded
     reference less the dead-time voltage u_dt times the phase currents' expected signs
     (:func:`dead_time_sign`). w_o is :func:`model_bandwidth`; the speed is omega_i + 2 w_o
     (eps filtered at w_o), over n_p: omega_c without the loop's lag, and less noisy.
@@ -156,7 +158,9 @@ def model_step(mo, dt, i1, i2, v1, v2, R, Ld, Lq, lambda_m, n_p, u_dt, ntau, fl_
         wi = n_p * w_free
         ef = 0.0
     if have != 0.0 and dt > 0.0:
-        ur, ui = pvr, pvi
+        # the voltage over the step, placed by the recorded voltage's delay
+        f = hold_fraction(delay, dt)
+        ur, ui = pvr + f * (v1 - pvr), pvi + f * (v2 - pvi)
         if u_dt > 0.0:
             sr, si = dead_time_sign(pir, pii, noise)
             ur -= u_dt * sr
@@ -252,6 +256,7 @@ def hybrid_step(
     Lq,
     lambda_m,
     u_dt,
+    delay,
 ):
     """One sample of ``hybrid``: ``frequency`` (:func:`frequency_step`: its law's speed
     w_f), the model observer (:func:`model_step`: w_m, weights c_i and c_u), fused:
@@ -332,6 +337,7 @@ def hybrid_step(
         ntau,
         floor_i2,
         w_f,
+        delay,
     )
     b, df, s2, learnt = mo[10:14]
     c = 0.0

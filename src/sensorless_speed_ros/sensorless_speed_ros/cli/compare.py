@@ -39,7 +39,7 @@ from sensorless_speed.params import DriveParams, EstimatorParams, ParameterError
 from sensorless_speed.plots import plot_drive, plot_estimates
 from sensorless_speed.regression import paper_steady_state_estimate
 from sensorless_speed.scenarios import constant
-from sensorless_speed.simulate import simulate
+from sensorless_speed.simulate import drive_mode, recorded_voltage_delay, simulate
 
 from .bag_validation import load_settings, run_bag
 
@@ -83,7 +83,9 @@ def run_case(task: tuple[str, list[str], str, str | None]) -> list[dict]:
         file=sys.stderr,
         flush=True,
     )
-    runs = [(m, EstimatorParams(method=m)) for m in methods]
+    # the recorded voltage's delay is the record's, not a setting: given as a user would
+    delay = recorded_voltage_delay(drive_mode(drive, sc), rate)
+    runs = [(m, EstimatorParams(method=m, voltage_delay=delay)) for m in methods]
     if drive.mode == "foc" and drive.dead_time > 0.0:
         # the model-based methods given the inverter's dead-time voltage
         # (estimator.dead_time_voltage, which motor_identify estimates): here in closed
@@ -91,7 +93,7 @@ def run_case(task: tuple[str, list[str], str, str | None]) -> list[dict]:
         u_dt = drive.u_dc * drive.dead_time * rate
         for m in ("flux_pll", "hybrid"):
             if m in methods:
-                p = EstimatorParams(method=m, dead_time_voltage=u_dt)
+                p = EstimatorParams(method=m, dead_time_voltage=u_dt, voltage_delay=delay)
                 runs.append((f"{m}, u_dt {u_dt:.3g} V", p))
     tracked = {}
     for label, p in runs:
