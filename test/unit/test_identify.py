@@ -583,3 +583,27 @@ def test_a_saturating_q_axis_gives_its_incremental_inductance_at_the_load():
     incremental = q_flux(i_q, motor)[1]
     assert r.values["L_q"] / incremental - 1.0 == pytest.approx(0.0, abs=0.03)
     assert abs(_err(r, motor, "lambda_m")) < 0.0015
+
+
+def test_the_report_names_one_window_and_equal_ranges_once():
+    """Where one window carries a parameter the report says so ("0.07 s (1 window; ...
+    mean |i| 0.012 A)"), not "0.07-0.07 s (1 windows; ... 0.012..0.012 A)"; several windows
+    give spans and ranges."""
+    from types import SimpleNamespace
+
+    from sensorless_speed.identify.report import _points
+
+    win = SimpleNamespace(
+        a=np.zeros(4),
+        t_mid=np.array([0.07, 0.5, 0.9, 1.3]),
+        speed=np.array([100.0, 100.0, 120.0, 130.0]),
+        current=np.array([0.0123, 1.0, 2.0, 3.0]),
+    )
+    one = np.zeros(7)  # a column of the Jacobian: 4 windows, 3 angle steps between them
+    one[0] = 1.0  # the first window alone
+    assert _points(win, one) == "0.07 s (1 window; electrical speed 100 rad/s, mean |i| 0.0123 A)"
+    many = np.zeros(7)
+    many[2:4] = 1.0
+    text = _points(win, many)
+    assert text.startswith("0.90-1.30 s (2 windows; electrical speed 120..130 rad/s")
+    assert text.endswith("mean |i| 2..3 A)")

@@ -128,10 +128,17 @@ def _points(win: _Windows, jac_col: np.ndarray) -> str:
         hi = t[k]
     spans.append((lo, hi))
     spans = sorted(spans, key=lambda s: s[1] - s[0], reverse=True)[:3]
-    text = ", ".join(f"{a:.2f}-{b:.2f} s" for a, b in sorted(spans))
-    sp = win.speed[top]
-    cu = win.current[top]
-    return (
-        f"{text} ({len(top)} windows; electrical speed {sp.min():.4g}..{sp.max():.4g} rad/s, "
-        f"mean |i| {cu.min():.3g}..{cu.max():.3g} A)"
+    text = ", ".join(
+        f"{a:.2f} s" if f"{a:.2f}" == f"{b:.2f}" else f"{a:.2f}-{b:.2f} s"
+        for a, b in sorted(spans)
     )
+    windows = "1 window" if len(top) == 1 else f"{len(top)} windows"
+    speed = _span(win.speed[top], ".4g")
+    current = _span(win.current[top], ".3g")
+    return f"{text} ({windows}; electrical speed {speed} rad/s, mean |i| {current} A)"
+
+
+def _span(x: np.ndarray, fmt: str) -> str:
+    """'lo..hi' of x in format ``fmt``, one value where the two read the same."""
+    lo, hi = format(float(x.min()), fmt), format(float(x.max()), fmt)
+    return lo if lo == hi else f"{lo}..{hi}"
