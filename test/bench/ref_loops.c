@@ -463,6 +463,18 @@ double frequency_rls_loop(long n, const double *t, const double *i_ab, const dou
                           omega0, snr, tau, out, res);
 }
 
+/* The Clarke transform of the phase currents' expected signs erf(i_k / (sqrt 2 sigma)),
+ * faded in as |i|^2 / noise rises through tracking.DEAD_TIME_FADE (0.25-2.25). */
+static double complex expected_sign(double complex i, double nz) {
+    if (!(isfinite(nz) && nz > 0.0)) return 0;
+    double i1 = creal(i), i2 = cimag(i);
+    double k = 1.0 / sqrt(nz), ia = i1, ib = -0.5 * i1 + 0.5 * sqrt(3.0) * i2,
+           ic = -0.5 * i1 - 0.5 * sqrt(3.0) * i2;
+    double sa = erf(k * ia), sb = erf(k * ib), sc = erf(k * ic);
+    double fade = fmin(fmax(((i1 * i1 + i2 * i2) / nz - 0.25) / 2.0, 0.0), 1.0);
+    return fade * ((2.0 * sa - sb - sc) / 3.0 + I * (sb - sc) / sqrt(3.0));
+}
+
 /* flux_pll (estimators/flux_pll.py): the flux observer with the exact radial correction,
  * the frequency-assisted PLL (tracking.pll_step), and the speed law of the frequency
  * methods on the PLL's frequency / n_p (no delay; the fast law at least PLL_MIN). */
@@ -494,14 +506,8 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
         double complex sgn = 0; /* the dead-time voltage's direction: expected signs */
         if (u_dt > 0.0) {
             double nz = noise_rot(&ni, dt, i, w_pll * fmin(dt, MAX_STEP));
-            if (isfinite(nz) && nz > 0.0) {
-                double k = 1.0 / sqrt(nz), ia = i1, ib = -0.5 * i1 + 0.5 * sqrt(3.0) * i2,
-                       ic = -0.5 * i1 - 0.5 * sqrt(3.0) * i2;
-                double sa = erf(k * ia), sb = erf(k * ib), sc = erf(k * ic);
-                /* tracking.DEAD_TIME_FADE: no direction within a few noise RMS */
-                double fade = fmin(fmax(((i1 * i1 + i2 * i2) / nz - 0.25) / 2.0, 0.0), 1.0);
-                sgn = fade * ((2.0 * sa - sb - sc) / 3.0 + I * (sb - sc) / sqrt(3.0));
-            }
+            /* point samples (no delay given): between the previous sample's and this one's */
+            sgn = 0.5 * (expected_sign(i0, nz) + expected_sign(i, nz));
         }
         if (!have_x || !have_iv || dt <= 0.0) {
             if (!have_x) x = L * i + lambda_m;

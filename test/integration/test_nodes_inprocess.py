@@ -143,12 +143,18 @@ def test_batched_pipeline_matches_core_offline(ros_ctx):
     # The paper's bias at 66 rad/s: about 25.69 against 22.
     assert 25.0 < w_hat < 26.5
     # Diagnostics report the error at the newest stamp against the truth (the
-    # MultiThreadedExecutor may deliver an older diagnostics message last).
+    # MultiThreadedExecutor may deliver an older diagnostics message last, and on a loaded
+    # machine the input may have gone stale before the test reads: any message will do).
     expected_error = s.omega[-1] - r.omega_hat[-1]
-    assert ros_ctx.spin_until(
-        lambda: abs(float(probe.diag[-1][2]["error"]) - expected_error) < 1e-6, 5.0
-    ), probe.diag[-1]
-    assert REQUIRED_KEYS <= set(probe.diag[-1][2])
+
+    def reported():
+        for d in probe.diag:
+            if abs(float(d[2].get("error", "nan")) - expected_error) < 1e-6:
+                return d[2]
+        return None
+
+    assert ros_ctx.spin_until(lambda: reported() is not None, 5.0), probe.diag[-1]
+    assert REQUIRED_KEYS <= set(reported())
 
 
 def test_per_sample_pairs_match_batches(ros_single):

@@ -79,15 +79,15 @@ def test_no_position_no_angle_error(motor, steady_60, tmp_path):
 #: The electrical angle error [deg RMS] above 0.1 pu, from 0.5 s on, of the methods with an
 #: angle, given the recorded voltage's delay (half a period: the suite's FOC simulator
 #: records the voltage it holds over the period after the stamp) and the inverter's
-#: dead-time voltage; measured 2026-12-25 (without the delay flux_pll 1.52, 0.57, 4.38,
+#: dead-time voltage; measured 2026-12-25 (without the delay flux_pll 1.57, 0.57, 4.46,
 #: 2.11 degrees). Before the PLL's angle was the sample's (tracking.pll_step) and the
 #: delay was placed in the step (tracking.hold_fraction), flux_pll's were 1.13, 0.21,
 #: 0.46 and 0.76 given 1.5 periods, which made up for the PLL's one.
 ANGLE_RMS_DEG = {
-    ("foc_idle_load_step_ipm", True): {"flux_pll": 0.265, "hybrid": 0.182},
+    ("foc_idle_load_step_ipm", True): {"flux_pll": 0.224, "hybrid": 0.182},
     ("foc_idle_load_step", False): {"flux_pll": 0.218, "hybrid": 0.089},
-    ("foc_robot_joint", True): {"flux_pll": 0.188, "hybrid": 0.86},
-    ("foc_ramps_ipm", True): {"flux_pll": 0.264, "hybrid": 0.484},
+    ("foc_robot_joint", True): {"flux_pll": 0.225, "hybrid": 0.86},
+    ("foc_ramps_ipm", True): {"flux_pll": 0.167, "hybrid": 0.484},
 }
 
 

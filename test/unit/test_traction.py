@@ -26,6 +26,7 @@ from sensorless_speed.estimators import estimate
 from sensorless_speed.methods import names
 from sensorless_speed.metrics import window_errors
 from sensorless_speed.params import EstimatorParams
+from sensorless_speed.simulate import recorded_voltage_delay
 
 SEED = 3
 MEASURED = {"idle 0.2 pu": 0.00521, "idle 0.1 pu": 0.00421, "ramp 1 pu/s": 0.00247}
@@ -48,13 +49,14 @@ def test_frequency_methods_at_idle_under_dead_time_and_on_the_loaded_ramp():
 
 
 def test_flux_pll_holds_its_angle_through_torque_steps_given_the_model():
-    """flux_pll given the true model and the dead-time voltage (6 V), at an operating point
-    of no case (0.15 pu, 0 -> 200 A at 0.3 s, 200 -> 100 A at 0.55 s, seed 5): its
-    observer's gradient step (tracking.flux_step) keeps the angle within 0.75 degrees from
-    20 ms after the step (measured; with the radial correction of before it slid to
-    177 degrees: 20.5 % in the first 80 ms after the step, 243 % after it, 51 and 56 %
-    after the step down). Measured now: 2.16 % from 20 ms, 0.034 % from 100 ms, 0.33 %
-    and 0.082 % after the step down; asserted at 1.5x (the angle at 1.5 degrees)."""
+    """flux_pll given the true model, the dead-time voltage (6 V) and the record's voltage
+    delay (half a period), at an operating point of no case (0.15 pu, 0 -> 200 A at 0.3 s,
+    200 -> 100 A at 0.55 s, seed 5): its observer's gradient step (tracking.flux_step)
+    keeps the angle within 0.48 degrees from 20 ms after the step (with the radial
+    correction of before it slid to 177 degrees: 20.5 % in the first 80 ms after the
+    step, 243 % after it, 51 and 56 % after the step down). Measured (2026-12-25): 1.56 %
+    from 20 ms, 0.016 % from 100 ms, 0.093 % and 0.076 % after the step down; asserted at
+    1.5x (the angle at 0.75 degrees)."""
     sc, drive, motor, plant, fs, _ = foc_case(CONFIG / "foc_traction.yaml", {})
     sc = replace(
         sc,
@@ -72,17 +74,20 @@ def test_flux_pll_holds_its_angle_through_torque_steps_given_the_model():
         ("down +100 ms", 0.65, None),
     )
     u_dt = drive.u_dc * drive.dead_time * fs
-    r = estimate(
-        s.t, s.i_ab, s.v_ab, motor, EstimatorParams(method="flux_pll", dead_time_voltage=u_dt)
+    p = EstimatorParams(
+        method="flux_pll",
+        dead_time_voltage=u_dt,
+        voltage_delay=recorded_voltage_delay("foc", fs),
     )
+    r = estimate(s.t, s.i_ab, s.v_ab, motor, p)
     err = window_errors(s.t, r.omega_hat, s.omega, windows, 0.0)
     measured = {
-        "+20 ms": 0.0216,
-        "+100 ms": 0.00034,
-        "down +20 ms": 0.0033,
-        "down +100 ms": 0.00082,
+        "+20 ms": 0.01557,
+        "+100 ms": 0.00016,
+        "down +20 ms": 0.00093,
+        "down +100 ms": 0.00076,
     }
     for window, value in measured.items():
         assert err[window] < 1.5 * value, (window, err[window])
     angle = np.angle(np.exp(1j * (r.angle - motor.n_p * s.theta)))[s.t > 0.32]
-    assert np.degrees(np.abs(angle)).max() < 1.5
+    assert np.degrees(np.abs(angle)).max() < 1.5 * 0.48

@@ -129,8 +129,7 @@ def _points(win: _Windows, jac_col: np.ndarray) -> str:
     spans.append((lo, hi))
     spans = sorted(spans, key=lambda s: s[1] - s[0], reverse=True)[:3]
     text = ", ".join(
-        f"{a:.2f} s" if f"{a:.2f}" == f"{b:.2f}" else f"{a:.2f}-{b:.2f} s"
-        for a, b in sorted(spans)
+        f"{a:.2f} s" if f"{a:.2f}" == f"{b:.2f}" else f"{a:.2f}-{b:.2f} s" for a, b in sorted(spans)
     )
     windows = "1 window" if len(top) == 1 else f"{len(top)} windows"
     speed = _span(win.speed[top], ".4g")

@@ -246,15 +246,19 @@ def flux_step(
     """
     xr, xi, xh, pir, pii, pvr, pvi, ph, th, wp, yr, yi, dr, di = fx[:14]
     ns = fx[14:]  # FX_NOISE on
+    f = hold_fraction(delay, dt)
     sr = si = 0.0
     if u_dt > 0.0:
         noise, ns = noise_step(ns, dt, i1, i2, ntau, fl_i2, wp * min(dt, 1e6), NOISE_UP)
-        sr, si = dead_time_sign(i1, i2, noise)
+        # the phases' signs where the step's voltage is: the previous sample's for a
+        # held voltage (the inverter switched on them), between the two for point samples
+        s0r, s0i = dead_time_sign(pir, pii, noise)
+        s1r, s1i = dead_time_sign(i1, i2, noise)
+        sr, si = s0r + f * (s1r - s0r), s0i + f * (s1i - s0i)
     if xh == 0.0 or ph == 0.0 or dt <= 0.0:
         if xh == 0.0:
             xr, xi, xh = L * i1 + lambda_m, L * i2, 1.0
         return 0.0, 0.0, False, (xr, xi, xh, i1, i2, v1, v2, 1.0, th, wp, yr, yi, dr, di) + ns
-    f = hold_fraction(delay, dt)
     hh = 0.5 * dt
     xr = xr + dt * (pvr + f * (v1 - pvr)) - hh * R * (pir + i1) - (dr + u_dt * sr) * dt
     xi = xi + dt * (pvi + f * (v2 - pvi)) - hh * R * (pii + i2) - (di + u_dt * si) * dt

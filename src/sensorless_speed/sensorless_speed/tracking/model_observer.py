@@ -161,10 +161,11 @@ def model_step(mo, dt, i1, i2, v1, v2, R, Ld, Lq, lambda_m, n_p, u_dt, ntau, fl_
         # the voltage over the step, placed by the recorded voltage's delay
         f = hold_fraction(delay, dt)
         ur, ui = pvr + f * (v1 - pvr), pvi + f * (v2 - pvi)
-        if u_dt > 0.0:
+        if u_dt > 0.0:  # the phases' signs where the step's voltage is (as flux_step)
             sr, si = dead_time_sign(pir, pii, noise)
-            ur -= u_dt * sr
-            ui -= u_dt * si
+            s1r, s1i = dead_time_sign(i1, i2, noise)
+            ur -= u_dt * (sr + f * (s1r - sr))
+            ui -= u_dt * (si + f * (s1i - si))
         co, sn = math.cos(th), math.sin(th)
         i_d = co * pir + sn * pii
         i_q = co * pii - sn * pir
