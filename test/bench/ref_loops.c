@@ -514,7 +514,8 @@ double flux_pll_loop(long n, const double *t, const double *i_ab, const double *
             have_x = 1;
         } else {
             double complex x0 = x;
-            x += 0.5 * dt * ((v0 - R * i0) + (v - R * i)) - (bias + u_dt * sgn) * dt;
+            /* the voltage of the step: point samples (no delay given), the trapezoid */
+            x = x + dt * (v0 + 0.5 * (v - v0)) - 0.5 * dt * R * (i0 + i) - (bias + u_dt * sgn) * dt;
             double complex x_int = x;
             double complex eta = x - L * i;
             double r2 = creal(eta) * creal(eta) + cimag(eta) * cimag(eta);
