@@ -133,10 +133,10 @@ class EstimationSession:
         """New parameters at run time: a new method restarts from the current estimate."""
         if params.method != self.params.method or motor != self.motor:
             w = self.estimator.omega_hat
-            last_t = self.estimator.last_t
+            last_t, last_dt = self.estimator.last_t, self.estimator.last_dt
             self.estimator = make_estimator(motor, params)
             self.estimator.reset(omega0=w)
-            self.estimator.last_t = last_t
+            self.estimator.last_t, self.estimator.last_dt = last_t, last_dt
         else:
             self.estimator.set_params(params)
         self.motor, self.params = motor, params
