@@ -129,3 +129,32 @@ def test_the_shipped_foc_configs_give_their_records_delay():
         want = recorded_voltage_delay("foc", rate)
         assert want == 0.5 / rate
         assert est["voltage_delay"] == pytest.approx(want, rel=1e-12), f.name
+
+
+def test_a_voltage_recorded_a_period_before_it_acts():
+    """A drive that records the reference it applies a period later (1.5 periods from the
+    stamp to the middle of its hold): the IPM's record with each voltage stamped one
+    sample early. Given voltage_delay 1.5 / f_s the observers integrate it as held
+    (tracking.hold_fraction) and take the further period out of the angle
+    (tracking.angle_lead): measured 1.27 (flux_pll) and 0.31 (hybrid) degrees RMS, for
+    3.47 and 4.31 given the simulator's half period, and 0.22 / 0.18 on the record as it
+    is (test above): the period taken out of the angle is not as good as one placed in
+    the step (flux_pll's eta then pairs the flux with a current a period old)."""
+    from records import foc_record
+    from sensorless_speed.estimators import make_estimator
+
+    s, motor, plant, drive, _, fs = foc_record("foc_idle_load_step_ipm")
+    u_dt = drive.u_dc * drive.dead_time * fs
+    early = np.vstack([s.v_ab[1:], s.v_ab[-1:]])  # the voltage acting a period later
+    measured = {"flux_pll": 1.267, "hybrid": 0.309}
+    for method, value in measured.items():
+        rms = {}
+        for periods in (0.5, 1.5):
+            p = EstimatorParams(method=method, voltage_delay=periods / fs, dead_time_voltage=u_dt)
+            b = make_estimator(motor, p).update(s.t, s.i_ab, early)
+            w_e = plant.n_p * s.omega
+            e = np.degrees(np.angle(np.exp(1j * (b.angle - plant.n_p * s.theta))))
+            sel = (s.t > 0.5) & (np.abs(w_e) > 0.1 * np.abs(w_e).max())
+            rms[periods] = float(np.sqrt(np.mean(e[sel] ** 2)))
+        assert rms[1.5] < 1.5 * value, (method, rms)
+        assert rms[1.5] < 0.5 * rms[0.5], (method, rms)

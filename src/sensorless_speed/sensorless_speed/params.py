@@ -417,7 +417,8 @@ class EstimatorParams:
         (``flux_pll``, ``hybrid``) place up to half a period of it in the step they
         integrate (``tracking.hold_fraction``: exact for a held voltage) and take the
         rest out of the angle they give (omega_e times it: the virtual encoder's, the
-        angle error offline). Wrong by half a period, the angle is off by
+        angle error offline; approximate: 1.27 degrees RMS on the IPM given 1.5 / f_s
+        for 0.22 with a held voltage at 0.5 / f_s). Wrong by half a period, the angle is off by
         omega_e / (2 f_s) (on the IPM at 4 kHz, 1.5 degrees RMS for 0.27).
     """
 
