@@ -135,18 +135,19 @@ def test_a_voltage_recorded_a_period_before_it_acts():
     """A drive that records the reference it applies a period later (1.5 periods from the
     stamp to the middle of its hold): the IPM's record with each voltage stamped one
     sample early. Given voltage_delay 1.5 / f_s the observers integrate it as held
-    (tracking.hold_fraction) and take the further period out of the angle
-    (tracking.angle_lead): measured 1.27 (flux_pll) and 0.31 (hybrid) degrees RMS, for
-    3.47 and 4.31 given the simulator's half period, and 0.22 / 0.18 on the record as it
-    is (test above): the period taken out of the angle is not as good as one placed in
-    the step (flux_pll's eta then pairs the flux with a current a period old)."""
+    (tracking.hold_fraction), pair the step's flux with the current and the signs of a
+    period later (interpolated for hybrid, extrapolated for flux_pll) and take the period
+    out of the angle (tracking.angle_lead): measured 0.88 (flux_pll) and 0.17 (hybrid)
+    degrees RMS, for 3.47 and 4.31 given the simulator's half period, and 0.22 / 0.18 on
+    the record as it is (test above; before the current and the signs were placed:
+    1.27 / 0.31)."""
     from records import foc_record
     from sensorless_speed.estimators import make_estimator
 
     s, motor, plant, drive, _, fs = foc_record("foc_idle_load_step_ipm")
     u_dt = drive.u_dc * drive.dead_time * fs
     early = np.vstack([s.v_ab[1:], s.v_ab[-1:]])  # the voltage acting a period later
-    measured = {"flux_pll": 1.267, "hybrid": 0.309}
+    measured = {"flux_pll": 0.884, "hybrid": 0.168}
     for method, value in measured.items():
         rms = {}
         for periods in (0.5, 1.5):

@@ -417,9 +417,11 @@ class EstimatorParams:
         (``flux_pll``, ``hybrid``) place up to half a period of it in the step they
         integrate (``tracking.hold_fraction``: exact for a held voltage) and take the
         rest out of the angle they give (omega_e times it: the virtual encoder's, the
-        angle error offline; approximate: 1.27 degrees RMS on the IPM given 1.5 / f_s
-        for 0.22 with a held voltage at 0.5 / f_s). Wrong by half a period, the angle is off by
-        omega_e / (2 f_s) (on the IPM at 4 kHz, 1.5 degrees RMS for 0.27).
+        angle error offline), with the current and the dead-time signs the step pairs
+        with placed as late (on the IPM given 1.5 / f_s: 0.88 degrees RMS for flux_pll,
+        0.17 for hybrid, against 0.22 / 0.18 for a held voltage at 0.5 / f_s). Wrong
+        by half a period, the angle is off by omega_e / (2 f_s) (on the IPM at 4 kHz,
+        1.6 degrees RMS for 0.22).
     """
 
     method: str = "paper"

@@ -247,6 +247,10 @@ def flux_step(
     xr, xi, xh, pir, pii, pvr, pvi, ph, th, wp, yr, yi, dr, di = fx[:14]
     ns = fx[14:]  # FX_NOISE on
     f = hold_fraction(delay, dt)
+    # a voltage acting later than a hold after its stamp: the step's flux is that much
+    # later, and so are the current it pairs with and the signs the inverter switched on
+    rest = angle_lead(delay, dt) / dt if dt > 0.0 else 0.0
+    ier, iei = i1 + rest * (i1 - pir), i2 + rest * (i2 - pii)
     sr = si = 0.0
     if u_dt > 0.0:
         noise, ns = noise_step(ns, dt, i1, i2, ntau, fl_i2, wp * min(dt, 1e6), NOISE_UP)
@@ -254,7 +258,8 @@ def flux_step(
         # held voltage (the inverter switched on them), between the two for point samples
         s0r, s0i = dead_time_sign(pir, pii, noise)
         s1r, s1i = dead_time_sign(i1, i2, noise)
-        sr, si = s0r + f * (s1r - s0r), s0i + f * (s1i - s0i)
+        g = min(f + rest, 1.0)
+        sr, si = s0r + g * (s1r - s0r), s0i + g * (s1i - s0i)
     if xh == 0.0 or ph == 0.0 or dt <= 0.0:
         if xh == 0.0:
             xr, xi, xh = L * i1 + lambda_m, L * i2, 1.0
@@ -263,8 +268,8 @@ def flux_step(
     xr = xr + dt * (pvr + f * (v1 - pvr)) - hh * R * (pir + i1) - (dr + u_dt * sr) * dt
     xi = xi + dt * (pvi + f * (v2 - pvi)) - hh * R * (pii + i2) - (di + u_dt * si) * dt
     x0r, x0i = xr, xi
-    er = xr - L * i1
-    ei = xi - L * i2
+    er = xr - L * ier
+    ei = xi - L * iei
     r2 = er * er + ei * ei
     dead = restart_flux((xr, xi, xh, i1, i2, v1, v2, ph, th, wp, yr, yi, dr, di) + ns)
     if not r2 > 0.0:
@@ -272,8 +277,8 @@ def flux_step(
     # the current along eta (i_d) and across it (i_q); the active flux's magnitude there
     # (lam_raw; its target kept positive) and its slope along eta's angle, (L_d - L_q) i_q
     r = math.sqrt(r2)
-    i_d = (i1 * er + i2 * ei) / r
-    i_q = (i2 * er - i1 * ei) / r
+    i_d = (ier * er + iei * ei) / r
+    i_q = (iei * er - ier * ei) / r
     lam_raw = lambda_m + ld_lq * i_d
     lam_a = max(lam_raw, 0.1 * lambda_m)
     learn = abs(wp) * off_tau > OFFSET_RADIANS
@@ -320,13 +325,13 @@ def flux_step(
     if learn:
         # the bias: what the corrections (fold and radial) take out of x per second
         g = -math.expm1(-dt * abs(wp) / BIAS_RADIANS)
-        dr -= g * (L * i1 + er - x0r) / dt
-        di -= g * (L * i2 + ei - x0i) / dt
+        dr -= g * (L * ier + er - x0r) / dt
+        di -= g * (L * iei + ei - x0i) / dt
     # eta before this step: the entry flux minus L i of the previous sample
     e0r = fx[FX_X_RE] - L * pir
     e0i = fx[FX_X_IM] - L * pii
     rate, th, w = pll_step(th, wp, er, ei, math.sqrt(r2_new), e0r, e0i, dt, wn)
-    state = (L * i1 + er, L * i2 + ei, 1.0, i1, i2, v1, v2, 1.0, th, w, yr, yi, dr, di)
+    state = (L * ier + er, L * iei + ei, 1.0, i1, i2, v1, v2, 1.0, th, w, yr, yi, dr, di)
     return rate / n_p, 1.0, True, state + ns
 
 

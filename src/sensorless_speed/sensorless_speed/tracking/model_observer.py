@@ -32,7 +32,7 @@ from .constants import (
     MODEL_SIGMAS,
     MODEL_SPEEDUP,
 )
-from .flux_observer import dead_time_sign, hold_fraction
+from .flux_observer import angle_lead, dead_time_sign, hold_fraction
 from .frontend import NOISE, frequency_step, fresh_noise, noise_step
 from .speed_law import TR_ALPHA, TR_FAST_ALPHA, TR_LOG_BW, TR_RATE_NOISE
 
@@ -161,14 +161,19 @@ def model_step(mo, dt, i1, i2, v1, v2, R, Ld, Lq, lambda_m, n_p, u_dt, ntau, fl_
         # the voltage over the step, placed by the recorded voltage's delay
         f = hold_fraction(delay, dt)
         ur, ui = pvr + f * (v1 - pvr), pvi + f * (v2 - pvi)
+        # a voltage acting later than a hold after its stamp: the step starts that much
+        # later, and so does the current the correction takes (as flux_step)
+        rest = min(angle_lead(delay, dt) / dt, 1.0)
+        cir, cii = pir + rest * (i1 - pir), pii + rest * (i2 - pii)
         if u_dt > 0.0:  # the phases' signs where the step's voltage is (as flux_step)
             sr, si = dead_time_sign(pir, pii, noise)
             s1r, s1i = dead_time_sign(i1, i2, noise)
-            ur -= u_dt * (sr + f * (s1r - sr))
-            ui -= u_dt * (si + f * (s1i - si))
+            g = min(f + rest, 1.0)
+            ur -= u_dt * (sr + g * (s1r - sr))
+            ui -= u_dt * (si + g * (s1i - si))
         co, sn = math.cos(th), math.sin(th)
-        i_d = co * pir + sn * pii
-        i_q = co * pii - sn * pir
+        i_d = co * cir + sn * cii
+        i_q = co * cii - sn * cir
         u_d = co * ur + sn * ui
         u_q = co * ui - sn * ur
         # the flux error and the auxiliary flux psi_a = lambda_m + (L_d - L_q) conj(i)
