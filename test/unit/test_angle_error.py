@@ -91,23 +91,28 @@ ANGLE_RMS_DEG = {
 }
 
 
+def _angle_rms_deg(s, motor, plant, fs, u_dt, method, periods, v_ab=None):
+    """The method's electrical angle error [deg RMS] from 0.5 s on, above 0.1 pu, given
+    the dead-time voltage and a voltage delay of ``periods`` sample periods."""
+    from sensorless_speed.estimators import make_estimator
+
+    p = EstimatorParams(method=method, voltage_delay=periods / fs, dead_time_voltage=u_dt)
+    b = make_estimator(motor, p).update(s.t, s.i_ab, s.v_ab if v_ab is None else v_ab)
+    w_e = plant.n_p * s.omega
+    e = np.degrees(np.angle(np.exp(1j * (b.angle - plant.n_p * s.theta))))
+    sel = (s.t > 0.5) & (np.abs(w_e) > 0.1 * np.abs(w_e).max())
+    return float(np.sqrt(np.mean(e[sel] ** 2)))
+
+
 @pytest.mark.parametrize(("config", "pwm"), list(ANGLE_RMS_DEG))
 def test_the_virtual_encoders_angle_given_the_voltages_delay(config, pwm):
     from records import foc_record
-    from sensorless_speed.estimators import make_estimator
 
     s, motor, plant, drive, _, fs = foc_record(config)
     assert (drive.converter == "pwm") == pwm
     u_dt = drive.u_dc * drive.dead_time * fs
     for method, measured in ANGLE_RMS_DEG[(config, pwm)].items():
-        rms = {}
-        for periods in (0.0, 0.5, 1.5):
-            p = EstimatorParams(method=method, voltage_delay=periods / fs, dead_time_voltage=u_dt)
-            b = make_estimator(motor, p).update(s.t, s.i_ab, s.v_ab)
-            w_e = plant.n_p * s.omega
-            e = np.degrees(np.angle(np.exp(1j * (b.angle - plant.n_p * s.theta))))
-            sel = (s.t > 0.5) & (np.abs(w_e) > 0.1 * np.abs(w_e).max())
-            rms[periods] = float(np.sqrt(np.mean(e[sel] ** 2)))
+        rms = {k: _angle_rms_deg(s, motor, plant, fs, u_dt, method, k) for k in (0.0, 0.5, 1.5)}
         assert rms[0.5] < 1.5 * measured, (method, rms)
         # the record's own delay is the best one: none, or a drive's computational
         # period on top, is worse (measured 2.6-23x)
@@ -142,20 +147,12 @@ def test_a_voltage_recorded_a_period_before_it_acts():
     the record as it is (test above; before the current and the signs were placed:
     1.27 / 0.31)."""
     from records import foc_record
-    from sensorless_speed.estimators import make_estimator
 
     s, motor, plant, drive, _, fs = foc_record("foc_idle_load_step_ipm")
     u_dt = drive.u_dc * drive.dead_time * fs
     early = np.vstack([s.v_ab[1:], s.v_ab[-1:]])  # the voltage acting a period later
     measured = {"flux_pll": 0.884, "hybrid": 0.168}
     for method, value in measured.items():
-        rms = {}
-        for periods in (0.5, 1.5):
-            p = EstimatorParams(method=method, voltage_delay=periods / fs, dead_time_voltage=u_dt)
-            b = make_estimator(motor, p).update(s.t, s.i_ab, early)
-            w_e = plant.n_p * s.omega
-            e = np.degrees(np.angle(np.exp(1j * (b.angle - plant.n_p * s.theta))))
-            sel = (s.t > 0.5) & (np.abs(w_e) > 0.1 * np.abs(w_e).max())
-            rms[periods] = float(np.sqrt(np.mean(e[sel] ** 2)))
+        rms = {k: _angle_rms_deg(s, motor, plant, fs, u_dt, method, k, early) for k in (0.5, 1.5)}
         assert rms[1.5] < 1.5 * value, (method, rms)
         assert rms[1.5] < 0.5 * rms[0.5], (method, rms)

@@ -90,6 +90,18 @@ def angle_lead(delay, dt):
     return max(delay - 0.5 * dt, 0.0) if dt > 0.0 else max(delay, 0.0)
 
 
+def step_place(delay, dt):
+    """Where the step [t_k-1, t_k] the observers integrate sits against the samples, for a
+    recorded voltage of delay ``delay`` [s]: (f, rest, g). f is :func:`hold_fraction`
+    (the voltage v[k-1] + f (v[k] - v[k-1])); rest = :func:`angle_lead` / dt, how many
+    periods later than the samples' the step's flux is (so the current it pairs with is
+    i + rest (i - i[k-1])); g = min(f + rest, 1), where between the two samples the
+    phases' signs the inverter switched on lie (the dead-time voltage's)."""
+    f = hold_fraction(delay, dt)
+    rest = angle_lead(delay, dt) / dt if dt > 0.0 else 0.0
+    return f, rest, min(f + rest, 1.0)
+
+
 def pll_step(th, wp, er, ei, r, e0r, e0i, dt, wn):
     """flux_pll's PLL on the flux vector eta = er + j ei (|eta| = r), one sample.
 
@@ -246,10 +258,8 @@ def flux_step(
     """
     xr, xi, xh, pir, pii, pvr, pvi, ph, th, wp, yr, yi, dr, di = fx[:14]
     ns = fx[14:]  # FX_NOISE on
-    f = hold_fraction(delay, dt)
-    # a voltage acting later than a hold after its stamp: the step's flux is that much
-    # later, and so are the current it pairs with and the signs the inverter switched on
-    rest = angle_lead(delay, dt) / dt if dt > 0.0 else 0.0
+    # the step's place: its voltage, the current its flux pairs with, the signs
+    f, rest, g = step_place(delay, dt)
     ier, iei = i1 + rest * (i1 - pir), i2 + rest * (i2 - pii)
     sr = si = 0.0
     if u_dt > 0.0:
@@ -258,7 +268,6 @@ def flux_step(
         # held voltage (the inverter switched on them), between the two for point samples
         s0r, s0i = dead_time_sign(pir, pii, noise)
         s1r, s1i = dead_time_sign(i1, i2, noise)
-        g = min(f + rest, 1.0)
         sr, si = s0r + g * (s1r - s0r), s0i + g * (s1i - s0i)
     if xh == 0.0 or ph == 0.0 or dt <= 0.0:
         if xh == 0.0:
@@ -400,6 +409,7 @@ COMPILED = (
     "pll_bandwidth",
     "hold_fraction",
     "angle_lead",
+    "step_place",
     "pll_step",
     "restart_flux",
     "dead_time_sign",

@@ -32,7 +32,7 @@ from .constants import (
     MODEL_SIGMAS,
     MODEL_SPEEDUP,
 )
-from .flux_observer import angle_lead, dead_time_sign, hold_fraction
+from .flux_observer import dead_time_sign, step_place
 from .frontend import NOISE, frequency_step, fresh_noise, noise_step
 from .speed_law import TR_ALPHA, TR_FAST_ALPHA, TR_LOG_BW, TR_RATE_NOISE
 
@@ -158,17 +158,16 @@ def model_step(mo, dt, i1, i2, v1, v2, R, Ld, Lq, lambda_m, n_p, u_dt, ntau, fl_
         wi = n_p * w_free
         ef = 0.0
     if have != 0.0 and dt > 0.0:
-        # the voltage over the step, placed by the recorded voltage's delay
-        f = hold_fraction(delay, dt)
+        # the step's place (as flux_step's): its voltage; the current its correction
+        # takes, that much later than the previous sample (between the two samples: the
+        # observer's state is at the step's start)
+        f, rest, g = step_place(delay, dt)
         ur, ui = pvr + f * (v1 - pvr), pvi + f * (v2 - pvi)
-        # a voltage acting later than a hold after its stamp: the step starts that much
-        # later, and so does the current the correction takes (as flux_step)
-        rest = min(angle_lead(delay, dt) / dt, 1.0)
+        rest = min(rest, 1.0)
         cir, cii = pir + rest * (i1 - pir), pii + rest * (i2 - pii)
-        if u_dt > 0.0:  # the phases' signs where the step's voltage is (as flux_step)
+        if u_dt > 0.0:  # the phases' signs where the step's voltage is
             sr, si = dead_time_sign(pir, pii, noise)
             s1r, s1i = dead_time_sign(i1, i2, noise)
-            g = min(f + rest, 1.0)
             ur -= u_dt * (sr + g * (s1r - sr))
             ui -= u_dt * (si + g * (s1i - si))
         co, sn = math.cos(th), math.sin(th)
